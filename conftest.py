@@ -1,0 +1,13 @@
+"""Test-suite set-up: non-interactive plots and the notebooks' fast mode.
+
+These are set before any notebook kernel starts, so nbval's kernels inherit them.
+"""
+import os
+from pathlib import Path
+
+os.environ.setdefault("MPLBACKEND", "Agg")
+os.environ.setdefault("MULTIROTOR_FAST", "1")
+
+REPO = Path(__file__).resolve().parent
+COURSE_DATA = REPO.parent / "shared" / "data"
+os.environ.setdefault("MULTIROTOR_WORKSPACE", str(COURSE_DATA / "ws_homework_3_2024.mat"))

@@ -1,0 +1,1 @@
+"""Controllers behind one calling convention (see multirotor_lib.simulation)."""
