@@ -27,15 +27,19 @@ GRAVITY = 9.81  #: [m/s^2], the course's value
 E3 = np.array([0.0, 0.0, 1.0])
 
 
-def _inertia(I_b):
+def inertia_matrix(I_b):
+    """``I_b`` as a validated 3x3 symmetric positive-definite matrix [kg m^2] (3 moments or 3x3)."""
     I_b = np.asarray(I_b, dtype=float)
     if I_b.shape == (3,):
         I_b = np.diag(I_b)
     if I_b.shape != (3, 3):
-        raise ValueError(f"I_b must be a 3x3 matrix or the 3 principal moments, got shape {I_b.shape}")
-    if not np.allclose(I_b, I_b.T) or np.any(np.linalg.eigvalsh(I_b) <= 0):
-        raise ValueError("I_b must be symmetric positive definite [kg m^2]")
+        raise ValueError(f"I_b must be a 3x3 matrix or 3 principal moments [kg m^2], got shape {I_b.shape}")
+    if not (np.all(np.isfinite(I_b)) and np.allclose(I_b, I_b.T) and np.all(np.linalg.eigvalsh(I_b) > 0)):
+        raise ValueError("I_b must be a finite symmetric positive definite matrix [kg m^2]")
     return I_b
+
+
+_inertia = inertia_matrix  # former private name, kept for modules that still use it
 
 
 def rpy_model_symbolic():
@@ -77,7 +81,7 @@ def rpy_model_symbolic():
 def M_matrix(eta, I_b):
     """Inertia matrix of the RPY model ``M(eta) = Q^T I_b Q`` [kg m^2]; eta (3,) or (N, 3)."""
     Q = Q_matrix(eta)
-    return np.swapaxes(Q, -1, -2) @ _inertia(I_b) @ Q
+    return np.swapaxes(Q, -1, -2) @ inertia_matrix(I_b) @ Q
 
 
 def _skew_batch(v):
@@ -98,7 +102,7 @@ def C_matrix(eta, eta_dot, I_b, *, form="skew"):
     """
     if form not in ("skew", "course"):
         raise ValueError(f"form must be 'skew' or 'course', got {form!r}")
-    I_b = _inertia(I_b)
+    I_b = inertia_matrix(I_b)
     Q = Q_matrix(eta)
     Qd = Q_dot(eta, eta_dot)
     w = (Q @ np.asarray(eta_dot, dtype=float)[..., None])[..., 0]

@@ -54,6 +54,7 @@ def test_pyproject_and_environment_yml_agree():
     pip_side = _requirement_names(project["dependencies"] + project["optional-dependencies"]["test"])
     env_lines = (REPO / "environment.yml").read_text().splitlines()
     conda_side = set()
+    env_lines = env_lines[env_lines.index("dependencies:") + 1:]
     for line in env_lines:
         m = re.match(r"^\s{2}- ([A-Za-z0-9_.\-]+)", line)
         if m and m.group(1) not in ("python", "pip"):

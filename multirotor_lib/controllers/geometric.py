@@ -1,0 +1,329 @@
+"""Geometric tracking control on SE(3) (Lee, Leok, McClamroch, CDC 2010), the course's NED form.
+
+Outer loop (position), with ``e_p = p - p_d``, ``e_v = v - v_d``::
+
+    A    = -K_p e_p - K_v e_v - m g e3 + m p_ddot_d        (desired force, world)
+    u_T  = -A^T R e3 = |A| z_bd^T z_b                     (shrinks with the attitude error)
+    z_bd = -A / |A|,  x_c = [cos psi_d, sin psi_d, 0]
+    y_bd = S(z_bd) x_c / |S(z_bd) x_c|,  R_bd = [S(y_bd) z_bd, y_bd, z_bd]
+
+Inner loop (attitude)::
+
+    e_R = 1/2 (R_bd^T R - R^T R_bd)^v,   e_w = w - R^T R_bd w_d
+    tau = -K_R e_R - K_w e_w + S(w) I w - I (S(w) R^T R_bd w_d - R^T R_bd w_d_dot)
+
+(Lee et al. 2010's position-tracking controller, written for z down and thrust along -z_b.)
+
+Three ways to get ``w_d = (R_bd^T R_bd_dot)^v`` and ``w_d_dot``:
+
+* ``mode="template"`` -- the course's Simulink template: ``R_bd_dot`` and ``w_d_dot`` are
+  backward differences through a one-step delay, ``R_bd_dot(k) = (R_bd(k) - R_bd(k-1)) / Ts``
+  with ``R_bd(-1) = I``, ``w_d = (R_bd^T R_bd_dot)^v``, ``w_d_dot(k) = (w_d(k) - w_d(k-1)) / Ts``
+  with ``w_d(-1) = 0``; and the outputs go through one-step delays starting at
+  ``u_T = initial_thrust`` (12 N in the template) and ``tau = 0``.  (Because ``R_bd(-1) = I``,
+  a flight must start where ``R_bd(0)`` is close to I -- on the trajectory, level, yaw 0 --
+  or the first difference is a huge ``w_d``.)
+* ``mode="ideal"`` -- analytic feedforward: ``R_bd_dot`` and ``R_bd_ddot`` are the time
+  derivatives of the construction above along the flight, from the trajectory's derivatives
+  (``p_ddot_d``, jerk, snap, ``psi_d_dot``, ``psi_d_ddot``) and the model's acceleration
+  ``g e3 - (u_T/m) R e3`` and jerk (``A_dot = -K_p e_v - K_v (a - a_d) + m j_d``, ...);
+  no output delay.  Exact for a perfect model; a model error (mass, external force)
+  enters the feedforward and biases the equilibrium (see the tests).
+* ``mode="reference"`` -- feedforward from the reference alone (``A_dot = m j_d``,
+  ``A_ddot = m s_d``): it ignores the rate of ``R_bd`` caused by the feedback terms.
+  With the template's gains this destabilises the loop (the attitude loop then damps
+  the very rotation it should follow) -- kept to show why ``w_d`` matters.
+
+>>> ctrl = GeometricController.course_template()
+>>> ctrl.mass, ctrl.mode
+(1.2, 'template')
+"""
+import numpy as np
+from numba import njit
+
+from ..dynamics import GRAVITY, inertia_matrix
+from ..simulation import controller_kernel
+
+MODES = ("template", "ideal", "reference")
+
+# params layout: mass, gravity, mode (0 template / 1 ideal / 2 reference), initial thrust, then row-major 3x3
+# matrices I_b [4:13], K_p [13:22], K_v [22:31], K_R [31:40], K_w [40:49]
+PARAMS_SIZE = 49
+# memory layout: delayed command (4), R_bd(k-1) (9), w_d(k-1) (3)
+MEMORY_SIZE = 16
+
+#: One log row: attitude and angular-velocity errors, desired attitude and rates, desired
+#: force A, the undelayed thrust and torque, and the attitude error function Psi.
+LOG_LAYOUT = (("e_R", (3,)), ("e_w", (3,)), ("R_d", (3, 3)), ("w_d", (3,)), ("w_d_dot", (3,)),
+              ("A", (3,)), ("u_T_now", ()), ("tau_now", (3,)), ("Psi", ()))
+
+STATUS_NO_THRUST_DIRECTION = 1
+STATUS_NO_HEADING = 2
+STATUS_MESSAGES = {
+    STATUS_NO_THRUST_DIRECTION: "|A| = 0: the desired force vanishes (free fall asked), z_bd is undefined",
+    STATUS_NO_HEADING: "z_bd is parallel to x_c = [cos psi_d, sin psi_d, 0]: the desired heading is undefined",
+}
+_TINY = 1e-9
+
+
+# Small 3-vector algebra on tuples: numba keeps tuples on the stack, so the kernel below
+# allocates nothing (a numpy temporary per operation would cost more than the arithmetic).
+
+@njit(cache=True)
+def vec(a):
+    """(3,) array -> tuple."""
+    return (a[0], a[1], a[2])
+
+
+@njit(cache=True)
+def add(a, b):
+    return (a[0] + b[0], a[1] + b[1], a[2] + b[2])
+
+
+@njit(cache=True)
+def sub(a, b):
+    return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
+
+
+@njit(cache=True)
+def scale(c, a):
+    return (c * a[0], c * a[1], c * a[2])
+
+
+@njit(cache=True)
+def dot(a, b):
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+@njit(cache=True)
+def norm(a):
+    return np.sqrt(dot(a, a))
+
+
+@njit(cache=True)
+def cross(a, b):
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+@njit(cache=True)
+def mat_vec(M, a):
+    """M a for a (3, 3) array M."""
+    return (M[0, 0] * a[0] + M[0, 1] * a[1] + M[0, 2] * a[2],
+            M[1, 0] * a[0] + M[1, 1] * a[1] + M[1, 2] * a[2],
+            M[2, 0] * a[0] + M[2, 1] * a[1] + M[2, 2] * a[2])
+
+
+@njit(cache=True)
+def columns_of(M):
+    """The columns of a (3, 3) array, as tuples."""
+    return ((M[0, 0], M[1, 0], M[2, 0]), (M[0, 1], M[1, 1], M[2, 1]), (M[0, 2], M[1, 2], M[2, 2]))
+
+
+@njit(cache=True)
+def transpose_times(A, B):
+    """``A^T B`` for matrices given by their columns: entry (i, j) is ``a_i . b_j``; rows as tuples."""
+    return ((dot(A[0], B[0]), dot(A[0], B[1]), dot(A[0], B[2])),
+            (dot(A[1], B[0]), dot(A[1], B[1]), dot(A[1], B[2])),
+            (dot(A[2], B[0]), dot(A[2], B[1]), dot(A[2], B[2])))
+
+
+@njit(cache=True)
+def rows_times(M, a):
+    """M a for M given by its rows."""
+    return (dot(M[0], a), dot(M[1], a), dot(M[2], a))
+
+
+@njit(cache=True)
+def vee_of_skew_part(M):
+    """``(1/2 (M - M^T))^v`` for M given by its rows (exactly ``M^v`` when M is skew)."""
+    return (0.5 * (M[2][1] - M[1][2]), 0.5 * (M[0][2] - M[2][0]), 0.5 * (M[1][0] - M[0][1]))
+
+
+@njit(cache=True)
+def unit_with_derivatives(n, n_dot, n_ddot):
+    """``u = n/|n|`` and its first two time derivatives, from those of ``n``.
+
+    With ``r = |n|``: ``r_dot = u.n_dot``, ``u_dot = (n_dot - r_dot u)/r``,
+    ``r_ddot = u_dot.n_dot + u.n_ddot``, ``u_ddot = (n_ddot - r_ddot u - 2 r_dot u_dot)/r``.
+    """
+    r = norm(n)
+    u = scale(1.0 / r, n)
+    r_dot = dot(u, n_dot)
+    u_dot = scale(1.0 / r, sub(n_dot, scale(r_dot, u)))
+    r_ddot = dot(u_dot, n_dot) + dot(u, n_ddot)
+    u_ddot = scale(1.0 / r, sub(sub(n_ddot, scale(r_ddot, u)), scale(2.0 * r_dot, u_dot)))
+    return u, u_dot, u_ddot
+
+
+@controller_kernel
+def geometric_kernel(k, t, Ts, p, v, R, w, ref_row, u_prev, params, memory, out_cmd, out_log):
+    """One sample of the geometric controller (calling convention of multirotor_lib.simulation)."""
+    m, g, analytic, reference_only = params[0], params[1], params[2] > 0.5, params[2] > 1.5
+    I_b = params[4:13].reshape((3, 3))
+    K_p, K_v = params[13:22].reshape((3, 3)), params[22:31].reshape((3, 3))
+    K_R, K_w = params[31:40].reshape((3, 3)), params[40:49].reshape((3, 3))
+    p_d, v_d, a_d = vec(ref_row[0:3]), vec(ref_row[3:6]), vec(ref_row[6:9])
+    psi_d, psi_d_dot, psi_d_ddot = ref_row[15], ref_row[16], ref_row[17]
+    w = vec(w)
+    g_e3 = (0.0, 0.0, g)
+
+    # outer loop: A = -K_p e_p - K_v e_v - m g e3 + m p_ddot_d;  u_T = -A^T R e3
+    e_p, e_v = sub(vec(p), p_d), sub(vec(v), v_d)
+    A = sub(scale(m, sub(a_d, g_e3)), add(mat_vec(K_p, e_p), mat_vec(K_v, e_v)))
+    if norm(A) < _TINY:
+        return STATUS_NO_THRUST_DIRECTION
+    R_cols = columns_of(R)
+    z_b = R_cols[2]
+    u_T = -dot(A, z_b)
+
+    # desired attitude R_bd = [x_bd, y_bd, z_bd]: z_bd = -A/|A|, y_bd = z_bd x x_c / |.|
+    x_c = (np.cos(psi_d), np.sin(psi_d), 0.0)
+    minus_A = scale(-1.0, A)
+    n = cross(minus_A, x_c)
+    if norm(n) < _TINY * norm(A):
+        return STATUS_NO_HEADING
+    if analytic:
+        j_d, s_d = vec(ref_row[9:12]), vec(ref_row[12:15])
+        if reference_only:
+            # derivatives of A's feedforward part m (p_ddot_d - g e3) only
+            A_dot, A_ddot = scale(m, j_d), scale(m, s_d)
+        else:
+            # time derivatives of A along the flight: model acceleration a = g e3 - (u_T/m) z_b,
+            # jerk -(u_T_dot/m) z_b - (u_T/m) z_b_dot with z_b_dot = R S(w) e3
+            a = sub(g_e3, scale(u_T / m, z_b))
+            A_dot = sub(scale(m, j_d), add(mat_vec(K_p, e_v), mat_vec(K_v, sub(a, a_d))))
+            z_b_dot = mat_vec(R, cross(w, (0.0, 0.0, 1.0)))
+            u_T_dot = -dot(A_dot, z_b) - dot(A, z_b_dot)
+            jerk = sub(scale(-u_T_dot / m, z_b), scale(u_T / m, z_b_dot))
+            A_ddot = sub(scale(m, s_d), add(mat_vec(K_p, sub(a, a_d)), mat_vec(K_v, sub(jerk, j_d))))
+        z_bd, z_bd_dot, z_bd_ddot = unit_with_derivatives(minus_A, scale(-1.0, A_dot), scale(-1.0, A_ddot))
+        heading = (-np.sin(psi_d), np.cos(psi_d), 0.0)
+        x_c_dot = scale(psi_d_dot, heading)
+        x_c_ddot = sub(scale(psi_d_ddot, heading), scale(psi_d_dot ** 2, x_c))
+        n = cross(z_bd, x_c)
+        n_dot = add(cross(z_bd_dot, x_c), cross(z_bd, x_c_dot))
+        n_ddot = add(add(cross(z_bd_ddot, x_c), scale(2.0, cross(z_bd_dot, x_c_dot))), cross(z_bd, x_c_ddot))
+        y_bd, y_bd_dot, y_bd_ddot = unit_with_derivatives(n, n_dot, n_ddot)
+        x_bd = cross(y_bd, z_bd)
+        x_bd_dot = add(cross(y_bd_dot, z_bd), cross(y_bd, z_bd_dot))
+        x_bd_ddot = add(add(cross(y_bd_ddot, z_bd), scale(2.0, cross(y_bd_dot, z_bd_dot))),
+                        cross(y_bd, z_bd_ddot))
+        R_d = (x_bd, y_bd, z_bd)
+        w_d = vee_of_skew_part(transpose_times(R_d, (x_bd_dot, y_bd_dot, z_bd_dot)))   # (R_d^T R_d_dot)^v
+        # R_d^T R_d_ddot = S(w_d_dot) + S(w_d)^2, whose skew part is S(w_d_dot)
+        w_d_dot = vee_of_skew_part(transpose_times(R_d, (x_bd_ddot, y_bd_ddot, z_bd_ddot)))
+    else:
+        z_bd = scale(1.0 / norm(A), minus_A)
+        y_bd = scale(1.0 / norm(n), n)
+        R_d = (cross(y_bd, z_bd), y_bd, z_bd)
+        # backward differences through one-step delays (R_bd(-1) = I, w_d(-1) = 0)
+        R_d_prev = ((memory[4], memory[7], memory[10]), (memory[5], memory[8], memory[11]),
+                    (memory[6], memory[9], memory[12]))
+        R_d_dot = (scale(1.0 / Ts, sub(R_d[0], R_d_prev[0])), scale(1.0 / Ts, sub(R_d[1], R_d_prev[1])),
+                   scale(1.0 / Ts, sub(R_d[2], R_d_prev[2])))
+        D = transpose_times(R_d, R_d_dot)                  # R_bd^T R_bd_dot
+        w_d = (D[2][1], D[0][2], D[1][0])                  # its vee, as in the template
+        w_d_dot = scale(1.0 / Ts, sub(w_d, vec(memory[13:16])))
+        for i in range(3):
+            for j in range(3):
+                memory[4 + 3 * i + j] = R_d[j][i]          # store R_bd(k) row-major
+            memory[13 + i] = w_d[i]
+
+    # inner loop: e_R = 1/2 (R_d^T R - R^T R_d)^v, e_w = w - R^T R_d w_d
+    RtRd = transpose_times(R_cols, R_d)
+    e_R = vee_of_skew_part(transpose_times(R_d, R_cols))
+    w_d_body = rows_times(RtRd, w_d)
+    e_w = sub(w, w_d_body)
+    # tau = -K_R e_R - K_w e_w + S(w) I w - I (S(w) R^T R_d w_d - R^T R_d w_d_dot)
+    feedforward = sub(cross(w, w_d_body), rows_times(RtRd, w_d_dot))
+    tau = sub(sub(cross(w, mat_vec(I_b, w)), add(mat_vec(K_R, e_R), mat_vec(K_w, e_w))),
+              mat_vec(I_b, feedforward))
+
+    if analytic:
+        out_cmd[0] = u_T
+        for i in range(3):
+            out_cmd[1 + i] = tau[i]
+    else:                                   # one-step delays on u_T and tau
+        for i in range(4):
+            out_cmd[i] = memory[i]
+        memory[0] = u_T
+        for i in range(3):
+            memory[1 + i] = tau[i]
+
+    for i in range(3):
+        out_log[i], out_log[3 + i] = e_R[i], e_w[i]
+        for j in range(3):
+            out_log[6 + 3 * i + j] = R_d[j][i]          # R_d row-major
+        out_log[15 + i], out_log[18 + i], out_log[21 + i] = w_d[i], w_d_dot[i], A[i]
+        out_log[25 + i] = tau[i]
+    out_log[24] = u_T
+    out_log[28] = 0.5 * (3.0 - RtRd[0][0] - RtRd[1][1] - RtRd[2][2])   # Psi = 1/2 tr(I - R_d^T R)
+    return 0
+
+
+def gain_matrix(K, name):
+    """A gain as a 3x3 symmetric positive-definite matrix from a scalar, 3 diagonal entries or 3x3."""
+    K = np.asarray(K, dtype=float)
+    if K.ndim == 0:
+        K = K * np.eye(3)
+    elif K.shape == (3,):
+        K = np.diag(K)
+    elif K.shape != (3, 3):
+        raise ValueError(f"{name} must be a scalar, 3 diagonal entries or a 3x3 matrix, got shape {K.shape}")
+    if not np.all(np.isfinite(K)):
+        raise ValueError(f"{name} must be finite, got {K.tolist()}")
+    if not np.allclose(K, K.T) or np.linalg.eigvalsh(K).min() <= 0.0:
+        raise ValueError(f"{name} must be positive (definite), got {K.tolist()}")
+    return K
+
+
+class GeometricController:
+    """Geometric controller of the course (see the module docstring).
+
+    Parameters (keyword-only): ``mass`` [kg] and ``inertia`` [kg m^2] of the controller's
+    model; gains ``K_p`` [N/m], ``K_v`` [N s/m], ``K_R`` [N m], ``K_w`` [N m s] (scalar, 3
+    diagonal entries or 3x3); ``mode`` "template", "ideal" or "reference"; ``initial_thrust`` [N]
+    of the template's delay (unused otherwise); ``gravity`` [m/s^2].
+    """
+    kernel = geometric_kernel
+    log_layout = LOG_LAYOUT
+    status_messages = STATUS_MESSAGES
+
+    def __init__(self, *, mass, inertia, K_p, K_v, K_R, K_w, mode="template", initial_thrust=12.0,
+                 gravity=GRAVITY):
+        if mode not in MODES:
+            raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+        mass = float(mass)
+        if not np.isfinite(mass) or mass <= 0.0:
+            raise ValueError(f"mass must be a positive number [kg], got {mass}")
+        initial_thrust = float(initial_thrust)
+        if not np.isfinite(initial_thrust) or initial_thrust < 0.0:
+            raise ValueError(f"initial_thrust must be a non-negative number [N], got {initial_thrust}")
+        self.mass, self.inertia, self.mode = mass, inertia_matrix(inertia), mode
+        self.gravity, self.initial_thrust = float(gravity), initial_thrust
+        self.K_p, self.K_v = gain_matrix(K_p, "K_p"), gain_matrix(K_v, "K_v")
+        self.K_R, self.K_w = gain_matrix(K_R, "K_R"), gain_matrix(K_w, "K_w")
+        self.name = f"geometric ({mode})"
+        self.params = np.concatenate([
+            [mass, self.gravity, float(MODES.index(mode)), initial_thrust],
+            self.inertia.ravel(), self.K_p.ravel(), self.K_v.ravel(), self.K_R.ravel(), self.K_w.ravel()])
+
+    def initial_memory(self):
+        """Template delays: command ``[initial_thrust, 0, 0, 0]``, ``R_bd(-1) = I``, ``w_d(-1) = 0``."""
+        return np.concatenate([[self.initial_thrust, 0.0, 0.0, 0.0], np.eye(3).ravel(), np.zeros(3)])
+
+    @classmethod
+    def course_template(cls, *, mode="template", mass=1.2, inertia=(1.2416, 1.2416, 2 * 1.2416),
+                        K_p=(50.0, 50.0, 100.0), K_v=5.0, K_R=(100.0, 100.0, 200.0), K_w=(30.0, 30.0, 5.0),
+                        initial_thrust=12.0):
+        """Exercise 5's vehicle (1.2 kg, I_b = diag(1.2416, 1.2416, 2.4832)) and the seed's gains."""
+        return cls(mass=mass, inertia=inertia, K_p=K_p, K_v=K_v, K_R=K_R, K_w=K_w, mode=mode,
+                   initial_thrust=initial_thrust)
+
+    @classmethod
+    def lee_2010(cls, *, mode="ideal"):
+        """Lee, Leok, McClamroch (CDC 2010) example: m = 4.34 kg, J = diag(0.0820, 0.0845, 0.1377),
+        k_x = 16 m, k_v = 5.6 m, k_R = 8.81, k_w = 2.54; template delay thrust = hover thrust."""
+        m = 4.34
+        return cls(mass=m, inertia=(0.0820, 0.0845, 0.1377), K_p=16.0 * m, K_v=5.6 * m, K_R=8.81,
+                   K_w=2.54, mode=mode, initial_thrust=m * GRAVITY)

@@ -1,0 +1,223 @@
+"""Rest-to-rest trajectory planning: polynomial time laws of order 3, 5 and 7.
+
+A rest-to-rest motion from ``p_start`` to ``p_end`` in ``duration`` seconds is
+``p(t) = p_start + (p_end - p_start) s(tau)`` with ``tau = (t - t_start) / duration``
+and a polynomial time law ``s(tau)`` (Siciliano et al., *Robotics*, sec. 4.2.1):
+
+* order 3: ``s(0) = 0``, ``s(1) = 1``, zero velocity at both ends;
+* order 5: also zero acceleration at both ends;
+* order 7: also zero jerk at both ends (the course's planner).
+
+Before ``t_start`` the reference rests at the start, after ``t_start + duration``
+it holds the end point (all derivatives zero).  Yaw ``psi`` follows the same law.
+
+>>> import numpy as np
+>>> law = polynomial_time_law(np.array([0.0, 0.5, 1.0, 2.0]), duration=1.0, order=7)
+>>> np.round(law[:, 0], 6)      # s: 0 at the start, 1/2 half-way, 1 at the end and after
+array([0. , 0.5, 1. , 1. ])
+>>> ref = course_trajectory().sample(np.array([0.0, 20.0, 30.0]))
+>>> ref.p[-1], round(float(np.degrees(ref.psi[-1])), 6)
+(array([ 1.,  1., -4.]), 20.0)
+"""
+from dataclasses import dataclass
+from functools import cached_property, lru_cache
+
+import numpy as np
+from numpy.polynomial import Polynomial
+
+#: Polynomial orders with rest-to-rest boundary conditions (velocity / +acceleration / +jerk).
+ORDERS = (3, 5, 7)
+
+#: Columns of :meth:`Reference.table`, the row handed to a controller kernel at each sample.
+REFERENCE_COLUMNS = {
+    "p_d": slice(0, 3), "v_d": slice(3, 6), "a_d": slice(6, 9), "j_d": slice(9, 12),
+    "s_d": slice(12, 15), "psi_d": 15, "psi_d_dot": 16, "psi_d_ddot": 17,
+}
+#: Width of one reference row.
+REFERENCE_WIDTH = 18
+
+
+def _check_order(order):
+    if order not in ORDERS:
+        raise ValueError(f"order must be one of {ORDERS} (rest-to-rest polynomial), got {order!r}")
+
+
+def _check_duration(duration):
+    duration = float(duration)
+    if not np.isfinite(duration) or duration <= 0.0:
+        raise ValueError(f"duration must be a positive number of seconds, got {duration}")
+    return duration
+
+
+def time_law_coefficients(order):
+    """Coefficients ``c_0..c_n`` of the rest-to-rest law ``s(tau) = sum c_i tau^i`` (ascending).
+
+    They solve the boundary conditions ``s(0) = 0``, ``s(1) = 1`` and
+    ``s^(k)(0) = s^(k)(1) = 0`` for ``k = 1 .. (order - 1) / 2``.
+
+    >>> time_law_coefficients(5)
+    array([  0.,   0.,   0.,  10., -15.,   6.])
+    """
+    _check_order(order)
+    n_derivatives = (order - 1) // 2
+    rows, rhs = [], []
+    for at, value in ((0.0, 0.0), (1.0, 1.0)):
+        for k in range(n_derivatives + 1):
+            # k-th derivative of tau^i at `at`: i!/(i-k)! at^(i-k)
+            row = [0.0 if i < k else float(np.prod(np.arange(i - k + 1, i + 1))) * at ** (i - k)
+                   for i in range(order + 1)]
+            rows.append(row)
+            rhs.append(value if k == 0 else 0.0)
+    coefficients = np.linalg.solve(np.array(rows), np.array(rhs))
+    return np.round(coefficients, 9) + 0.0  # exact integers; "+ 0.0" turns -0. into 0.
+
+
+def polynomial_time_law(t, *, duration, order=7, t_start=0.0):
+    """The time law and its derivatives on a time grid.
+
+    Parameters
+    ----------
+    t : array_like, shape (N,)
+        Times [s].
+    duration : float
+        Motion time [s], > 0.
+    order : {3, 5, 7}
+    t_start : float
+        Start of the motion [s].
+
+    Returns
+    -------
+    ndarray, shape (N, 5)
+        ``s, s_dot [1/s], s_ddot [1/s^2], s_dddot [1/s^3], s_ddddot [1/s^4]``.
+        Outside ``[t_start, t_start + duration]`` s is 0 or 1 and its derivatives 0.
+        The order-3 law's acceleration (order 5: jerk) jumps at the ends; the
+        impulses of the next derivative are not represented.
+    """
+    _check_order(order)
+    duration = _check_duration(duration)
+    t = np.asarray(t, dtype=float)
+    if t.ndim != 1 or not np.all(np.isfinite(t)):
+        raise ValueError(f"t must be a finite 1-D array of times, got shape {t.shape}")
+    tau = (t - float(t_start)) / duration
+    inside = (tau >= 0.0) & (tau <= 1.0)
+    tau_clipped = np.clip(tau, 0.0, 1.0)
+    law = Polynomial(time_law_coefficients(order))
+    out = np.empty((t.size, 5))
+    for k in range(5):
+        values = law.deriv(k)(tau_clipped) / duration ** k if k else law(tau_clipped)
+        out[:, k] = values if k == 0 else np.where(inside, values, 0.0)
+    return out
+
+
+@dataclass(frozen=True)
+class Reference:
+    """A reference sampled on a time grid (NED, SI units).
+
+    ``p`` [m], ``v`` [m/s], ``a`` [m/s^2], ``j`` (jerk) [m/s^3], ``s`` (snap) [m/s^4],
+    all (N, 3); yaw ``psi`` [rad], ``psi_dot`` [rad/s], ``psi_ddot`` [rad/s^2], (N,).
+    """
+    t: np.ndarray
+    p: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    j: np.ndarray
+    s: np.ndarray
+    psi: np.ndarray
+    psi_dot: np.ndarray
+    psi_ddot: np.ndarray
+
+    def table(self):
+        """(N, 18) rows ``[p_d, v_d, a_d, j_d, s_d, psi_d, psi_d_dot, psi_d_ddot]`` (see REFERENCE_COLUMNS)."""
+        return self._table
+
+    @cached_property
+    def _table(self):
+        table = np.ascontiguousarray(np.column_stack([
+            self.p, self.v, self.a, self.j, self.s, self.psi, self.psi_dot, self.psi_ddot]))
+        table.flags.writeable = False
+        return table
+
+    def sample(self, t):
+        """This reference itself when ``t`` is its own grid (lets a sampled reference be simulated)."""
+        t = np.asarray(t, dtype=float)
+        if t.shape != self.t.shape or not np.allclose(t, self.t, rtol=0.0, atol=1e-12):
+            raise ValueError("this Reference was sampled on another time grid; sample the plan again on t")
+        return self
+
+
+def _point(p, name):
+    p = np.asarray(p, dtype=float)
+    if p.shape != (3,) or not np.all(np.isfinite(p)):
+        raise ValueError(f"{name} must be a finite 3-vector [m], got {p!r}")
+    return p
+
+
+@dataclass(frozen=True)
+class RestToRest:
+    """Plan of a rest-to-rest motion ``p_start -> p_end``, ``psi_start -> psi_end``.
+
+    Each axis and the yaw follow :func:`polynomial_time_law` of ``order`` over
+    ``duration`` seconds starting at ``t_start``; the end point is held afterwards.
+    Call :meth:`sample` on a time grid to get a :class:`Reference`.
+    """
+    p_start: tuple
+    p_end: tuple
+    duration: float
+    order: int = 7
+    psi_start: float = 0.0
+    psi_end: float = 0.0
+    t_start: float = 0.0
+
+    def __post_init__(self):
+        object.__setattr__(self, "p_start", tuple(_point(self.p_start, "p_start")))
+        object.__setattr__(self, "p_end", tuple(_point(self.p_end, "p_end")))
+        object.__setattr__(self, "duration", _check_duration(self.duration))
+        _check_order(self.order)
+        for name in ("psi_start", "psi_end", "t_start"):
+            value = float(getattr(self, name))
+            if not np.isfinite(value):
+                raise ValueError(f"{name} must be finite, got {value}")
+            object.__setattr__(self, name, value)
+
+    def sample(self, t):
+        """The :class:`Reference` at times ``t`` (1-D array) [s] (read-only arrays; the last few
+        samplings are cached, so re-simulating the same flight does not re-plan it)."""
+        t = np.asarray(t, dtype=float)
+        return _cached_sample(self, t.tobytes(), t.shape)
+
+    def _sample(self, t):
+        law = polynomial_time_law(t, duration=self.duration, order=self.order, t_start=self.t_start)
+        start, delta = np.array(self.p_start), np.array(self.p_end) - np.array(self.p_start)
+        d_psi = self.psi_end - self.psi_start
+        p, v, a, j, s = (start * (k == 0) + np.outer(law[:, k], delta) for k in range(5))
+        return Reference(t=np.asarray(t, dtype=float), p=p, v=v, a=a, j=j, s=s,
+                         psi=self.psi_start + d_psi * law[:, 0], psi_dot=d_psi * law[:, 1],
+                         psi_ddot=d_psi * law[:, 2])
+
+
+@lru_cache(maxsize=8)
+def _cached_sample(plan, t_bytes, shape):
+    t = np.frombuffer(t_bytes, dtype=float).reshape(shape)
+    reference = plan._sample(t.copy())
+    for name in Reference.__dataclass_fields__:
+        getattr(reference, name).flags.writeable = False
+    return reference
+
+
+def rest_to_rest(t, p_start, p_end, *, duration, order=7, psi_start=0.0, psi_end=0.0, t_start=0.0):
+    """Sampled rest-to-rest reference (shortcut for ``RestToRest(...).sample(t)``)."""
+    return RestToRest(p_start, p_end, duration, order, psi_start, psi_end, t_start).sample(t)
+
+
+def hover(p=(0.0, 0.0, -1.0), *, psi=0.0):
+    """Plan that holds the point ``p`` [m] and yaw ``psi`` [rad] (a zero-length rest-to-rest)."""
+    return RestToRest(p, p, 1.0, 7, psi, psi)
+
+
+def course_trajectory(*, order=7, duration=20.0, p_start=(0.0, 0.0, -1.0), p_end=(1.0, 1.0, -4.0),
+                      psi_start=0.0, psi_end=np.radians(20.0)):
+    """The template's plan (exercise 5): order 7, (0, 0, -1) -> (1, 1, -4) m in 20 s, yaw 0 -> 20 deg.
+
+    Simulated to 30 s it holds the end point for the last 10 s.
+    """
+    return RestToRest(p_start, p_end, duration, order, psi_start, psi_end)

@@ -1,0 +1,705 @@
+"""Closed-loop simulation of a multirotor: rigid body on SO(3) in NED, sampled controller.
+
+Plant (continuous time, world frame NED, body frame FRD; exercise 5's template)::
+
+    p_ddot = g e3 - (u_T / m) R e3 + f_e / m
+    R_dot  = R S(w)
+    w_dot  = I^-1 (-S(w) I w + tau + tau_e)
+
+``f_e`` is an external force in the WORLD frame [N], ``tau_e`` an external torque
+in the BODY frame [N m].  The plant is integrated with classical RK4 (``substeps``
+steps per sample) and ``R`` is put back on SO(3) after every step
+(:func:`orthonormalise`, the matrix ``U diag(1, 1, det(U V^T)) V^T`` of the SVD).
+
+Sampling: the controller runs at ``t_k = k Ts``; it sees the state sampled at
+``t_k`` (zero-order hold on p, v, R, w) and its command is held over
+``[t_k, t_k + Ts)``, as is the external wrench (evaluated on the grid before the loop).
+
+Controller calling convention
+-----------------------------
+A controller is any object with
+
+* ``kernel``: a numba function compiled with :data:`KERNEL_SIGNATURE` (decorate it
+  with :func:`controller_kernel`)::
+
+      status = kernel(k, t, Ts, p, v, R, w, ref_row, u_prev, params, memory, out_cmd, out_log)
+
+  ``k`` sample index, ``t = k Ts`` [s], ``Ts`` [s]; ``p, v, w`` (3,) and ``R`` (3, 3) the
+  measured state (copies: the kernel may not change the plant); ``ref_row`` (18,) the
+  reference ``[p_d, v_d, a_d, j_d, s_d, psi_d, psi_d_dot, psi_d_ddot]``
+  (:data:`multirotor_lib.planning.REFERENCE_COLUMNS`); ``u_prev`` (4,) the command
+  the controller issued at sample k-1 (zeros at k = 0) -- with the state, all an in-loop
+  estimator needs; ``params`` the controller's float64 parameters; ``memory`` its
+  float64 state (delays, filters, estimates), updated in place; ``out_cmd`` (4,) receives
+  ``[u_T, tau_x, tau_y, tau_z]`` [N, N m]; ``out_log`` receives one row of diagnostics.
+  Return 0 to go on; a positive status stops the simulation cleanly (e.g. a controller
+  singularity) and is reported in :attr:`SimulationResult.reason`.
+* ``params``: 1-D float64 array; ``initial_memory()``: a fresh 1-D float64 array;
+* ``log_layout``: tuple of ``(name, shape)`` pairs describing a log row, e.g.
+  ``(("e_R", (3,)), ("R_d", (3, 3)))``; the result exposes them by name (``result.e_R``);
+* optional ``status_messages`` (dict status -> text), ``mass`` and ``inertia`` (default
+  plant parameters), ``name``.
+
+Because the loop receives the kernel as a first-class function of a fixed type, one
+compiled (and cached) loop serves every controller: no recompilation per controller.
+
+Rotor-level actuation (optional): with ``rotor_positions`` (n, 3) [m, body], an
+``allocation`` matrix (4, n) mapping rotor thrusts to ``[u_T, tau]`` and a jitted
+``rotor_gain(rotor_world_positions (n, 3), params) -> (n,)``, the command is
+allocated to rotor thrusts by pseudo-inverse, each thrust multiplied by its gain at
+the rotor's world position (evaluated at the sample), and the resulting ``[u_T, tau]``
+is applied.
+
+>>> from multirotor_lib import planning
+>>> from multirotor_lib.controllers.geometric import GeometricController
+>>> ctrl = GeometricController.course_template()
+>>> result = simulate(ctrl, planning.course_trajectory(), t_final=30.0)
+>>> bool(np.abs(result.e_p[-1]).max() < 1e-6)
+True
+"""
+from dataclasses import dataclass, field
+from types import FunctionType as _PyFunction
+
+import numpy as np
+from numba import njit, types
+from numba.core.registry import CPUDispatcher
+
+from .dynamics import GRAVITY, inertia_matrix
+from .planning import REFERENCE_COLUMNS, REFERENCE_WIDTH, Reference
+from .rotations import Q_matrix, SINGULARITY_TOL
+
+_f8_1d = types.float64[::1]
+_f8_2d = types.float64[:, ::1]
+
+#: Type of a controller kernel (see the module docstring).
+KERNEL_SIGNATURE = types.int64(
+    types.int64, types.float64, types.float64,   # k, t, Ts
+    _f8_1d, _f8_1d, _f8_2d, _f8_1d,              # p, v, R, w
+    _f8_1d, _f8_1d,                              # ref_row, u_prev
+    _f8_1d, _f8_1d,                              # params, memory
+    _f8_1d, _f8_1d)                              # out_cmd, out_log
+#: Type of a rotor gain function ``(rotor_world_positions (n, 3), params) -> (n,)``.
+ROTOR_GAIN_SIGNATURE = _f8_1d(_f8_2d, _f8_1d)
+
+STATE_SIZE = 18  #: plant state ``[p, v, R (row-major), w]``
+#: Loop status codes below zero: divergence of the named quantity.
+_DIVERGENCE = {-1: "state (non-finite)", -2: "position |p|", -3: "velocity |v|",
+               -4: "angular velocity |w|", -5: "command (non-finite)"}
+
+
+def controller_kernel(function):
+    """Compile ``function`` as a controller kernel (numba, :data:`KERNEL_SIGNATURE`, cached)."""
+    return njit(KERNEL_SIGNATURE, cache=True)(function)
+
+
+def rotor_gain_function(function):
+    """Compile ``function`` as a rotor gain (numba, :data:`ROTOR_GAIN_SIGNATURE`, cached)."""
+    return njit(ROTOR_GAIN_SIGNATURE, cache=True)(function)
+
+
+class SimulationDiverged(RuntimeError):
+    """The simulated state (or a command) left its bounds; ``result`` holds the flight up to then.
+
+    Attributes: ``t`` [s] when it was detected, ``quantity`` (text), ``result``.
+    """
+
+    def __init__(self, message, *, t, quantity, result):
+        super().__init__(message)
+        self.t, self.quantity, self.result = t, quantity, result
+
+
+# --------------------------------------------------------------------------- plant (numba)
+
+@njit(cache=True)
+def plant_rates(x, u_T, tau, f_e, tau_e, mass, inertia, inertia_inv, gravity, dx):
+    """Time derivative ``dx`` of the state ``x = [p, v, R (row-major), w]`` (18,).
+
+    ``p_dot = v``; ``v_dot = g e3 - (u_T/m) R e3 + f_e/m``; ``R_dot = R S(w)``,
+    i.e. each row ``r_i`` of R obeys ``r_i_dot = r_i x w``;
+    ``w_dot = I^-1 (-w x I w + tau + tau_e)``.
+    (Written out component by component: no temporary arrays in the inner loop.)
+    """
+    w0, w1, w2 = x[15], x[16], x[17]
+    for i in range(3):
+        dx[i] = x[3 + i]                                            # p_dot = v
+        r0, r1, r2 = x[6 + 3 * i], x[7 + 3 * i], x[8 + 3 * i]       # row i of R
+        dx[3 + i] = (-u_T * r2 + f_e[i]) / mass                     # -(u_T/m) R e3 + f_e/m
+        dx[6 + 3 * i] = r1 * w2 - r2 * w1                           # r_i x w
+        dx[7 + 3 * i] = r2 * w0 - r0 * w2
+        dx[8 + 3 * i] = r0 * w1 - r1 * w0
+    dx[5] += gravity                                                # + g e3
+    Iw0 = inertia[0, 0] * w0 + inertia[0, 1] * w1 + inertia[0, 2] * w2
+    Iw1 = inertia[1, 0] * w0 + inertia[1, 1] * w1 + inertia[1, 2] * w2
+    Iw2 = inertia[2, 0] * w0 + inertia[2, 1] * w1 + inertia[2, 2] * w2
+    net0 = tau[0] + tau_e[0] - (w1 * Iw2 - w2 * Iw1)                # tau + tau_e - w x I w
+    net1 = tau[1] + tau_e[1] - (w2 * Iw0 - w0 * Iw2)
+    net2 = tau[2] + tau_e[2] - (w0 * Iw1 - w1 * Iw0)
+    for i in range(3):
+        dx[15 + i] = inertia_inv[i, 0] * net0 + inertia_inv[i, 1] * net1 + inertia_inv[i, 2] * net2
+
+
+@njit(cache=True)
+def _orthonormality_drift(R):
+    """``max |R^T R - I|``."""
+    drift = 0.0
+    for i in range(3):
+        for j in range(3):
+            g = R[0, i] * R[0, j] + R[1, i] * R[1, j] + R[2, i] * R[2, j]
+            drift = max(drift, abs(g - (1.0 if i == j else 0.0)))
+    return drift
+
+
+@njit(cache=True)
+def _det3(R):
+    return (R[0, 0] * (R[1, 1] * R[2, 2] - R[1, 2] * R[2, 1])
+            - R[0, 1] * (R[1, 0] * R[2, 2] - R[1, 2] * R[2, 0])
+            + R[0, 2] * (R[1, 0] * R[2, 1] - R[1, 1] * R[2, 0]))
+
+
+@njit(cache=True)
+def orthonormalise(R):
+    """Closest rotation ``U diag(1, 1, det(U V^T)) V^T`` to a near-rotation ``R`` (3, 3), in place.
+
+    For the tiny drift of one integration step the same matrix (the polar factor
+    ``U V^T``) is reached faster by the Newton-Schulz iteration
+    ``X <- X (3 I - X^T X) / 2``; far from SO(3) the SVD itself is used.
+    """
+    drift = _orthonormality_drift(R)
+    if drift < 1e-15:
+        return
+    if drift > 1e-2 or _det3(R) <= 0.0:
+        U, _, Vt = np.linalg.svd(R)
+        D = np.eye(3)
+        D[2, 2] = np.linalg.det(U @ Vt)
+        R[:, :] = U @ D @ Vt
+        return
+    G = np.empty((3, 3))
+    for _ in range(8):
+        for i in range(3):
+            for j in range(3):     # G = (3 I - R^T R) / 2
+                G[i, j] = -0.5 * (R[0, i] * R[0, j] + R[1, i] * R[1, j] + R[2, i] * R[2, j])
+            G[i, i] += 1.5
+        for i in range(3):         # R <- R G, row by row
+            r0, r1, r2 = R[i, 0], R[i, 1], R[i, 2]
+            for j in range(3):
+                R[i, j] = r0 * G[0, j] + r1 * G[1, j] + r2 * G[2, j]
+        drift = _orthonormality_drift(R)
+        if drift < 1e-15:
+            break
+
+
+@njit(cache=True)
+def rk4_step(x, h, u_T, tau, f_e, tau_e, mass, inertia, inertia_inv, gravity, k1, k2, k3, k4, xs):
+    """One classical Runge-Kutta step of :func:`plant_rates` (inputs held), in place on ``x``."""
+    n = x.shape[0]
+    plant_rates(x, u_T, tau, f_e, tau_e, mass, inertia, inertia_inv, gravity, k1)
+    for i in range(n):
+        xs[i] = x[i] + 0.5 * h * k1[i]
+    plant_rates(xs, u_T, tau, f_e, tau_e, mass, inertia, inertia_inv, gravity, k2)
+    for i in range(n):
+        xs[i] = x[i] + 0.5 * h * k2[i]
+    plant_rates(xs, u_T, tau, f_e, tau_e, mass, inertia, inertia_inv, gravity, k3)
+    for i in range(n):
+        xs[i] = x[i] + h * k3[i]
+    plant_rates(xs, u_T, tau, f_e, tau_e, mass, inertia, inertia_inv, gravity, k4)
+    for i in range(n):
+        x[i] += (h / 6.0) * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+
+
+@njit(ROTOR_GAIN_SIGNATURE, cache=True)
+def unit_rotor_gain(rotor_world_positions, params):
+    """Ideal actuation: every rotor delivers its commanded thrust (gain 1)."""
+    return np.ones(rotor_world_positions.shape[0])
+
+
+@njit(cache=True)
+def _actuate(cmd, p, R, rotor_positions, allocation, allocation_pinv, rotor_gain, rotor_params, applied):
+    """``[u_T, tau]`` delivered by the rotors: allocate by pseudo-inverse, scale each thrust by its gain."""
+    thrusts = allocation_pinv @ cmd
+    world = np.empty_like(rotor_positions)
+    for i in range(rotor_positions.shape[0]):
+        world[i] = p + R @ rotor_positions[i]
+    gains = rotor_gain(world, rotor_params)
+    applied[:] = allocation @ (gains * thrusts)
+
+
+@njit(cache=True)
+def _divergence_code(x, limits):
+    """0 if the state is finite and within ``limits = [|p|, |v|, |w|]``, else the status code."""
+    p2, v2, w2, finite = 0.0, 0.0, 0.0, True
+    for i in range(3):
+        p2 += x[i] ** 2
+        v2 += x[3 + i] ** 2
+        w2 += x[15 + i] ** 2
+    for i in range(STATE_SIZE):
+        finite = finite and np.isfinite(x[i])
+    if not finite:
+        return -1
+    if p2 > limits[0] ** 2:
+        return -2
+    if v2 > limits[1] ** 2:
+        return -3
+    if w2 > limits[2] ** 2:
+        return -4
+    return 0
+
+
+_LOOP_SIGNATURE = types.UniTuple(types.int64, 2)(
+    types.FunctionType(KERNEL_SIGNATURE), _f8_1d, _f8_1d,      # kernel, params, memory
+    _f8_2d, _f8_2d, _f8_1d,                                     # reference table, wrench table, x0
+    types.float64, types.int64,                                 # Ts, substeps
+    types.float64, _f8_2d, types.float64, _f8_1d,               # mass, inertia, gravity, limits
+    types.boolean, _f8_2d, _f8_2d, _f8_2d,                      # rotors on, positions, A, pinv(A)
+    types.FunctionType(ROTOR_GAIN_SIGNATURE), _f8_1d,           # rotor gain, its params
+    _f8_2d, _f8_2d, _f8_2d, _f8_2d)                             # out: state, cmd, applied, log
+
+
+@njit(_LOOP_SIGNATURE, cache=True)
+def _closed_loop(kernel, params, memory, reference, wrench, x0, Ts, substeps,
+                 mass, inertia, gravity, limits, use_rotors, rotor_positions, allocation,
+                 allocation_pinv, rotor_gain, rotor_params, out_state, out_cmd, out_applied, out_log):
+    """Fixed-step loop; returns ``(status, n_valid)`` (status 0 done, > 0 controller, < 0 divergence)."""
+    n_samples = reference.shape[0]
+    inertia_inv = np.linalg.inv(inertia)
+    x = x0.copy()
+    p, v, w = np.empty(3), np.empty(3), np.empty(3)
+    R = np.empty((3, 3))
+    u_prev = np.zeros(4)
+    k1, k2, k3, k4 = np.empty(STATE_SIZE), np.empty(STATE_SIZE), np.empty(STATE_SIZE), np.empty(STATE_SIZE)
+    xs = np.empty(STATE_SIZE)
+    h = Ts / substeps
+    for k in range(n_samples):
+        t = k * Ts
+        out_state[k] = x                     # zero-order hold: the controller sees x(t_k)
+        p[:] = x[0:3]
+        v[:] = x[3:6]
+        R[:, :] = x[6:15].reshape((3, 3))
+        w[:] = x[15:18]
+        cmd = out_cmd[k]
+        status = kernel(k, t, Ts, p, v, R, w, reference[k], u_prev, params, memory, cmd, out_log[k])
+        if status != 0:
+            return status, k
+        if not (np.isfinite(cmd[0]) and np.isfinite(cmd[1]) and np.isfinite(cmd[2])
+                and np.isfinite(cmd[3])):
+            return -5, k
+        u_prev[:] = cmd
+        applied = out_applied[k]
+        if use_rotors:
+            _actuate(cmd, p, R, rotor_positions, allocation, allocation_pinv, rotor_gain,
+                     rotor_params, applied)
+        else:
+            applied[:] = cmd
+        if k == n_samples - 1:
+            break
+        f_e, tau_e = wrench[k, 0:3], wrench[k, 3:6]
+        for _ in range(substeps):
+            rk4_step(x, h, applied[0], applied[1:4], f_e, tau_e, mass, inertia, inertia_inv,
+                     gravity, k1, k2, k3, k4, xs)
+            orthonormalise(x[6:15].reshape((3, 3)))
+        code = _divergence_code(x, limits)
+        if code != 0:
+            return code, k + 1
+    return 0, n_samples
+
+
+# --------------------------------------------------------------------------- pure-Python twins
+
+_PURE_GLOBALS = {}
+
+
+def _pure_globals(module_globals):
+    key = id(module_globals)
+    if key not in _PURE_GLOBALS:
+        twin = dict(module_globals)
+        _PURE_GLOBALS[key] = twin
+        for name, value in module_globals.items():
+            if isinstance(value, CPUDispatcher):
+                twin[name] = pure_python(value)
+    return _PURE_GLOBALS[key]
+
+
+def pure_python(function):
+    """The plain-Python twin of a numba function: its ``py_func`` calling the twins of the jitted
+    functions it uses (recursively).  Same equations, interpreted: for tests and for reading."""
+    if not isinstance(function, CPUDispatcher):
+        return function
+    f = function.py_func
+    return _PyFunction(f.__code__, _pure_globals(f.__globals__), f.__name__, f.__defaults__,
+                       f.__closure__)
+
+
+# --------------------------------------------------------------------------- result
+
+@dataclass
+class SimulationResult:
+    """Time series of a closed-loop flight (N samples at ``t = k Ts``), SI units, NED/FRD.
+
+    Arrays: ``t`` (N,), ``p, v, w`` (N, 3), ``R`` (N, 3, 3), ``u_cmd`` (N, 4) controller
+    output ``[u_T, tau]``, ``u_applied`` (N, 4) what the rotors delivered (equal without
+    the rotor hook), ``wrench`` (N, 6) external ``[f_e (world), tau_e (body)]``,
+    ``reference`` (:class:`~multirotor_lib.planning.Reference`), ``log`` (dict of the
+    controller's diagnostics, each (N, ...)); the log entries are also attributes
+    (``result.e_R``).  ``completed`` is False when the controller stopped the run;
+    ``reason`` says why.
+    """
+    t: np.ndarray
+    p: np.ndarray
+    v: np.ndarray
+    R: np.ndarray
+    w: np.ndarray
+    u_cmd: np.ndarray
+    u_applied: np.ndarray
+    wrench: np.ndarray
+    reference: Reference
+    log: dict
+    mass: float
+    inertia: np.ndarray
+    gravity: float
+    Ts: float
+    status: int = 0
+    reason: str = "completed"
+    controller_name: str = ""
+    _cache: dict = field(default_factory=dict, repr=False)
+
+    def __getattr__(self, name):
+        if name.startswith("_") or name == "log":
+            raise AttributeError(name)
+        if name in self.log:
+            return self.log[name]
+        raise AttributeError(f"SimulationResult has no attribute {name!r} (the controller logs "
+                             f"{sorted(self.log)})")
+
+    @property
+    def completed(self):
+        return self.status == 0
+
+    def until(self, t_end):
+        """The same flight cut at ``t <= t_end`` [s] (e.g. to plot or animate the first seconds)."""
+        from dataclasses import replace
+        keep = slice(0, int(np.searchsorted(self.t, float(t_end) + 1e-12, side="right")))
+        reference = Reference(**{name: getattr(self.reference, name)[keep]
+                                 for name in Reference.__dataclass_fields__})
+        arrays = {name: getattr(self, name)[keep] for name in ("t", "p", "v", "R", "w", "u_cmd", "u_applied", "wrench")}
+        return replace(self, **arrays, reference=reference, log={k: v[keep] for k, v in self.log.items()}, _cache={})
+
+    # reference and errors
+    @property
+    def p_d(self):
+        return self.reference.p
+
+    @property
+    def v_d(self):
+        return self.reference.v
+
+    @property
+    def a_d(self):
+        return self.reference.a
+
+    @property
+    def psi_d(self):
+        return self.reference.psi
+
+    @property
+    def e_p(self):
+        """Position error ``p - p_d`` [m]."""
+        return self.p - self.reference.p
+
+    @property
+    def e_v(self):
+        """Velocity error ``v - v_d`` [m/s]."""
+        return self.v - self.reference.v
+
+    # inputs
+    @property
+    def u_T(self):
+        """Commanded thrust [N]."""
+        return self.u_cmd[:, 0]
+
+    @property
+    def tau(self):
+        """Commanded body torque [N m]."""
+        return self.u_cmd[:, 1:4]
+
+    @property
+    def u_T_applied(self):
+        return self.u_applied[:, 0]
+
+    @property
+    def tau_applied(self):
+        return self.u_applied[:, 1:4]
+
+    @property
+    def f_e(self):
+        """External force, world frame [N]."""
+        return self.wrench[:, 0:3]
+
+    @property
+    def tau_e(self):
+        """External torque, body frame [N m]."""
+        return self.wrench[:, 3:6]
+
+    # derived kinematics
+    @property
+    def eta(self):
+        """Roll-pitch-yaw ``[phi, theta, psi]`` [rad] of R, unwrapped in time."""
+        if "eta" not in self._cache:
+            from scipy.spatial.transform import Rotation
+            import warnings
+            if len(self.t) == 0:
+                return np.zeros((0, 3))
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", UserWarning)   # gimbal lock, flagged in eta_dot
+                zyx = Rotation.from_matrix(self.R).as_euler("ZYX")
+            self._cache["eta"] = np.unwrap(zyx[:, ::-1], axis=0)
+        return self._cache["eta"]
+
+    @property
+    def eta_dot(self):
+        """RPY rates ``Q(eta)^-1 w`` [rad/s]; NaN where theta is at +-pi/2 (Q singular)."""
+        eta = self.eta
+        singular = np.abs(np.cos(eta[:, 1])) < SINGULARITY_TOL
+        Q = Q_matrix(np.where(singular[:, None], 0.0, eta))
+        rates = np.linalg.solve(Q, self.w[..., None])[..., 0]
+        rates[singular] = np.nan
+        return rates
+
+    @property
+    def a(self):
+        """Linear acceleration ``g e3 - (u_T/m) R e3 + f_e/m`` [m/s^2] (plant model, applied inputs)."""
+        thrust_axis = self.R[:, :, 2]
+        return (self.gravity * np.array([0.0, 0.0, 1.0]) - (self.u_T_applied / self.mass)[:, None]
+                * thrust_axis + self.f_e / self.mass)
+
+    @property
+    def w_dot(self):
+        """Angular acceleration ``I^-1 (-w x I w + tau + tau_e)`` [rad/s^2] (body)."""
+        Iw = self.w @ self.inertia.T
+        net = self.tau_applied + self.tau_e - np.cross(self.w, Iw)
+        return np.linalg.solve(self.inertia, net.T).T
+
+    @property
+    def orthonormality_error(self):
+        """``max |R^T R - I|`` per sample."""
+        RtR = np.swapaxes(self.R, 1, 2) @ self.R
+        return np.abs(RtR - np.eye(3)).max(axis=(1, 2))
+
+
+# --------------------------------------------------------------------------- driver
+
+def _vector(value, name, size=3):
+    value = np.asarray(value, dtype=float)
+    if value.shape != (size,):
+        raise ValueError(f"{name} must have shape ({size},), got {value.shape}")
+    if not np.all(np.isfinite(value)):
+        raise ValueError(f"{name} must be finite, got {value}")
+    return value
+
+
+def _positive(value, name, unit):
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be a number [{unit}], got {value!r}") from None
+    if not np.isfinite(value) or value <= 0.0:
+        raise ValueError(f"{name} must be a positive number [{unit}], got {value}")
+    return value
+
+
+def _loop_array(value, dtype=float):
+    """A private, writable, C-contiguous copy for the compiled loop (numba refuses read-only arrays)."""
+    return np.array(value, dtype=dtype, order="C")
+
+
+def _wrench_table(wrench, t):
+    if wrench is None:
+        return np.zeros((t.size, 6))
+    if callable(wrench):
+        table = np.asarray(wrench(t), dtype=float)
+        if table.shape != (t.size, 6):
+            raise ValueError(f"wrench(t) must return an array of shape (len(t), 6) = ({t.size}, 6) "
+                             f"[f_e world N, tau_e body N m], got {table.shape}")
+    else:
+        table = np.broadcast_to(_vector(wrench, "wrench", 6), (t.size, 6))
+    if not np.all(np.isfinite(table)):
+        raise ValueError("wrench must be finite at every sample")
+    return _loop_array(table, dtype=float)
+
+
+def _initial_state(reference, p0, v0, R0, w0):
+    from .rotations import Rz, check_rotation
+    p0 = reference.p[0] if p0 is None else _vector(p0, "p0")
+    R0 = Rz(reference.psi[0]) if R0 is None else check_rotation(R0, "R0")
+    return np.concatenate([p0, _vector(v0, "v0"), R0.ravel(), _vector(w0, "w0")])
+
+
+def _check_controller(controller):
+    for attribute in ("kernel", "params", "initial_memory", "log_layout"):
+        if not hasattr(controller, attribute):
+            raise TypeError(f"controller must have a {attribute!r} attribute (see the calling "
+                            f"convention in multirotor_lib.simulation), got {type(controller).__name__}")
+    params = _loop_array(controller.params, dtype=float)
+    memory = _loop_array(controller.initial_memory(), dtype=float)
+    if params.ndim != 1 or memory.ndim != 1:
+        raise ValueError("controller.params and controller.initial_memory() must be 1-D float arrays")
+    return params, memory.copy()
+
+
+def _rotor_hook(rotor_positions, allocation, rotor_gain, rotor_gain_params):
+    given = [rotor_positions is not None, allocation is not None, rotor_gain is not None]
+    if not any(given):
+        return False, np.zeros((1, 3)), np.zeros((4, 1)), np.zeros((1, 4)), unit_rotor_gain, np.zeros(1)
+    if not all(given):
+        raise ValueError("the rotor hook needs rotor_positions, allocation and rotor_gain together")
+    positions = _loop_array(rotor_positions, dtype=float)
+    if positions.ndim != 2 or positions.shape[1] != 3:
+        raise ValueError(f"rotor_positions must have shape (n, 3) [m, body frame], got {positions.shape}")
+    A = _loop_array(allocation, dtype=float)
+    if A.shape != (4, positions.shape[0]):
+        raise ValueError(f"allocation must have shape (4, n) = (4, {positions.shape[0]}) mapping rotor "
+                         f"thrusts to [u_T, tau], got {A.shape}")
+    if np.linalg.matrix_rank(A) < 4:
+        raise ValueError("allocation must have rank 4 to realise any [u_T, tau]")
+    gain_params = np.zeros(1) if rotor_gain_params is None else \
+        _loop_array(np.atleast_1d(rotor_gain_params), dtype=float)
+    return True, positions, A, _loop_array(np.linalg.pinv(A)), rotor_gain, gain_params
+
+
+def simulate(controller, reference, *, t_final=30.0, Ts=1e-3, substeps=1,
+             p0=None, v0=(0.0, 0.0, 0.0), R0=None, w0=(0.0, 0.0, 0.0),
+             mass=None, inertia=None, gravity=GRAVITY, wrench=None,
+             rotor_positions=None, allocation=None, rotor_gain=None, rotor_gain_params=None,
+             max_position=1e3, max_speed=1e2, max_rate=1e2, jit=True):
+    """Fly ``controller`` along ``reference`` from 0 to ``t_final`` with a fixed step.
+
+    Parameters
+    ----------
+    controller : object following the calling convention of this module
+    reference : a plan with ``sample(t) -> Reference`` (e.g. :func:`planning.course_trajectory`)
+    t_final, Ts : float
+        Stop time and controller sample time [s]; samples at ``k Ts``, k = 0..round(t_final/Ts).
+    substeps : int
+        RK4 steps of the plant per sample.
+    p0, v0, R0, w0 : initial state (default: at the reference's start point, at rest,
+        ``R0 = Rz(psi_d(0))``).
+    mass, inertia : plant parameters [kg], [kg m^2] (3x3 or principal moments); default
+        the controller's ``mass``/``inertia`` -- set them to fly a mismatched plant.
+    wrench : None, (6,) constant or callable ``t (N,) -> (N, 6)``: ``[f_e (world) N, tau_e (body) N m]``.
+    rotor_positions, allocation, rotor_gain, rotor_gain_params : the rotor hook (module docstring).
+    max_position, max_speed, max_rate : divergence bounds on |p| [m], |v| [m/s], |w| [rad/s].
+    jit : False runs the same equations as plain Python (slow; for tests and reading).
+
+    Returns
+    -------
+    SimulationResult
+
+    Raises
+    ------
+    SimulationDiverged
+        when the state leaves the bounds or turns non-finite (``exc.result`` holds the flight so far).
+    """
+    t_final = _positive(t_final, "t_final", "s")
+    Ts = _positive(Ts, "Ts", "s")
+    if not isinstance(substeps, (int, np.integer)) or substeps < 1:
+        raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
+    n_samples = int(round(t_final / Ts)) + 1
+    if abs((n_samples - 1) * Ts - t_final) > 1e-9 * max(1.0, t_final):
+        raise ValueError(f"t_final ({t_final}) must be a whole number of samples Ts ({Ts})")
+    if not hasattr(reference, "sample"):
+        raise TypeError("reference must be a plan with a sample(t) method, e.g. planning.course_trajectory()")
+    params, memory = _check_controller(controller)
+    mass = _positive(getattr(controller, "mass", None) if mass is None else mass, "mass", "kg")
+    inertia = getattr(controller, "inertia", None) if inertia is None else inertia
+    if inertia is None:
+        raise ValueError("inertia must be given (the controller does not define one) [kg m^2]")
+    inertia = _loop_array(inertia_matrix(inertia))
+    gravity = float(gravity)
+    limits = np.array([_positive(max_position, "max_position", "m"), _positive(max_speed, "max_speed", "m/s"),
+                       _positive(max_rate, "max_rate", "rad/s")])
+
+    t = np.arange(n_samples) * Ts
+    ref = reference.sample(t)
+    ref_table = np.array(ref.table())        # a private, writable copy for the loop
+    if ref_table.shape != (n_samples, REFERENCE_WIDTH) or not np.all(np.isfinite(ref_table)):
+        raise ValueError("reference.sample(t) must give finite values at every sample")
+    wrench_table = _wrench_table(wrench, t)
+    x0 = _initial_state(ref, p0, v0, R0, w0)
+    hook = _rotor_hook(rotor_positions, allocation, rotor_gain, rotor_gain_params)
+
+    layout = tuple(controller.log_layout)
+    log_width = sum(int(np.prod(shape)) for _, shape in layout)
+    # rows are written by the loop; only the rows it completed are kept
+    out_state = np.empty((n_samples, STATE_SIZE))
+    out_cmd = np.empty((n_samples, 4))
+    out_applied = np.empty((n_samples, 4))
+    out_log = np.zeros((n_samples, log_width))
+
+    kernel = getattr(controller.kernel, "__func__", controller.kernel)  # a class attribute binds
+    loop, gain = _closed_loop, hook[4]
+    if not jit:
+        loop, kernel, gain = pure_python(_closed_loop), pure_python(kernel), pure_python(gain)
+    status, n_valid = loop(kernel, params, memory, ref_table, wrench_table, x0, Ts, int(substeps),
+                           mass, inertia, gravity, limits, hook[0], hook[1], hook[2], hook[3], gain,
+                           hook[5], out_state, out_cmd, out_applied, out_log)
+    status, n_valid = int(status), int(n_valid)
+
+    if status < 0:   # keep the complete samples before the blow-up
+        n_keep = n_valid
+        reason = f"diverged at t = {n_valid * Ts:.4f} s: {_DIVERGENCE[status]}"
+    elif status > 0:
+        n_keep = n_valid
+        messages = getattr(controller, "status_messages", {}) or {}
+        reason = (f"stopped by the controller at t = {n_valid * Ts:.4f} s: "
+                  f"{messages.get(status, f'status {status}')}")
+    else:
+        n_keep, reason = n_samples, "completed"
+    log, column = {}, 0
+    for name, shape in layout:
+        width = int(np.prod(shape))
+        log[name] = out_log[:n_keep, column:column + width].reshape((n_keep,) + tuple(shape))
+        column += width
+    kept = slice(0, n_keep)
+    ref_kept = Reference(**{name: getattr(ref, name)[kept] for name in Reference.__dataclass_fields__})
+    result = SimulationResult(
+        t=t[kept], p=out_state[kept, 0:3], v=out_state[kept, 3:6],
+        R=out_state[kept, 6:15].reshape(-1, 3, 3), w=out_state[kept, 15:18],
+        u_cmd=out_cmd[kept], u_applied=out_applied[kept], wrench=wrench_table[kept], reference=ref_kept,
+        log=log, mass=mass, inertia=inertia, gravity=gravity, Ts=Ts, status=status, reason=reason,
+        controller_name=str(getattr(controller, "name", type(controller).__name__)))
+    if status < 0:
+        raise SimulationDiverged(f"simulation {reason} (bounds |p| < {limits[0]:g} m, |v| < {limits[1]:g} "
+                                 f"m/s, |w| < {limits[2]:g} rad/s)", t=n_valid * Ts,
+                                 quantity=_DIVERGENCE[status], result=result)
+    return result
+
+
+# --------------------------------------------------------------------------- open-loop replay
+
+@controller_kernel
+def _replay_kernel(k, t, Ts, p, v, R, w, ref_row, u_prev, params, memory, out_cmd, out_log):
+    n_rows = params.shape[0] // 4
+    row = min(k, n_rows - 1)
+    out_cmd[:] = params[4 * row:4 * row + 4]
+    return 0
+
+
+class CommandReplay:
+    """Open-loop "controller" that plays a table of commands ``[u_T, tau]`` (N, 4), one row per sample.
+
+    After the last row it holds the last command.  Useful to excite the plant with
+    known inputs (model comparisons) and as the smallest example of the calling convention.
+    """
+    kernel = _replay_kernel
+    log_layout = ()
+    name = "command replay"
+
+    def __init__(self, commands, *, mass=None, inertia=None):
+        commands = np.asarray(commands, dtype=float)
+        if commands.ndim != 2 or commands.shape[1] != 4 or commands.shape[0] == 0:
+            raise ValueError(f"commands must have shape (N, 4) [u_T N, tau N m], got {commands.shape}")
+        if not np.all(np.isfinite(commands)):
+            raise ValueError("commands must be finite")
+        self.params = _loop_array(commands.ravel())
+        self.mass, self.inertia = mass, inertia
+
+    def initial_memory(self):
+        return np.zeros(0)
