@@ -1,0 +1,649 @@
+"""Momentum-based estimator of the external wrench, of order r (exercise 4).
+
+Generalised momentum of the RPY model (COURSE.md, exercise 4)::
+
+    q = [m I_3, 0; 0, M(eta)] [p_dot; eta_dot]
+    L = [m g e3 - u_T R_b e3 ;  C^T(eta, eta_dot) eta_dot + Q^T tau_b]
+
+so that ``q_dot = L + w`` with ``w = [f_e ; tau_e]`` (world force [N], eta-space
+torque [N m], ``tau_e = Q^T tau_e,body``). The estimator of order r,
+
+    gamma_1 = K_1 (q - int(w_hat + L) dt),   gamma_i = K_i int(-w_hat + gamma_{i-1}) dt,   w_hat = gamma_r,
+
+filters the true wrench through ``G(s) = c_0 / (s^r + c_{r-1} s^{r-1} + ... + c_0)``
+with ``prod_{i=j+1..r} K_i = c_j``. Two realisations are offered:
+
+* ``form="course"`` — the class's discrete cascade (forward Euler at Ts, zero
+  start), step for step; students can compare their MATLAB numbers with it.
+  At high order it fails: the gains carry the coefficients c_j, which span
+  many decades (1e24 for a Butterworth filter of order 100) and determine the
+  poles only to a precision far worse than double.
+* ``form="robust"`` — the same filter acting on the momentum residual,
+  ``w_hat = G(s)[s q] - G(s)[L]``, realised as a chain of second-order
+  (and first-order) sections built from the poles themselves, each of unit DC
+  gain; ``s G(s)`` is proper for r >= 1, so q is never differentiated
+  numerically. With ``discretization="euler"`` each section is discretised by
+  the same substitution ``s -> (z - 1)/Ts`` the course's cascade amounts to,
+  so both forms agree to rounding where the cascade works.
+
+>>> filt = butterworth(2, 1.0)
+>>> filt.K, filt.den
+(array([0.70710678, 1.41421356]), array([1.        , 1.41421356, 1.        ]))
+"""
+from __future__ import annotations
+
+import weakref
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from .dynamics import GRAVITY, C_matrix, generalized_momentum
+from .rotations import Q_matrix
+
+FAMILIES = ("butterworth", "binomial", "custom")
+_REAL_TOL = 1e-12  # a pole with |Im p| below this fraction of |p| is real
+FORMS = ("course", "robust")
+DISCRETIZATIONS = ("euler", "tustin")
+
+#: The course cascade is declared diverged when |w_hat| exceeds this multiple of the largest momentum
+#: residual. A stable filter's output is bounded by ||g||_1 times its input's bound; ||g||_1 is 1 for the
+#: binomial family and below 10 for Butterworth filters up to order 150, so 1e3 flags only a blow-up.
+DIVERGENCE_FACTOR = 1e3
+
+
+class EstimatorDivergedError(ValueError):
+    """The course's cascade realisation blew up; ``partial`` holds the estimate up to ``index`` (NaN after)."""
+
+    def __init__(self, message, *, index, time, partial):
+        super().__init__(message)
+        self.index, self.time, self.partial = index, time, partial
+
+
+# --------------------------------------------------------------------------------------------
+# Gains <-> denominator, and the two families
+# --------------------------------------------------------------------------------------------
+
+def _order(r):
+    if isinstance(r, bool) or not isinstance(r, (int, np.integer)):
+        raise TypeError(f"r (the estimator's order) must be an integer, got {type(r).__name__}")
+    if r < 1:
+        raise ValueError(f"r (the estimator's order) must be >= 1, got {r}")
+    return int(r)
+
+
+def _positive(value, name, unit):
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be a number [{unit}], got {value!r}") from None
+    if not (np.isfinite(value) and value > 0):
+        raise ValueError(f"{name} must be positive and finite [{unit}], got {value}")
+    return value
+
+
+def gains_from_denominator(den):
+    """Cascade gains ``K_1..K_r`` from a monic denominator ``[1, c_{r-1}, ..., c_0]``.
+
+    ``prod_{i=j+1..r} K_i = c_j`` gives ``K_r = c_{r-1}`` and ``K_j = c_{j-1} / c_j``.
+    All c_j must be positive (a necessary condition for a stable denominator).
+
+    >>> gains_from_denominator([1.0, 3.0, 3.0, 1.0])      # (s + 1)^3
+    array([0.33333333, 1.        , 3.        ])
+    """
+    den = np.asarray(den, dtype=float)
+    if den.ndim != 1 or den.size < 2:
+        raise ValueError(f"den must be a 1-D coefficient array [1, c_(r-1), ..., c_0], got shape {den.shape}")
+    if den[0] != 1.0:
+        raise ValueError(f"den must be monic (leading coefficient 1), got {den[0]}")
+    c = den[1:][::-1]  # c_0, c_1, ..., c_{r-1}
+    if not np.all(np.isfinite(c)) or np.any(c <= 0):
+        raise ValueError(f"every coefficient c_j of den must be positive and finite (Hurwitz), got {c[::-1]}")
+    K = np.empty(c.size)
+    K[-1] = c[-1]
+    K[:-1] = c[:-1] / c[1:]
+    return K
+
+
+def denominator_from_gains(K):
+    """Monic denominator ``[1, c_{r-1}, ..., c_0]`` with ``c_j = prod_{i=j+1..r} K_i`` (inverse of the above)."""
+    K = np.asarray(K, dtype=float)
+    if K.ndim != 1 or K.size < 1 or not np.all(np.isfinite(K)) or np.any(K <= 0):
+        raise ValueError(f"K must be a 1-D array of positive gains K_1..K_r, got {K}")
+    c = np.cumprod(K[::-1])[::-1]  # c_j = K_{j+1} ... K_r  for j = 0..r-1
+    return np.concatenate([[1.0], c[::-1]])
+
+
+def butterworth_poles(r, wc):
+    """Poles of the Butterworth filter of order r and cut-off ``wc`` [rad/s]: ``wc exp(j pi (2k + r - 1) / 2r)``."""
+    r, wc = _order(r), _positive(wc, "wc", "rad/s")
+    k = np.arange(1, r + 1)
+    return wc * np.exp(1j * np.pi * (2 * k + r - 1) / (2 * r))
+
+
+@dataclass(frozen=True, eq=False)
+class EstimatorFilter:
+    """The estimator's filter ``G(s) = c_0 / den(s)`` of order r: family, poles, denominator, gains.
+
+    Build it with :func:`butterworth`, :func:`binomial` or :func:`from_denominator`.
+    ``poles`` (r,) complex [rad/s] are the source of truth for the robust
+    realisation; ``den`` = ``[1, c_{r-1}, ..., c_0]`` and ``K`` (K_1..K_r) for the
+    course's cascade. ``parameter`` is ``wc`` (Butterworth) or ``c0`` (binomial).
+    """
+
+    family: str
+    order: int
+    poles: np.ndarray
+    den: np.ndarray
+    parameter: float | None = None
+
+    def __post_init__(self):
+        if self.family not in FAMILIES:
+            raise ValueError(f"family must be one of {FAMILIES}, got {self.family!r}")
+        poles = np.asarray(self.poles, dtype=complex)
+        if poles.shape != (_order(self.order),) or np.any(poles.real >= 0):
+            raise ValueError(f"poles must be {self.order} poles with negative real parts, got {poles}")
+        complex_ = np.abs(poles.imag) > _REAL_TOL * np.abs(poles)
+        upper, lower = poles[complex_ & (poles.imag > 0)], poles[complex_ & (poles.imag < 0)]
+        if upper.size != lower.size or not np.allclose(np.sort_complex(upper), np.sort_complex(lower.conj()),
+                                                       rtol=1e-9, atol=0.0):
+            raise ValueError("complex poles must come in conjugate pairs")
+        object.__setattr__(self, "poles", poles)
+        object.__setattr__(self, "den", np.asarray(self.den, dtype=float))
+
+    @property
+    def K(self) -> np.ndarray:
+        """Cascade gains K_1..K_r (``prod_{i=j+1..r} K_i = c_j``)."""
+        return gains_from_denominator(self.den)
+
+    @property
+    def label(self) -> str:
+        if self.family == "butterworth":
+            return f"Butterworth r={self.order}, ωc={self.parameter:g} rad/s"
+        if self.family == "binomial":
+            return f"binomial (s+{self.parameter:g})^{self.order}"
+        return f"custom r={self.order}"
+
+    def sections(self):
+        """Continuous second-order sections: list of ``(a1, a0)`` for ``s^2 + a1 s + a0`` or ``(a0,)`` for ``s + a0``.
+
+        Each section has unit DC gain (numerator a0), so their product is ``G(s)``.
+        Complex poles pair with their conjugates; each real pole is its own
+        first-order section (a repeated real pole stays exact).
+        """
+        out = []
+        for p in self.poles:
+            if abs(p.imag) <= _REAL_TOL * abs(p):
+                out.append((-p.real,))
+            elif p.imag > 0:
+                out.append((-2.0 * p.real, abs(p) ** 2))
+        if sum(len(sec) for sec in out) != self.order:
+            raise ValueError(f"the poles of this {self.label} do not pair into sections of total order {self.order}")
+        return out
+
+    def step_response(self, t):
+        """Continuous step response of ``G(s)`` at times ``t`` [s] (uniform, from 0), by ``scipy.signal.lsim``.
+
+        The state space is the chain of sections (block-bidiagonal), so it is
+        well conditioned at any order; lsim's matrix exponential is exact for a
+        step. A reference for the discrete realisations.
+        """
+        import scipy.signal
+        t = np.asarray(t, dtype=float)
+        A, B, C = _sections_state_space(self.sections())
+        system = scipy.signal.StateSpace(A, B, C, np.zeros((1, 1)))
+        _, y, _ = scipy.signal.lsim(system, np.ones_like(t), t)
+        return y
+
+
+def _sections_state_space(sections):
+    """Continuous state space of the chain of unit-DC-gain sections (input to the first, output of the last)."""
+    n = sum(len(s) for s in sections)
+    A, B = np.zeros((n, n)), np.zeros((n, 1))
+    C = np.zeros((1, n))
+    i, prev_out = 0, None
+    for sec in sections:
+        if len(sec) == 1:
+            (a0,) = sec
+            A[i, i] = -a0
+            out, size = i, 1
+            if prev_out is None:
+                B[i, 0] = a0
+            else:
+                A[i, prev_out] = a0
+        else:
+            a1, a0 = sec
+            A[i, i + 1] = 1.0
+            A[i + 1, i], A[i + 1, i + 1] = -a0, -a1
+            out, size = i, 2
+            if prev_out is None:
+                B[i + 1, 0] = a0
+            else:
+                A[i + 1, prev_out] = a0
+        prev_out, i = out, i + size
+    C[0, prev_out] = 1.0
+    return A, B, C
+
+
+def butterworth(r, wc=1.0):
+    """Butterworth estimator filter of order r and cut-off ``wc`` [rad/s] (the seed uses wc = 1).
+
+    The denominator is ``scipy.signal.butter(r, wc, analog=True)``; the poles are
+    the analytic ones (:func:`butterworth_poles`), not roots of that polynomial.
+    """
+    import scipy.signal
+    r, wc = _order(r), _positive(wc, "wc", "rad/s")
+    _, den = scipy.signal.butter(r, wc, analog=True)
+    return EstimatorFilter("butterworth", r, butterworth_poles(r, wc), np.asarray(den, dtype=float), wc)
+
+
+def binomial(r, c0=1.0):
+    """Binomial estimator filter ``(s + c0)^r`` (repeated real pole ``-c0`` [rad/s]); its DC gain is 1.
+
+    >>> binomial(3, 2.0).den
+    array([ 1.,  6., 12.,  8.])
+    """
+    from scipy.special import comb
+    r, c0 = _order(r), _positive(c0, "c0", "rad/s")
+    den = comb(r, np.arange(r + 1)) * c0 ** np.arange(r + 1)
+    return EstimatorFilter("binomial", r, np.full(r, -c0, dtype=complex), den, c0)
+
+
+def from_denominator(den):
+    """Estimator filter from any monic Hurwitz denominator ``[1, c_{r-1}, ..., c_0]``.
+
+    The poles come from ``np.roots``, which is ill-conditioned at high order
+    (for a Butterworth polynomial of order 100 it returns poles in the right
+    half-plane): prefer :func:`butterworth` / :func:`binomial` there.
+    """
+    den = np.asarray(den, dtype=float)
+    gains_from_denominator(den)  # validates
+    poles = np.roots(den).astype(complex)
+    if np.any(poles.real >= 0):
+        raise ValueError(f"den is not Hurwitz: np.roots finds poles with non-negative real part "
+                         f"{poles[poles.real >= 0]} (at high order this may be np.roots' rounding: build the "
+                         "filter from its poles instead)")
+    # Repeated real roots come back from np.roots as near-real complex clusters: make those real,
+    # and pair the rest as exact conjugates.
+    nearly_real = np.abs(poles.imag) <= 1e-6 * np.abs(poles)
+    upper = np.sort_complex(poles[~nearly_real & (poles.imag > 0)])
+    if 2 * upper.size != np.count_nonzero(~nearly_real):
+        raise ValueError(f"the roots of den do not form conjugate pairs: {poles}")
+    poles = np.concatenate([poles[nearly_real].real, upper, upper.conj()]).astype(complex)
+    return EstimatorFilter("custom", den.size - 1, poles, den, None)
+
+
+# --------------------------------------------------------------------------------------------
+# Momentum and model terms from a flight log
+# --------------------------------------------------------------------------------------------
+
+def thrust_axis(eta):
+    """``R_b e3`` for ``R_b = Rz(psi) Ry(theta) Rx(phi)``; eta (3,) or (N, 3) [rad]."""
+    eta = np.asarray(eta, dtype=float)
+    sphi, cphi = np.sin(eta[..., 0]), np.cos(eta[..., 0])
+    sth, cth = np.sin(eta[..., 1]), np.cos(eta[..., 1])
+    spsi, cpsi = np.sin(eta[..., 2]), np.cos(eta[..., 2])
+    return np.stack([cpsi * sth * cphi + spsi * sphi, spsi * sth * cphi - cpsi * sphi, cth * cphi], axis=-1)
+
+
+_TERMS_CACHE = weakref.WeakKeyDictionary()  # FlightLog -> (q, L); logs are immutable, so this is safe
+
+
+def momentum_terms(log):
+    """Momentum ``q`` and model term ``L`` (both (N, 6), read-only) of a :class:`~multirotor_lib.flightlog.FlightLog`.
+
+    ``q = [m p_dot ; M(eta) eta_dot]``, ``L = [m g e3 - u_T R_b e3 ; C^T eta_dot + Q^T tau_b]``
+    with the log's model mass and inertia, so that ``q_dot = L + w`` (``C`` the
+    factorisation with ``M_dot = C + C^T``). Computed once per log and remembered.
+    """
+    try:
+        return _TERMS_CACHE[log]
+    except (KeyError, TypeError):
+        pass
+    m, I_b = log.mass, log.I_b
+    q = generalized_momentum(m, I_b, log.eta, log.p_dot, log.eta_dot)
+    L_force = m * GRAVITY * np.array([0.0, 0.0, 1.0]) - log.u_T[:, None] * thrust_axis(log.eta)
+    C = C_matrix(log.eta, log.eta_dot, I_b)
+    Q = Q_matrix(log.eta)
+    L_torque = np.einsum("nji,nj->ni", C, log.eta_dot) + np.einsum("nji,nj->ni", Q, log.tau_b)
+    L = np.concatenate([L_force, L_torque], axis=1)
+    q.flags.writeable = False
+    L.flags.writeable = False
+    try:
+        _TERMS_CACHE[log] = (q, L)
+    except TypeError:  # not weak-referenceable: just do not remember
+        pass
+    return q, L
+
+
+def momentum_residual(q, L, Ts):
+    """Unfiltered wrench ``(q(k+1) - q(k)) / Ts - L(k)`` (N-1, 6): the input the estimator low-passes."""
+    q, L = _check_momentum(q, L, Ts)
+    return np.diff(q, axis=0) / Ts - L[:-1]
+
+
+def disturbance_wrench(log):
+    """The wrench the estimator should reconstruct, from the log's known truths (N, 6).
+
+    Subtracting the true dynamics from the model the estimator uses gives
+    ``f = f_e + (m - m_true)(p_ddot - g e3)`` (world [N]) and ``tau = Q^T tau_e``
+    (eta-space [N m]; the log's inertia is taken as the true one). At rest on
+    the course's flight this is ``[0.5, 0.5, -2.4525]`` N. ``p_ddot`` is the log's
+    own when recorded, else ``np.gradient`` of ``p_dot``. Raises ValueError when
+    the truths are not recorded.
+    """
+    if not log.disturbances_known:
+        raise ValueError(f"{log.source or 'this log'} does not record the applied disturbances "
+                         "(f_e, tau_e, true_mass); load the workspace with edition=...")
+    p_ddot = log.p_ddot if log.p_ddot is not None else np.gradient(log.p_dot, log.t, axis=0)
+    force = log.f_e + (log.mass - log.true_mass) * (p_ddot - GRAVITY * np.array([0.0, 0.0, 1.0]))
+    torque = np.einsum("nji,nj->ni", Q_matrix(log.eta), log.tau_e)
+    return np.concatenate([force, torque], axis=1)
+
+
+def reference_wrench(log):
+    """What an estimate is compared with (N, 6): :func:`disturbance_wrench` when the log records the truths,
+    else the unfiltered residual ``(q(k+1) - q(k))/Ts - L(k)`` (its last row repeated) — the wrench the
+    estimator low-passes, exact for a noise-free simulated log.
+    """
+    if log.disturbances_known:
+        return disturbance_wrench(log)
+    q, L = momentum_terms(log)
+    residual = momentum_residual(q, L, log.Ts)
+    return np.concatenate([residual, residual[-1:]], axis=0)
+
+
+def _check_momentum(q, L, Ts):
+    q, L = np.asarray(q, dtype=float), np.asarray(L, dtype=float)
+    if q.ndim != 2 or q.shape[0] < 2:
+        raise ValueError(f"q must have shape (N, channels) with N >= 2, got {q.shape}")
+    if L.shape != q.shape:
+        raise ValueError(f"L must have the shape of q {q.shape}, got {L.shape}")
+    for name, a in (("q", q), ("L", L)):
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"{name} has non-finite samples (first at row {np.flatnonzero(~np.isfinite(a).all(1))[0]})")
+    _positive(Ts, "Ts", "s")
+    return q, L
+
+
+# --------------------------------------------------------------------------------------------
+# The course's discrete cascade (numba)
+# --------------------------------------------------------------------------------------------
+
+@njit(cache=True)
+def observer_step(gamma, K, Ts, delta_q, L_k):
+    """One step of the course's discrete estimator; pure, numba-compiled (callable from other kernels).
+
+    ``gamma`` (r, n) holds gamma_1..gamma_r at step k (n channels, 6 for the
+    wrench), ``K`` (r,) the gains, ``Ts`` [s], ``delta_q = q(k+1) - q(k)`` (n,)
+    and ``L_k = L(k)`` (n,). Returns ``gamma(k+1)`` (a new array)::
+
+        gamma_1(k+1) = gamma_1(k) + K_1 [delta_q - Ts (w_hat(k) + L(k))]
+        gamma_i(k+1) = gamma_i(k) + K_i Ts (-w_hat(k) + gamma_{i-1}(k))      i = 2..r
+
+    and ``w_hat(k+1) = gamma(k+1)[r - 1]``. Start from ``np.zeros((r, 6))``.
+    In a control loop at step k+1: measure q(k+1), update with the q(k), L(k)
+    kept from step k, use ``w_hat(k+1)`` in the control law, then form L(k+1)
+    from the torque and thrust just commanded and keep it for the next step.
+    """
+    r, n = gamma.shape
+    out = np.empty_like(gamma)
+    for j in range(n):
+        w = gamma[r - 1, j]
+        out[0, j] = gamma[0, j] + K[0] * (delta_q[j] - Ts * (w + L_k[j]))
+        for i in range(1, r):
+            out[i, j] = gamma[i, j] + K[i] * Ts * (gamma[i - 1, j] - w)
+    return out
+
+
+@njit(cache=True)
+def _cascade_run(q, L, K, Ts, limit):
+    """Run the cascade over a whole log; returns (w_hat (N, n), index of divergence or -1)."""
+    N, n = q.shape
+    r = K.shape[0]
+    w_hat = np.zeros((N, n))
+    gamma = np.zeros(r)
+    for j in range(n):
+        gamma[:] = 0.0
+        for k in range(N - 1):
+            w = gamma[r - 1]
+            # last stage first, so that gamma[i - 1] is still gamma_{i-1}(k) when gamma_i is updated
+            for i in range(r - 1, 0, -1):
+                gamma[i] += K[i] * Ts * (gamma[i - 1] - w)
+            gamma[0] += K[0] * ((q[k + 1, j] - q[k, j]) - Ts * (w + L[k, j]))
+            w_hat[k + 1, j] = gamma[r - 1]
+            if not abs(gamma[r - 1]) <= limit:  # also catches NaN
+                return w_hat, k + 1
+    return w_hat, -1
+
+
+def cascade_estimate(q, L, Ts, K):
+    """The course's discrete cascade over a whole log: ``w_hat`` (N, n) from ``q``, ``L`` (N, n) at ``Ts`` [s].
+
+    Same recursion as :func:`observer_step`, zero start, ``w_hat(0) = 0``. Raises
+    :class:`EstimatorDivergedError` (with the estimate up to that step) when
+    ``|w_hat|`` exceeds :data:`DIVERGENCE_FACTOR` times the largest momentum residual.
+    """
+    q, L = _check_momentum(q, L, Ts)
+    K = np.ascontiguousarray(K, dtype=float)
+    if K.ndim != 1 or K.size < 1 or np.any(K <= 0):
+        raise ValueError(f"K must be a 1-D array of positive gains, got {K}")
+    scale = float(np.max(np.abs(momentum_residual(q, L, Ts)))) + 1.0
+    w_hat, index = _cascade_run(np.ascontiguousarray(q), np.ascontiguousarray(L), K, float(Ts),
+                                DIVERGENCE_FACTOR * scale)
+    if index >= 0:
+        w_hat[index:] = np.nan
+        raise EstimatorDivergedError(
+            f"the course's cascade estimator (r = {K.size}) diverged at step {index} "
+            f"(t = {index * Ts:.3f} s from the start): |w_hat| passed {DIVERGENCE_FACTOR:g} x the largest "
+            "momentum residual. The gains carry coefficients spanning "
+            f"{np.log10(np.max(np.cumprod(K[::-1])) / np.min(np.cumprod(K[::-1]))):.0f} decades, which rounding "
+            "cannot hold; use form='robust'.", index=index, time=index * Ts, partial=w_hat)
+    return w_hat
+
+
+# --------------------------------------------------------------------------------------------
+# The robust realisation: second-order sections on the momentum residual
+# --------------------------------------------------------------------------------------------
+
+def _discrete_section(sec, Ts, method, derivative):
+    """z^-1 coefficients (b (3,), a (3,)) of one unit-DC-gain section, or of ``s`` times it (``derivative``)."""
+    if method == "euler":  # s -> (z - 1) / Ts, exactly what the course's cascade does
+        if len(sec) == 1:
+            (a0,) = sec
+            a = [1.0, a0 * Ts - 1.0, 0.0]
+            b = [a0, -a0, 0.0] if derivative else [0.0, a0 * Ts, 0.0]
+        else:
+            a1, a0 = sec
+            a = [1.0, a1 * Ts - 2.0, 1.0 - a1 * Ts + a0 * Ts * Ts]
+            b = [0.0, a0 * Ts, -a0 * Ts] if derivative else [0.0, 0.0, a0 * Ts * Ts]
+        return np.array(b), np.array(a)
+    import scipy.signal  # tustin: s -> (2/Ts)(z - 1)/(z + 1)
+    a0 = sec[-1]
+    num = [a0, 0.0] if derivative else [a0]
+    den = [1.0, sec[0]] if len(sec) == 1 else [1.0, sec[0], sec[1]]
+    b, a = scipy.signal.bilinear(num, den, fs=1.0 / Ts)
+    b, a = np.pad(b, (0, 3 - b.size)), np.pad(a, (0, 3 - a.size))
+    return b, a
+
+
+def discrete_sections(filt, Ts, *, discretization="euler"):
+    """``(sos_G, sos_H1)``: the SOS matrix of G(z) and the first section of ``s G(s)`` (the derivative on q).
+
+    ``sos_G`` has one row ``[b0, b1, b2, 1, a1, a2]`` per section (as
+    :func:`scipy.signal.sosfilt` wants); ``sos_H1`` replaces its first row when
+    filtering the momentum: ``w_hat = rest[H_1 q - G_1 L]``.
+    """
+    if discretization not in DISCRETIZATIONS:
+        raise ValueError(f"discretization must be one of {DISCRETIZATIONS}, got {discretization!r}")
+    _positive(Ts, "Ts", "s")
+    secs = filt.sections()
+    rows = [np.concatenate(_discrete_section(s, Ts, discretization, False)) for s in secs]
+    first = np.concatenate(_discrete_section(secs[0], Ts, discretization, True))
+    return np.array(rows), first[None, :]
+
+
+@njit(cache=True)
+def _sos_run(q_rel, L, sos, first):
+    """Chain of direct-form-II-transposed sections; the first has two inputs: H_1 on q, -G_1 on L."""
+    N, n = q_rel.shape
+    S = sos.shape[0]
+    out = np.empty((N, n))
+    z = np.zeros((S, 2))
+    for j in range(n):
+        z[:, :] = 0.0
+        for k in range(N):
+            xq, xl = q_rel[k, j], -L[k, j]
+            y = first[0, 0] * xq + sos[0, 0] * xl + z[0, 0]
+            z[0, 0] = first[0, 1] * xq + sos[0, 1] * xl - sos[0, 4] * y + z[0, 1]
+            z[0, 1] = first[0, 2] * xq + sos[0, 2] * xl - sos[0, 5] * y
+            x = y
+            for s in range(1, S):
+                y = sos[s, 0] * x + z[s, 0]
+                z[s, 0] = sos[s, 1] * x - sos[s, 4] * y + z[s, 1]
+                z[s, 1] = sos[s, 2] * x - sos[s, 5] * y
+                x = y
+            out[k, j] = x
+    return out
+
+
+def sos_estimate(q, L, Ts, filt, *, discretization="euler"):
+    """The robust realisation ``w_hat = G(s)[s q] - G(s)[L]`` as second-order sections; (N, n).
+
+    The first section carries the derivative: ``w_hat = G_r...G_2 [H_1 q - G_1 L]``
+    with ``H_1 = s G_1`` (proper). ``q`` is taken relative to ``q(0)`` (the
+    course's cascade only sees its increments). With
+    ``discretization="euler"`` it equals the course cascade up to rounding;
+    ``"tustin"`` maps every stable pole inside the unit circle for any Ts.
+    Same result as ``scipy.signal.sosfilt`` on the rows of
+    :func:`discrete_sections` (a test checks it), in one compiled pass.
+    """
+    q, L = _check_momentum(q, L, Ts)
+    sos, first = discrete_sections(filt, Ts, discretization=discretization)
+    return _sos_run(np.ascontiguousarray(q - q[0]), np.ascontiguousarray(L), sos, first)
+
+
+# --------------------------------------------------------------------------------------------
+# The estimate of a flight
+# --------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True, eq=False)
+class WrenchEstimate:
+    """Estimated wrench over a flight: ``force`` (N, 3) world [N], ``tau_eta`` (N, 3) eta-space [N m].
+
+    ``tau_body = Q^{-T} tau_eta`` is the torque in the body frame;
+    ``mass_estimate = m + f_z / g`` the plant mass the vertical force implies [kg].
+    """
+
+    t: np.ndarray
+    force: np.ndarray
+    tau_eta: np.ndarray
+    tau_body: np.ndarray
+    mass_estimate: np.ndarray
+    filt: EstimatorFilter
+    form: str
+
+    @property
+    def wrench(self) -> np.ndarray:
+        """(N, 6): ``[f_x, f_y, f_z, tau_phi, tau_theta, tau_psi]`` (world force, eta-space torque)."""
+        return np.concatenate([self.force, self.tau_eta], axis=1)
+
+    @property
+    def final(self) -> np.ndarray:
+        """(6,) the wrench at the last sample."""
+        return self.wrench[-1]
+
+
+def body_torque(eta, tau_eta):
+    """Body-frame torque ``Q^{-T}(eta) tau_eta`` [N m]; shapes (3,) or (N, 3).
+
+    With ``Q^{-1} = [[1, s_phi t_theta, c_phi t_theta], [0, c_phi, -s_phi], [0, s_phi/c_theta, c_phi/c_theta]]``;
+    raises at the RPY singularity.
+
+    >>> np.round(body_torque([-0.0407, 0.0407, 0.0], [0.0, 0.00814, 0.19967]), 4)
+    array([0. , 0. , 0.2])
+    """
+    eta = np.asarray(eta, dtype=float)
+    tau_eta = np.asarray(tau_eta, dtype=float)
+    if eta.shape[-1:] != (3,) or tau_eta.shape != eta.shape:
+        raise ValueError(f"eta and tau_eta must both have shape (3,) or (N, 3), got {eta.shape} and {tau_eta.shape}")
+    sphi, cphi, cth = np.sin(eta[..., 0]), np.cos(eta[..., 0]), np.cos(eta[..., 1])
+    if np.any(np.abs(cth) < 1e-6):
+        raise ValueError("eta reaches theta = +-pi/2: Q(eta) is singular, the body torque is not defined")
+    tth = np.tan(eta[..., 1])
+    t1, t2, t3 = tau_eta[..., 0], tau_eta[..., 1], tau_eta[..., 2]
+    return np.stack([t1,
+                     sphi * tth * t1 + cphi * t2 + sphi / cth * t3,
+                     cphi * tth * t1 - sphi * t2 + cphi / cth * t3], axis=-1)
+
+
+def estimate_wrench(log, filt, *, form="robust", discretization="euler", terms=None):
+    """Estimate the external wrench over a flight log with filter ``filt``; returns a :class:`WrenchEstimate`.
+
+    ``form="course"`` runs the class's Euler cascade (raises
+    :class:`EstimatorDivergedError` if it blows up), ``"robust"`` the
+    second-order-section realisation. ``terms`` may pass ``(q, L)`` computed
+    elsewhere; by default :func:`momentum_terms` (computed once per log).
+    """
+    if not isinstance(filt, EstimatorFilter):
+        raise TypeError(f"filt must be an EstimatorFilter (butterworth(r, wc), binomial(r, c0)), got {type(filt).__name__}")
+    if form not in FORMS:
+        raise ValueError(f"form must be one of {FORMS}, got {form!r}")
+    q, L = momentum_terms(log) if terms is None else terms
+    if form == "course":
+        w = cascade_estimate(q, L, log.Ts, filt.K)
+    else:
+        w = sos_estimate(q, L, log.Ts, filt, discretization=discretization)
+    force, tau_eta = w[:, :3], w[:, 3:]
+    return WrenchEstimate(t=log.t, force=force, tau_eta=tau_eta, tau_body=body_torque(log.eta, tau_eta),
+                          mass_estimate=log.mass + force[:, 2] / GRAVITY, filt=filt, form=form)
+
+
+#: Channel names of the estimated wrench (world force, eta-space torque), for tables and figures.
+CHANNELS = ("f_x [N]", "f_y [N]", "f_z [N]", "τ_φ [N m]", "τ_θ [N m]", "τ_ψ [N m]")
+
+
+def frequency_response(filt, omega):
+    """``G(j omega)`` of the estimator's filter at angular frequencies ``omega`` [rad/s] (complex array).
+
+    Evaluated as the product of the unit-DC-gain factors ``-p / (j omega - p)``
+    over the poles, so it is accurate at any order. ``|1 - G(j omega)|`` is the
+    relative steady-state error on a sinusoidal disturbance of that frequency.
+
+    >>> bool(np.isclose(abs(frequency_response(butterworth(4, 2.0), [2.0])[0]), 1 / np.sqrt(2)))
+    True
+    """
+    omega = np.asarray(omega, dtype=float)
+    s = 1j * omega[..., None]
+    return np.prod(-filt.poles / (s - filt.poles), axis=-1)
+
+
+def plot_wrench(t, estimates, *, truth=None, truth_label="to estimate", title=None, axes=None):
+    """The homework's figure: the six channels of each estimate over time, with the applied wrench dashed.
+
+    ``estimates``: dict label -> (N, 6) array (or :class:`WrenchEstimate`); ``truth``
+    (N, 6), e.g. :func:`reference_wrench`, drawn black dashed when given. Returns the figure.
+    """
+    import matplotlib.pyplot as plt
+
+    if axes is None:
+        fig, axes = plt.subplots(2, 3, figsize=(13, 6), sharex=True, constrained_layout=True)
+    else:
+        fig = np.ravel(axes)[0].figure
+    axes = np.ravel(axes)
+    for label, w in estimates.items():
+        w = w.wrench if isinstance(w, WrenchEstimate) else np.asarray(w)
+        for j, ax in enumerate(axes):
+            ax.plot(t, w[:, j], lw=1.2, label=label)
+    if truth is not None:
+        for j, ax in enumerate(axes):
+            ax.plot(t, truth[:, j], "k--", lw=1.0, label=truth_label)
+    for j, ax in enumerate(axes):
+        ax.set_title(CHANNELS[j])
+        ax.grid(True, alpha=0.3)
+        if j >= 3:
+            ax.set_xlabel("t [s]")
+    axes[0].legend(fontsize=8, loc="best")
+    if title:
+        fig.suptitle(title)
+    return fig

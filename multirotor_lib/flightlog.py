@@ -1,0 +1,339 @@
+"""Flight logs for the wrench estimator of exercise 4: the course workspace and a synthetic flight.
+
+A :class:`FlightLog` holds what the momentum-based estimator needs, sampled at a
+uniform period ``Ts``: the attitude ``eta = [phi, theta, psi]`` [rad], its rates
+``eta_dot`` [rad/s], the linear velocity ``p_dot`` in the world (NED) frame [m/s],
+the body torques ``tau_b`` [N m] and the thrust ``u_T`` [N] commanded by the
+controller, the mass and inertia the *estimator* uses (the course's model:
+1.5 kg, ``I_b = diag(1.2416, 1.2416, 2*1.2416)`` kg m^2) and, when known, the
+disturbances that were really applied (world force ``f_e`` [N], body torque
+``tau_e`` [N m]) and the plant's true mass.
+
+:func:`load_workspace` reads the course's MATLAB file (five Simulink
+"structure with time" variables ``attitude``, ``attitude_vel``, ``linear_vel``,
+``tau``, ``thrust``) with :func:`scipy.io.loadmat` only: no pickle, nothing in
+the file is executed. Every defect is reported with the name of the variable.
+
+>>> import numpy as np
+>>> t = np.arange(5) * 1e-3
+>>> zeros = np.zeros((5, 3))
+>>> log = FlightLog(t=t, eta=zeros, eta_dot=zeros, p_dot=zeros, tau_b=zeros,
+...                 u_T=np.full(5, 14.715), mass=1.5, I_b=COURSE_INERTIA)
+>>> log.Ts, log.n_samples
+(0.001, 5)
+"""
+from __future__ import annotations
+
+import numbers
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .rotations import SINGULARITY_TOL
+from .dynamics import inertia_matrix
+
+#: The model mass the course's controller and estimator use [kg].
+COURSE_MODEL_MASS = 1.5
+#: The plant's true mass in the course's flight [kg] (the estimator should recover it).
+COURSE_TRUE_MASS = 1.25
+#: The course's inertia ``diag(1.2416, 1.2416, 2*1.2416)`` [kg m^2].
+COURSE_INERTIA = np.diag([1.2416, 1.2416, 2 * 1.2416])
+#: Sampling period of the course's logs [s].
+COURSE_TS = 1e-3
+
+#: Disturbances applied from t = 0 in each edition of the homework (COURSE.md, checked on the files
+#: by the tests): constant world force ``f_e`` [N] and body torque ``tau_e`` [N m].
+COURSE_EDITIONS = {
+    2024: {"f_e": (0.5, 0.5, 0.0), "tau_e": (0.0, 0.0, 0.2), "true_mass": COURSE_TRUE_MASS},
+    2025: {"f_e": (1.0, 1.0, 0.0), "tau_e": (0.0, 0.0, -0.4), "true_mass": COURSE_TRUE_MASS},
+}
+
+#: The workspace variables and the number of columns each must have.
+WORKSPACE_VARIABLES = {"attitude": 3, "attitude_vel": 3, "linear_vel": 3, "tau": 3, "thrust": 1}
+_FIELD_OF_VARIABLE = {"attitude": "eta", "attitude_vel": "eta_dot", "linear_vel": "p_dot",
+                      "tau": "tau_b", "thrust": "u_T"}
+
+_UNIFORM_RTOL = 1e-6  # allowed relative jitter of the sampling period
+
+
+def _positive_scalar(value, name, unit):
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{name} must be a number [{unit}], got {type(value).__name__}")
+    value = float(value)
+    if not (np.isfinite(value) and value > 0):
+        raise ValueError(f"{name} must be positive and finite [{unit}], got {value}")
+    return value
+
+
+def check_time_vector(t, name="t"):
+    """Return ``t`` as a float array after checking it is 1-D, finite, increasing and uniform."""
+    t = np.asarray(t, dtype=float)
+    if t.ndim != 1 or t.size < 2:
+        raise ValueError(f"{name} must be a 1-D time vector with at least 2 samples [s], got shape {t.shape}")
+    bad = np.flatnonzero(~np.isfinite(t))
+    if bad.size:
+        raise ValueError(f"{name} has a non-finite sample at index {bad[0]}")
+    dt = np.diff(t)
+    if np.any(dt <= 0):
+        k = int(np.flatnonzero(dt <= 0)[0])
+        raise ValueError(f"{name} must be strictly increasing: {name}[{k + 1}] = {t[k + 1]} "
+                         f"follows {name}[{k}] = {t[k]}")
+    Ts = (t[-1] - t[0]) / (t.size - 1)
+    jitter = np.abs(dt - Ts)
+    if np.any(jitter > _UNIFORM_RTOL * Ts):
+        k = int(np.argmax(jitter))
+        raise ValueError(f"{name} must be uniformly sampled: step {k} is {dt[k]:.6g} s "
+                         f"but the mean period is {Ts:.6g} s")
+    return t
+
+
+def _signal(values, name, n, columns):
+    values = np.asarray(values, dtype=float)
+    expected = (n,) if columns == 1 else (n, columns)
+    if columns == 1 and values.shape == (n, 1):
+        values = values[:, 0]
+    if columns != 1 and values.shape == (columns,):
+        values = np.broadcast_to(values, expected)  # a constant, e.g. a constant disturbance
+    if values.shape != expected:
+        raise ValueError(f"{name} must have shape {expected} to match the {n} time samples, got {values.shape}")
+    bad = np.flatnonzero(~np.all(np.isfinite(values.reshape(n, -1)), axis=1))
+    if bad.size:
+        raise ValueError(f"{name} has a non-finite sample at index {bad[0]} (of {n})")
+    return np.array(values)  # own, writable copy
+
+
+@dataclass(frozen=True, eq=False)
+class FlightLog:
+    """One flight sampled at a uniform period: what the momentum-based estimator reads.
+
+    Shapes: ``t`` (N,) [s]; ``eta``, ``eta_dot``, ``p_dot``, ``tau_b`` (N, 3) in
+    [rad], [rad/s], [m/s] (world NED), [N m] (body FRD); ``u_T`` (N,) [N].
+    ``mass`` [kg] and ``I_b`` [kg m^2] are the model the estimator uses. Optional
+    truths: ``f_e`` world force [N] and ``tau_e`` body torque [N m] really applied
+    ((N, 3), or (3,) for a constant), ``true_mass`` of the plant [kg],
+    ``p_ddot`` the plant's acceleration [m/s^2] when the simulator knows it.
+    """
+
+    t: np.ndarray
+    eta: np.ndarray
+    eta_dot: np.ndarray
+    p_dot: np.ndarray
+    tau_b: np.ndarray
+    u_T: np.ndarray
+    mass: float
+    I_b: np.ndarray
+    f_e: np.ndarray | None = None
+    tau_e: np.ndarray | None = None
+    true_mass: float | None = None
+    p_ddot: np.ndarray | None = None
+    source: str = field(default="")
+
+    def __post_init__(self):
+        t = check_time_vector(self.t, "t")
+        n = t.size
+        put = lambda name, value: object.__setattr__(self, name, value)  # noqa: E731 (frozen dataclass)
+        put("t", np.array(t))  # own copies: the log is frozen, the caller's arrays are not
+        for name in ("eta", "eta_dot", "p_dot", "tau_b"):
+            put(name, _signal(getattr(self, name), name, n, 3))
+        put("u_T", _signal(self.u_T, "u_T", n, 1))
+        put("mass", _positive_scalar(self.mass, "mass", "kg"))
+        put("I_b", np.array(inertia_matrix(self.I_b)))
+        for name in ("f_e", "tau_e", "p_ddot"):
+            if getattr(self, name) is not None:
+                put(name, _signal(getattr(self, name), name, n, 3))
+        if self.true_mass is not None:
+            put("true_mass", _positive_scalar(self.true_mass, "true_mass", "kg"))
+        if np.any(np.abs(np.cos(self.eta[:, 1])) < SINGULARITY_TOL):
+            k = int(np.flatnonzero(np.abs(np.cos(self.eta[:, 1])) < SINGULARITY_TOL)[0])
+            raise ValueError(f"eta reaches the RPY singularity theta = +-pi/2 at t = {t[k]:.4g} s: "
+                             "the RPY momentum model is not defined there")
+        for array in (self.t, self.eta, self.eta_dot, self.p_dot, self.tau_b, self.u_T, self.I_b):
+            array.flags.writeable = False
+
+    @property
+    def Ts(self) -> float:
+        """Sampling period [s]."""
+        return float((self.t[-1] - self.t[0]) / (self.t.size - 1))
+
+    @property
+    def n_samples(self) -> int:
+        return int(self.t.size)
+
+    @property
+    def disturbances_known(self) -> bool:
+        """True when the applied force, torque and the true mass are all recorded."""
+        return self.f_e is not None and self.tau_e is not None and self.true_mass is not None
+
+    def __repr__(self):
+        return (f"FlightLog({self.source or 'unnamed'}: {self.n_samples} samples, Ts = {self.Ts:g} s, "
+                f"model mass {self.mass} kg, disturbances {'known' if self.disturbances_known else 'unknown'})")
+
+
+# --------------------------------------------------------------------------------------------
+# The course workspace
+# --------------------------------------------------------------------------------------------
+
+def guess_edition(path):
+    """Edition year of a course workspace from its file name ``ws_homework_3_YYYY.mat``, or None.
+
+    Only years listed in :data:`COURSE_EDITIONS` are returned; the file's content is not read.
+
+    >>> guess_edition("/data/ws_homework_3_2025.mat"), guess_edition("my_flight.mat")
+    (2025, None)
+    """
+    match = re.fullmatch(r"ws_homework_3_(\d{4})\.mat", Path(path).name)
+    year = int(match.group(1)) if match else None
+    return year if year in COURSE_EDITIONS else None
+
+
+def _structure_with_time(workspace, name):
+    if name not in workspace:
+        present = sorted(k for k in workspace if not k.startswith("__"))
+        raise ValueError(f"workspace variable {name!r} is missing (found {present}); the course file "
+                         f"has {sorted(WORKSPACE_VARIABLES)}, each a Simulink 'structure with time'")
+    var = workspace[name]
+    try:
+        time, values = var.time, var.signals.values
+    except AttributeError:
+        raise ValueError(f"workspace variable {name!r} is not a Simulink 'structure with time' "
+                         f"(needs fields .time and .signals.values)") from None
+    try:
+        time = np.asarray(time, dtype=float)
+        values = np.asarray(values, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"workspace variable {name!r}: .time and .signals.values must be numeric") from None
+    return np.atleast_1d(time), values
+
+
+def load_workspace(path, *, edition=None, mass=COURSE_MODEL_MASS, I_b=COURSE_INERTIA):
+    """Read the course workspace (``ws_homework_3_2024.mat``) into a :class:`FlightLog`.
+
+    Uses ``scipy.io.loadmat(path, squeeze_me=True, struct_as_record=False)``.
+    ``edition`` (2024 or 2025, see :func:`guess_edition`) attaches that edition's
+    applied disturbances and true mass from :data:`COURSE_EDITIONS`; None leaves
+    them unknown. ``mass`` and ``I_b`` are the estimator's model (the course's by
+    default). Raises ValueError naming the variable for a missing variable,
+    mismatched lengths, a time vector that is not uniform and increasing, or a
+    non-finite sample.
+    """
+    import scipy.io
+
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"course workspace {str(path)!r} does not exist")
+    if edition is not None and edition not in COURSE_EDITIONS:
+        raise ValueError(f"edition must be one of {sorted(COURSE_EDITIONS)} or None, got {edition!r}")
+    try:
+        workspace = scipy.io.loadmat(path, squeeze_me=True, struct_as_record=False)
+    except NotImplementedError:
+        raise ValueError(f"{path.name}: MATLAB v7.3 (HDF5) files are not supported; "
+                         "save the workspace with save(..., '-v7')") from None
+    except (ValueError, TypeError, OSError) as err:
+        raise ValueError(f"{path.name} is not a readable MATLAB workspace: {err}") from None
+
+    signals, reference = {}, None
+    for name, columns in WORKSPACE_VARIABLES.items():
+        time, values = _structure_with_time(workspace, name)
+        time = check_time_vector(time, f"{name}.time")
+        if reference is None:
+            reference = (name, time)
+        elif time.shape != reference[1].shape:
+            raise ValueError(f"{name!r} has {time.size} samples but {reference[0]!r} has {reference[1].size}")
+        elif not np.allclose(time, reference[1], rtol=0, atol=_UNIFORM_RTOL * (time[1] - time[0])):
+            raise ValueError(f"{name}.time differs from {reference[0]}.time: the variables must share one clock")
+        if values.shape[:1] != time.shape:
+            raise ValueError(f"{name}.signals.values has {values.shape[0] if values.ndim else 1} rows "
+                             f"but {name}.time has {time.size} samples")
+        try:
+            signals[_FIELD_OF_VARIABLE[name]] = _signal(values, f"{name}.signals.values", time.size, columns)
+        except ValueError as err:
+            raise ValueError(f"workspace variable {name!r}: {err}") from None
+
+    truths = {}
+    if edition is not None:
+        conditions = COURSE_EDITIONS[edition]
+        truths = {"f_e": np.asarray(conditions["f_e"]), "tau_e": np.asarray(conditions["tau_e"]),
+                  "true_mass": conditions["true_mass"]}
+    label = f"course workspace {path.name}" + (f" ({edition} edition)" if edition is not None else "")
+    return FlightLog(t=reference[1], mass=mass, I_b=I_b, source=label, **signals, **truths)
+
+
+# --------------------------------------------------------------------------------------------
+# The project's own flight
+# --------------------------------------------------------------------------------------------
+
+def sinusoidal_wrench(*, mean, amplitude, frequency):
+    """A time-varying disturbance ``mean + amplitude sin(2 pi frequency t)`` per channel, for :func:`synthetic_flight`.
+
+    ``mean``, ``amplitude`` (6,) as ``[f_e world N, tau_e body N m]``; ``frequency`` [Hz], scalar or (6,).
+    Returns a function ``t (N,) -> (N, 6)``.
+
+    >>> gust = sinusoidal_wrench(mean=[0.5, 0.5, 0, 0, 0, 0.2], amplitude=[0.3, 0, 0, 0, 0, 0], frequency=0.25)
+    >>> gust(np.array([0.0, 1.0]))[:, 0]
+    array([0.5, 0.8])
+    """
+    mean = _signal(mean, "mean", 1, 6)[0] if np.ndim(mean) == 1 else None
+    amplitude = np.asarray(amplitude, dtype=float)
+    frequency = np.broadcast_to(np.asarray(frequency, dtype=float), (6,)).copy()
+    if mean is None or amplitude.shape != (6,) or not np.all(np.isfinite(amplitude)):
+        raise ValueError("mean and amplitude must be 6-vectors [f_e (world, N), tau_e (body, N m)]")
+    if not np.all(np.isfinite(frequency)) or np.any(frequency < 0):
+        raise ValueError(f"frequency must be non-negative [Hz], got {frequency}")
+
+    def wrench(t):
+        t = np.asarray(t, dtype=float)
+        return mean + amplitude * np.sin(2 * np.pi * frequency * t[:, None])
+
+    return wrench
+
+
+def synthetic_flight(*, edition=2024, wrench=None, t_final=30.0, Ts=COURSE_TS,
+                     model_mass=COURSE_MODEL_MASS, true_mass=COURSE_TRUE_MASS, I_b=COURSE_INERTIA):
+    """Exercise 4's flight flown by the project's simulator, as a :class:`FlightLog` with its truths.
+
+    The course's conditions (COURSE.md, exercise 4): the 7th-order rest-to-rest
+    path (0, 0, -1) -> (1, 1, -4) m in 20 s at constant yaw 0, then hover to
+    ``t_final``; a controller (the geometric one in the course template's
+    discrete form, exercise 5, with the seed's gains) that believes the mass
+    is ``model_mass`` = 1.5 kg while the plant has
+    ``true_mass`` = 1.25 kg; ``I_b = diag(1.2416, 1.2416, 2*1.2416)``. The
+    estimator is given the controller's model (1.5 kg), as in the course.
+
+    ``wrench``: None for the ``edition``'s constant disturbances from t = 0
+    (2024: 0.5 N on world x and y, 0.2 N m about body yaw); a (6,) constant
+    ``[f_e world N, tau_e body N m]``; or a function ``t (N,) -> (N, 6)`` such
+    as :func:`sinusoidal_wrench`. The course's own flight used a passivity-based
+    controller with the estimate fed back, so the transients differ; the
+    steady state the estimator must reach does not depend on the controller.
+    """
+    from .controllers.geometric import GeometricController
+    from .planning import RestToRest
+    from .simulation import simulate
+
+    if edition not in COURSE_EDITIONS:
+        raise ValueError(f"edition must be one of {sorted(COURSE_EDITIONS)}, got {edition!r}")
+    model_mass = _positive_scalar(model_mass, "model_mass", "kg")
+    true_mass = _positive_scalar(true_mass, "true_mass", "kg")
+    I_b = inertia_matrix(I_b)
+    if wrench is None:
+        conditions = COURSE_EDITIONS[edition]
+        wrench = np.concatenate([conditions["f_e"], conditions["tau_e"]])
+        label = f"{edition} edition's constant disturbances"
+    elif callable(wrench):
+        label = "a time-varying disturbance"
+    else:
+        wrench = np.asarray(wrench, dtype=float)
+        if wrench.shape != (6,) or not np.all(np.isfinite(wrench)):
+            raise ValueError(f"wrench must be None, a finite (6,) [f_e, tau_e] or a function of t, got shape {wrench.shape}")
+        label = "a constant disturbance"
+    plan = RestToRest((0.0, 0.0, -1.0), (1.0, 1.0, -4.0), 20.0, order=7, psi_start=0.0, psi_end=0.0)
+    controller = GeometricController.course_template(mode="template", mass=model_mass, inertia=I_b)
+    result = simulate(controller, plan, t_final=t_final, Ts=Ts, mass=true_mass, inertia=I_b, wrench=wrench)
+    if not result.completed:
+        raise RuntimeError(f"the synthetic flight stopped at t = {result.t[-1]:.3f} s: {result.reason}")
+    return FlightLog(t=result.t, eta=result.eta, eta_dot=result.eta_dot, p_dot=result.v,
+                     tau_b=result.tau_applied, u_T=result.u_T_applied, mass=model_mass, I_b=I_b,
+                     f_e=result.f_e, tau_e=result.tau_e, true_mass=true_mass, p_ddot=result.a,
+                     source=f"synthetic flight (project simulator, {label})")

@@ -1,0 +1,137 @@
+"""Step-response metrics of an estimate: overshoot [%] and settling time [s] in a relative band.
+
+The definitions are those of python-control's :func:`control.step_info` and of
+MATLAB's ``stepinfo`` for a response that starts from 0 (``y_init = 0``):
+
+* overshoot = ``100 (max(sign(y_f) y) - |y_f|) / |y_f|`` (0 if the response never passes y_f);
+* settling time = the first time after which ``|y(t) - y_f| < band |y_f|`` for good
+  (band 0.01 for "1 %", 0.02 for "2 %").
+
+Both are relative to the final value ``y_f``: a channel whose final value is 0
+(no disturbance on it) has no step, and :func:`step_metrics` says so with a
+ValueError instead of dividing by zero (python-control itself treats
+``yfinal=0`` as "not given", falls back to the last sample and divides by it); :func:`step_metrics_table` marks such a
+channel ``None``. A response that has not settled by the end of the record gets
+``settling_time = inf`` (python-control would return NaN).
+
+>>> import numpy as np
+>>> t = np.linspace(0.0, 10.0, 10001)
+>>> m = step_metrics(t, 1.0 - np.exp(-t), settling_threshold=0.02)
+>>> round(m.settling_time, 2), m.overshoot            # ln(50) = 3.91 s
+(3.91, 0.0)
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+#: A final value smaller than this fraction of the response's peak |y| counts as zero (no step).
+ZERO_FINAL_RTOL = 1e-6
+
+
+@dataclass(frozen=True)
+class StepMetrics:
+    """Metrics of one step response: ``overshoot`` [%], ``settling_time`` [s] (inf: not settled)."""
+
+    final_value: float
+    overshoot: float
+    settling_time: float
+    rise_time: float
+    peak: float
+    peak_time: float
+    settling_threshold: float
+
+    @property
+    def settled(self) -> bool:
+        """True when the response stays within the band before the record ends."""
+        return bool(np.isfinite(self.settling_time))
+
+
+def _threshold(value):
+    value = float(value)
+    if not 0.0 < value < 1.0:
+        raise ValueError(f"settling_threshold must be a fraction in (0, 1), e.g. 0.01 for 1 %, got {value}")
+    return value
+
+
+def has_step(y, final_value=None):
+    """True when the response's final value is not (numerically) zero, so relative metrics exist."""
+    y = np.asarray(y, dtype=float)
+    y_f = float(y[-1]) if final_value is None else float(final_value)
+    return abs(y_f) > ZERO_FINAL_RTOL * max(float(np.max(np.abs(y))), abs(y_f))
+
+
+def step_metrics(t, y, *, final_value=None, settling_threshold=0.01):
+    """Overshoot and settling time of the response ``y`` (N,) at times ``t`` (N,) [s].
+
+    ``final_value`` defaults to the last sample (as stepinfo/step_info do); pass
+    the known value (e.g. the applied disturbance) when the response may not
+    have settled. ``settling_threshold`` is the band as a fraction (0.01 = 1 %).
+    Uses :func:`control.step_info`. Raises ValueError when the final value is 0.
+    """
+    import control
+
+    t = np.asarray(t, dtype=float)
+    y = np.asarray(y, dtype=float)
+    if t.ndim != 1 or y.shape != t.shape or t.size < 2:
+        raise ValueError(f"t and y must be 1-D arrays of the same length >= 2, got {t.shape} and {y.shape}")
+    if not (np.all(np.isfinite(t)) and np.all(np.isfinite(y))):
+        raise ValueError("t and y must be finite (a diverged estimate has no step metrics)")
+    threshold = _threshold(settling_threshold)
+    y_f = float(y[-1]) if final_value is None else float(final_value)
+    if not np.isfinite(y_f):
+        raise ValueError(f"final_value must be finite, got {y_f}")
+    if not has_step(y, y_f):
+        raise ValueError(f"the final value is {y_f:.3g} (zero): overshoot and settling time are defined "
+                         "relative to the step, and this channel has none")
+    sign = np.sign(y_f)
+    if not np.any(sign * y >= 0.9 * abs(y_f)):
+        # step_info needs the 90 % rise point; a response this slow has not risen, let alone settled.
+        peak_index = int(np.argmax(np.abs(y)))
+        return StepMetrics(y_f, 0.0, np.inf, np.inf, float(abs(y[peak_index])), float(t[peak_index]), threshold)
+    info = control.step_info(y, t, yfinal=y_f, SettlingTimeThreshold=threshold)
+    settling = info["SettlingTime"]
+    return StepMetrics(final_value=y_f, overshoot=float(info["Overshoot"]),
+                       settling_time=float(settling) if np.isfinite(settling) else np.inf,
+                       rise_time=float(info["RiseTime"]), peak=float(info["Peak"]),
+                       peak_time=float(info["PeakTime"]), settling_threshold=threshold)
+
+
+def step_metrics_table(t, Y, *, final_values=None, settling_threshold=0.01):
+    """:func:`step_metrics` of each column of ``Y`` (N, n); ``None`` for a channel with no step.
+
+    ``final_values`` (n,) defaults to the last row of ``Y``. Returns a list of n entries.
+    """
+    Y = np.asarray(Y, dtype=float)
+    if Y.ndim != 2:
+        raise ValueError(f"Y must have shape (N, channels), got {Y.shape}")
+    finals = Y[-1] if final_values is None else np.asarray(final_values, dtype=float)
+    if finals.shape != (Y.shape[1],):
+        raise ValueError(f"final_values must have one value per column ({Y.shape[1]}), got shape {finals.shape}")
+    return [step_metrics(t, Y[:, j], final_value=finals[j], settling_threshold=settling_threshold)
+            if has_step(Y[:, j], finals[j]) else None
+            for j in range(Y.shape[1])]
+
+
+def format_step_table(rows, channels, *, digits=1):
+    """Plain-text table of overshoot [%] / settling time [s] per row and channel.
+
+    ``rows``: list of ``(label, [StepMetrics | None, ...])``; ``None`` prints as
+    "no step", an unsettled response as "> end".
+    """
+    def cell(m):
+        if m is None:
+            return "no step"
+        settle = f"{m.settling_time:.{digits}f} s" if m.settled else "> end"
+        return f"{m.overshoot:.{digits}f} % / {settle}"
+
+    labels = [str(label) for label, _ in rows]
+    cells = [[cell(m) for m in metrics] for _, metrics in rows]
+    first = max([len("")] + [len(s) for s in labels])
+    widths = [max([len(c)] + [len(r[j]) for r in cells]) for j, c in enumerate(channels)]
+    lines = [" " * first + " | " + " | ".join(c.rjust(w) for c, w in zip(channels, widths))]
+    lines.append("-" * len(lines[0]))
+    for label, r in zip(labels, cells):
+        lines.append(label.ljust(first) + " | " + " | ".join(c.rjust(w) for c, w in zip(r, widths)))
+    return "\n".join(lines)

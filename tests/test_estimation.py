@@ -1,0 +1,397 @@
+"""Momentum-based wrench estimator: gains, filters, the course cascade, the robust sections, course data."""
+from pathlib import Path
+
+import numpy as np
+import pytest
+import scipy.signal
+from numba import njit
+
+from multirotor_lib import estimation as est
+from multirotor_lib import flightlog, metrics
+from multirotor_lib.rotations import Q_matrix, rpy_to_R
+
+COURSE_DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
+WS = {year: COURSE_DATA / f"ws_homework_3_{year}.mat" for year in (2024, 2025)}
+TS = 1e-3
+RNG = np.random.default_rng(4)
+
+
+def _needs(year):
+    return pytest.mark.skipif(not WS[year].is_file(), reason=f"course file {WS[year].name} not present")
+
+
+@pytest.fixture(scope="module")
+def course_2024():
+    if not WS[2024].is_file():
+        pytest.skip(f"course file {WS[2024].name} not present")
+    log = flightlog.load_workspace(WS[2024], edition=2024)
+    return log, est.momentum_terms(log)
+
+
+def _constant_wrench_input(T, value=1.0, channels=1):
+    """q = 0 and L = -w: the residual q_dot - L is the constant wrench w from t = 0."""
+    n = int(round(T / TS)) + 1
+    return np.arange(n) * TS, np.zeros((n, channels)), np.full((n, channels), -value)
+
+
+def _same_poles(a, b, atol):
+    """Same multiset of poles: every pole of a has one of b within atol, and the counts agree."""
+    a, b = np.asarray(a), np.asarray(b)
+    distance = np.abs(a[:, None] - b[None, :])
+    return a.size == b.size and np.all(distance.min(axis=1) < atol) and np.all(distance.min(axis=0) < atol)
+
+
+# ---------------------------------------------------------------- gains and families
+
+def test_gains_reproduce_the_denominator_products():
+    den = np.concatenate([[1.0], RNG.uniform(0.5, 3.0, 6)])
+    K = est.gains_from_denominator(den)
+    r = K.size
+    c = den[1:][::-1]  # c_0 .. c_{r-1}
+    for j in range(r):
+        assert np.prod(K[j:]) == pytest.approx(c[j], rel=1e-12), f"prod K_{j + 1}..K_r must equal c_{j}"
+    assert np.allclose(est.denominator_from_gains(K), den, rtol=1e-12)
+
+
+@pytest.mark.parametrize("den, message", [
+    ([2.0, 3.0, 1.0], "monic"),
+    ([1.0, -1.0, 1.0], "positive"),
+    ([1.0], "1-D coefficient array"),
+])
+def test_gains_reject_a_bad_denominator(den, message):
+    with pytest.raises(ValueError, match=message):
+        est.gains_from_denominator(den)
+
+
+@pytest.mark.parametrize("r", [1, 2, 3, 7, 10])
+def test_butterworth_family_is_scipys(r):
+    filt = est.butterworth(r, 2.5)
+    _, den = scipy.signal.butter(r, 2.5, analog=True)
+    assert np.allclose(filt.den, den, rtol=1e-12)
+    assert _same_poles(filt.poles, np.roots(den), atol=1e-6)  # np.roots is already ~1e-8 off at r = 10
+
+
+@pytest.mark.parametrize("r", [3, 50, 100, 151])
+def test_butterworth_poles_are_scipys_analytic_prototype(r):
+    _, p, _ = scipy.signal.buttap(r)
+    assert _same_poles(est.butterworth_poles(r, 3.0), 3.0 * p, atol=1e-12)
+    assert np.all(est.butterworth(r, 3.0).poles.real < 0)
+
+
+def test_binomial_family_is_the_expanded_power():
+    filt = est.binomial(5, 1.7)
+    assert np.allclose(filt.den, np.poly(np.full(5, -1.7)), rtol=1e-12)
+    assert filt.K[-1] == pytest.approx(5 * 1.7)  # K_r = c_{r-1} = r c0
+
+
+def test_from_denominator_finds_the_poles_at_low_order_and_rejects_unstable_ones():
+    filt = est.from_denominator([1.0, 3.0, 2.0])  # (s + 1)(s + 2)
+    assert np.allclose(np.sort(filt.poles.real), [-2.0, -1.0])
+    with pytest.raises(ValueError, match="not Hurwitz"):
+        est.from_denominator([1.0, 0.1, 1.0, 5.0])  # positive coefficients, yet unstable
+
+
+@pytest.mark.parametrize("bad, error", [(0, ValueError), (2.0, TypeError), (True, TypeError)])
+def test_order_must_be_a_positive_integer(bad, error):
+    with pytest.raises(error, match="order"):
+        est.butterworth(bad, 1.0)
+
+
+def test_cut_off_must_be_positive():
+    with pytest.raises(ValueError, match="wc must be positive"):
+        est.butterworth(2, 0.0)
+    with pytest.raises(ValueError, match="c0 must be positive"):
+        est.binomial(2, -1.0)
+
+
+@pytest.mark.parametrize("make", [lambda r: est.butterworth(r, 1.3), lambda r: est.binomial(r, 0.8)])
+@pytest.mark.parametrize("r", [1, 2, 3, 6, 10])
+def test_sections_step_response_is_scipys(make, r):
+    filt = make(r)
+    t = np.linspace(0, 40, 4001)
+    _, reference = scipy.signal.step((filt.den[-1:], filt.den), T=t)
+    assert np.allclose(filt.step_response(t), reference, atol=1e-9)
+
+
+# ---------------------------------------------------------------- the course cascade against the filter
+
+def test_second_order_butterworth_overshoot_is_the_textbook_value():
+    # zeta = 1/sqrt(2): overshoot = exp(-pi zeta / sqrt(1 - zeta^2)) = exp(-pi) = 4.32 %.
+    t, q, L = _constant_wrench_input(30.0)
+    w_hat = est.cascade_estimate(q, L, TS, est.butterworth(2, 1.0).K)[:, 0]
+    assert metrics.step_metrics(t, w_hat, final_value=1.0).overshoot == pytest.approx(100 * np.exp(-np.pi), abs=0.02)
+
+
+@pytest.mark.parametrize("r", [1, 2, 3, 7, 10])
+def test_cascade_on_a_constant_wrench_is_the_filters_step_response(r):
+    filt = est.butterworth(r, 1.0)
+    t, q, L = _constant_wrench_input(40.0)
+    w_hat = est.cascade_estimate(q, L, TS, filt.K)[:, 0]
+    _, reference = scipy.signal.step(scipy.signal.butter(r, 1.0, analog=True), T=t)
+    assert np.max(np.abs(w_hat - reference)) < 2e-3 * r  # forward Euler at 1 ms: O(Ts) per pole
+    ours = metrics.step_metrics(t, w_hat, final_value=1.0)
+    exact = metrics.step_metrics(t, reference, final_value=1.0)
+    # forward Euler maps p to 1 + p Ts, slightly less damped than exp(p Ts): +0.08 % overshoot at r = 10
+    assert ours.overshoot == pytest.approx(exact.overshoot, abs=0.05 + 0.01 * r)
+    assert ours.settling_time == pytest.approx(exact.settling_time, abs=0.05)
+
+
+def test_binomial_cascade_never_overshoots():
+    t, q, L = _constant_wrench_input(30.0, value=-2.0)
+    for r in (1, 3, 7):
+        w_hat = est.cascade_estimate(q, L, TS, est.binomial(r, 1.0).K)[:, 0]
+        assert np.min(w_hat) >= -2.0 - 1e-9, f"(s + c0)^{r} has real poles: no overshoot"
+
+
+def test_observer_step_is_the_cascade_one_step_at_a_time():
+    filt = est.butterworth(4, 2.0)
+    q = np.cumsum(RNG.normal(size=(300, 6)), axis=0) * 1e-2
+    L = RNG.normal(size=(300, 6))
+    gamma = np.zeros((4, 6))
+    stepped = [gamma[-1]]
+    for k in range(299):
+        gamma = est.observer_step(gamma, filt.K, TS, q[k + 1] - q[k], L[k])
+        stepped.append(gamma[-1])
+    assert np.allclose(np.array(stepped), est.cascade_estimate(q, L, TS, filt.K), rtol=1e-12, atol=1e-14)
+
+
+def test_observer_step_compiles_inside_another_numba_kernel():
+    @njit
+    def loop(q, L, K, Ts):
+        gamma = np.zeros((K.shape[0], q.shape[1]))
+        for k in range(q.shape[0] - 1):
+            gamma = est.observer_step(gamma, K, Ts, q[k + 1] - q[k], L[k])
+        return gamma[-1]
+
+    t, q, L = _constant_wrench_input(12.0, value=0.7, channels=6)
+    assert np.allclose(loop(q, L, est.binomial(2, 2.0).K, TS), 0.7, atol=1e-6)
+
+
+# ---------------------------------------------------------------- the robust realisation
+
+def test_numba_sections_equal_scipys_sosfilt():
+    filt = est.butterworth(7, 3.0)
+    q = np.cumsum(RNG.normal(size=(2000, 6)), axis=0) * 1e-3
+    L = RNG.normal(size=(2000, 6))
+    sos, first = est.discrete_sections(filt, TS)
+    x = scipy.signal.sosfilt(first, q - q[0], axis=0) - scipy.signal.sosfilt(sos[:1], L, axis=0)
+    reference = scipy.signal.sosfilt(sos[1:], x, axis=0)
+    assert np.allclose(est.sos_estimate(q, L, TS, filt), reference, rtol=1e-10, atol=1e-12)
+
+
+@pytest.mark.parametrize("family", ["butterworth", "binomial"])
+@pytest.mark.parametrize("r", [1, 2, 3, 5, 10])
+def test_cascade_and_robust_forms_agree_at_low_order(family, r):
+    filt = est.butterworth(r, 1.5) if family == "butterworth" else est.binomial(r, 1.5)
+    q = np.cumsum(RNG.normal(size=(5000, 6)), axis=0) * 1e-3 + 3.0  # q(0) != 0: only increments matter
+    L = RNG.normal(size=(5000, 6))
+    cascade = est.cascade_estimate(q, L, TS, filt.K)
+    robust = est.sos_estimate(q, L, TS, filt)
+    assert np.max(np.abs(cascade - robust)) < 1e-9 * max(1.0, np.max(np.abs(cascade)))
+
+
+@pytest.mark.parametrize("make", [lambda: est.butterworth(100, 5.0), lambda: est.binomial(100, 30.0)],
+                         ids=["butterworth", "binomial"])
+def test_robust_form_is_stable_and_correct_at_order_100(make):
+    filt = make()
+    t, q, L = _constant_wrench_input(30.0)
+    w_hat = est.sos_estimate(q, L, TS, filt)[:, 0]
+    exact = filt.step_response(t)  # continuous, matrix exponential of the sections: independent of Euler
+    assert np.all(np.isfinite(w_hat))
+    assert np.max(np.abs(w_hat - exact)) < 0.02, "Euler at 1 ms vs the exact response"
+    assert np.max(np.abs(est.sos_estimate(q, L, TS, filt, discretization="tustin")[:, 0] - exact)) < 0.02
+    assert abs(exact[-1] - 1.0) < 0.05 and abs(w_hat[-1] - 1.0) < 0.05, "it has (nearly) converged to the wrench"
+
+
+def test_course_cascade_diverges_at_order_100_with_a_message():
+    filt = est.butterworth(100, 5.0)
+    t, q, L = _constant_wrench_input(30.0)
+    with pytest.raises(est.EstimatorDivergedError, match=r"diverged at step \d+ \(t = .* s.*form='robust'") as err:
+        est.cascade_estimate(q, L, TS, filt.K)
+    assert 0 < err.value.time < 30.0 and np.all(np.isnan(err.value.partial[err.value.index:]))
+    # Why: the coefficients do not determine the poles in double precision.
+    assert np.max(np.roots(filt.den).real) > 0, "np.roots of the order-100 Butterworth polynomial finds RHP poles"
+
+
+def test_momentum_inputs_are_checked():
+    q = np.zeros((10, 6))
+    with pytest.raises(ValueError, match="L must have the shape of q"):
+        est.sos_estimate(q, np.zeros((9, 6)), TS, est.butterworth(2))
+    with pytest.raises(ValueError, match="Ts must be positive"):
+        est.cascade_estimate(q, q, 0.0, [1.0])
+    bad = q.copy()
+    bad[4, 2] = np.nan
+    with pytest.raises(ValueError, match="L has non-finite samples.*row 4"):
+        est.sos_estimate(q, bad, TS, est.butterworth(2))
+
+
+# ---------------------------------------------------------------- model terms
+
+def test_thrust_axis_is_the_third_column_of_R_b():
+    eta = RNG.uniform(-1.2, 1.2, (20, 3))
+    assert np.allclose(est.thrust_axis(eta), np.array([rpy_to_R(e)[:, 2] for e in eta]), atol=1e-14)
+
+
+def test_body_torque_inverts_Q_transpose():
+    eta = RNG.uniform(-1.2, 1.2, (20, 3))
+    tau_b = RNG.normal(size=(20, 3))
+    tau_eta = np.einsum("nji,nj->ni", Q_matrix(eta), tau_b)
+    assert np.allclose(est.body_torque(eta, tau_eta), tau_b, atol=1e-12)
+
+
+def test_estimate_wrench_rejects_a_bad_form_and_filter(synthetic_2024):
+    log, terms = synthetic_2024, None
+    with pytest.raises(ValueError, match="form must be one of"):
+        est.estimate_wrench(log, est.butterworth(2), form="matlab", terms=terms)
+    with pytest.raises(TypeError, match="EstimatorFilter"):
+        est.estimate_wrench(log, [1.0, 1.0], terms=terms)
+
+
+# ---------------------------------------------------------------- the course data
+
+@_needs(2024)
+def test_residual_on_course_data_is_the_known_disturbance(course_2024):
+    # After the start-up transient the unfiltered residual q_dot - L equals
+    # f_e + (m - m_true)(p_ddot - g e3) and Q^T tau_e: checks q, L, C^T eta_dot and the frames.
+    log, (q, L) = course_2024
+    residual = est.momentum_residual(q, L, log.Ts)
+    expected = est.disturbance_wrench(log)[:-1]
+    after = log.t[:-1] >= 5.0
+    assert np.max(np.abs(residual[after] - expected[after])) < 5e-5
+
+
+@_needs(2024)
+@pytest.mark.parametrize("form", est.FORMS)
+@pytest.mark.parametrize("make", [lambda r: est.butterworth(r, 1.0), lambda r: est.binomial(r, 1.0)],
+                         ids=["butterworth", "binomial"])
+@pytest.mark.parametrize("r", [1, 2, 3])
+def test_course_2024_final_estimates(course_2024, form, make, r):
+    # COURSE.md, exercise 4: f_hat -> [0.5, 0.5, -2.4525] N, tau_hat -> [0, 0.0081, 0.1997] (eta-space),
+    # the body torque Q^{-T} tau_hat -> [0, 0, 0.2] N m, and the true mass m + f_z / g -> 1.25 kg.
+    log, terms = course_2024
+    w = est.estimate_wrench(log, make(r), form=form, terms=terms)
+    assert np.allclose(w.force[-1], [0.5, 0.5, -2.4525], atol=5e-5)
+    assert np.allclose(w.tau_eta[-1], [0.0, 0.0081, 0.1997], atol=1e-4)
+    assert np.allclose(w.tau_eta[-1], Q_matrix(log.eta[-1]).T @ [0, 0, 0.2], atol=1e-6)
+    assert np.allclose(w.tau_body[-1], [0.0, 0.0, 0.2], atol=1e-6)
+    assert w.mass_estimate[-1] == pytest.approx(1.25, abs=1e-5)
+
+
+@_needs(2025)
+def test_course_2025_final_estimates():
+    # 2025 edition: 1 N on world x and y, -0.4 N m about body yaw, the same mass error.
+    log = flightlog.load_workspace(WS[2025], edition=2025)
+    w = est.estimate_wrench(log, est.butterworth(2, 1.0), form="course")
+    assert np.allclose(w.force[-1], [1.0, 1.0, -2.4525], atol=5e-5)
+    assert np.allclose(w.tau_body[-1], [0.0, 0.0, -0.4], atol=1e-6)
+    assert w.tau_eta[-1, 1] == pytest.approx(-0.0324, abs=1e-4)  # Q^T [0, 0, -0.4] at the final tilt
+    assert w.mass_estimate[-1] == pytest.approx(1.25, abs=1e-5)
+
+
+@_needs(2024)
+def test_course_2024_overshoot_follows_the_filter(course_2024):
+    # The seed's table: Butterworth wc = 1 overshoots ~5 %, 8.7 %, 16 %, 18 % for r = 2, 3, 7, 10 — the
+    # filter's own step overshoot (4.3 %, 8.2 %, 15.4 %, 17.8 %) plus the start-up transient of the flight.
+    log, terms = course_2024
+    for r in (2, 3, 7, 10):
+        w = est.estimate_wrench(log, est.butterworth(r, 1.0), terms=terms)
+        on_flight = metrics.step_metrics(log.t, w.tau_eta[:, 2], final_value=w.tau_eta[-1, 2]).overshoot
+        _, step = scipy.signal.step(scipy.signal.butter(r, 1.0, analog=True), T=log.t)
+        of_filter = metrics.step_metrics(log.t, step, final_value=1.0).overshoot
+        assert on_flight == pytest.approx(of_filter, abs=1.0)
+
+
+# ---------------------------------------------------------------- the synthetic flight
+
+@pytest.fixture(scope="module")
+def synthetic_2024():
+    return flightlog.synthetic_flight()
+
+
+def test_synthetic_residual_is_the_applied_wrench_throughout(synthetic_2024):
+    # The simulator applies f_e in the world frame and tau_e in the body frame; the estimator's
+    # residual must see f_e + (m - m_true)(p_ddot - g e3) and Q^T tau_e at every sample, not only at the end.
+    log = synthetic_2024
+    q, L = est.momentum_terms(log)
+    error = np.abs(est.momentum_residual(q, L, log.Ts) - est.disturbance_wrench(log)[:-1])
+    assert np.max(error[:, :3]) < 2e-3 and np.max(error[:, 3:]) < 1e-4  # O(Ts) of a 1 ms zero-order hold
+    assert np.max(error[log.t[:-1] > 5.0]) < 1e-4
+
+
+@pytest.mark.parametrize("form", est.FORMS)
+def test_synthetic_flight_reproduces_the_workspace_results(synthetic_2024, form):
+    # Same targets as the course file (COURSE.md): f -> [0.5, 0.5, -2.4525] N, body torque -> [0, 0, 0.2],
+    # eta-space torque Q^T [0, 0, 0.2] ~ [0, 0.0081, 0.1997], mass 1.25 kg.
+    w = est.estimate_wrench(synthetic_2024, est.butterworth(2, 1.0), form=form)
+    assert np.allclose(w.force[-1], [0.5, 0.5, -2.4525], atol=5e-5)
+    assert np.allclose(w.tau_body[-1], [0.0, 0.0, 0.2], atol=1e-5)
+    assert np.allclose(w.tau_eta[-1], [0.0, 0.0081, 0.1997], atol=2e-4)
+    assert w.mass_estimate[-1] == pytest.approx(1.25, abs=1e-5)
+
+
+def test_synthetic_2025_edition():
+    w = est.estimate_wrench(flightlog.synthetic_flight(edition=2025), est.binomial(3, 1.0))
+    assert np.allclose(w.force[-1], [1.0, 1.0, -2.4525], atol=1e-4)
+    assert np.allclose(w.tau_body[-1], [0.0, 0.0, -0.4], atol=1e-5)
+
+
+def test_sinusoidal_disturbance_error_is_the_filters_1_minus_G():
+    # Steady state on w = A sin(omega t): the error is A |1 - G(j omega)| sin(...), RMS A |1 - G| / sqrt(2).
+    f_hz, amplitude = 0.05, 0.3
+    gust = flightlog.sinusoidal_wrench(mean=[0.5, 0.5, 0, 0, 0, 0.2], amplitude=[amplitude, 0, 0, 0, 0, 0],
+                                       frequency=f_hz)
+    log = flightlog.synthetic_flight(wrench=gust, t_final=60.0)
+    truth = est.disturbance_wrench(log)
+    late = log.t >= 30.0
+    for filt in (est.butterworth(1, 1.0), est.butterworth(3, 1.0), est.binomial(2, 1.0)):
+        error = est.estimate_wrench(log, filt).force[late, 0] - truth[late, 0]
+        predicted = amplitude * abs(1 - est.frequency_response(filt, [2 * np.pi * f_hz])[0]) / np.sqrt(2)
+        assert np.sqrt(np.mean(error**2)) == pytest.approx(predicted, rel=0.05)
+
+
+def test_frequency_response_is_scipys_at_low_order():
+    filt = est.butterworth(6, 2.0)
+    omega = np.logspace(-1, 2, 50)
+    _, h = scipy.signal.freqs(filt.den[-1:], filt.den, worN=omega)
+    assert np.allclose(est.frequency_response(filt, omega), h, rtol=1e-9, atol=1e-14)
+
+
+def test_reference_wrench_without_truths_is_the_residual(tmp_path):
+    log = flightlog.synthetic_flight(t_final=5.0)
+    blind = flightlog.FlightLog(t=log.t, eta=log.eta, eta_dot=log.eta_dot, p_dot=log.p_dot, tau_b=log.tau_b,
+                                u_T=log.u_T, mass=log.mass, I_b=log.I_b)
+    with pytest.raises(ValueError, match="does not record the applied disturbances"):
+        est.disturbance_wrench(blind)
+    reference = est.reference_wrench(blind)
+    assert reference.shape == (log.n_samples, 6)
+    assert np.allclose(reference[1000:], est.reference_wrench(log)[1000:], atol=1e-3)
+
+
+def test_from_denominator_handles_a_repeated_real_root():
+    filt = est.from_denominator(np.poly([-2.0, -2.0, -2.0, -0.5]))  # np.roots returns a cluster ~1e-5 wide
+    assert _same_poles(filt.poles, [-2, -2, -2, -0.5], atol=1e-4)
+    assert sum(len(sec) for sec in filt.sections()) == 4
+    t, q, L = _constant_wrench_input(20.0)
+    assert np.allclose(est.sos_estimate(q, L, TS, filt), est.cascade_estimate(q, L, TS, filt.K), atol=1e-6)
+
+
+def test_a_filter_must_have_stable_paired_poles():
+    with pytest.raises(ValueError, match="negative real parts"):
+        est.EstimatorFilter("custom", 1, np.array([1.0 + 0j]), np.array([1.0, -1.0]))
+    with pytest.raises(ValueError, match="conjugate pairs"):
+        est.EstimatorFilter("custom", 1, np.array([-1.0 + 1j]), np.array([1.0, 1.0]))
+    with pytest.raises(TypeError, match="wc must be a number"):
+        est.butterworth(2, "fast")
+
+
+def test_figure_and_table_helpers():
+    import matplotlib
+    matplotlib.use("Agg")
+    t, q, L = _constant_wrench_input(10.0, channels=6)
+    w = est.sos_estimate(q, L, TS, est.butterworth(2, 2.0))
+    fig = est.plot_wrench(t, {"r = 2": w}, truth=-L)
+    assert len(fig.axes) == 6 and all(len(ax.lines) == 2 for ax in fig.axes)
+    rows = [("slow", metrics.step_metrics_table(t, np.column_stack([1 - np.exp(-0.1 * t), 0 * t]),
+                                                final_values=[1.0, 0.0]))]
+    text = metrics.format_step_table(rows, ["a", "b"])
+    assert "> end" in text and "no step" in text
