@@ -39,9 +39,6 @@ def inertia_matrix(I_b):
     return I_b
 
 
-_inertia = inertia_matrix  # former private name, kept for modules that still use it
-
-
 def rpy_model_symbolic():
     """Symbolic ``Q``, ``Q_dot``, ``M`` and ``C`` of the RPY model (sympy).
 

@@ -1,0 +1,31 @@
+"""Print the run time of exercise 2's six scenarios (fast and full forms) and of one 30 s flight per
+controller.  Goal: each scenario well under a second in fast mode (MULTIROTOR_FAST=1, as in CI).
+
+    python benchmarks/bench_scenarios.py
+"""
+import time
+
+from multirotor_lib import planning, scenarios
+from multirotor_lib.simulation import simulate
+
+
+def main():
+    scenarios.run_scenario(3, fast=True)           # load the compiled kernels once
+    print("30 s template flight at Ts = 1 ms (30001 samples):")
+    for kind in scenarios.CONTROLLERS:
+        controller = scenarios.make_controller(kind)
+        start = time.perf_counter()
+        simulate(controller, planning.course_trajectory(), t_final=30.0)
+        elapsed = time.perf_counter() - start
+        print(f"  {kind:22s} {elapsed:6.3f} s   ({1e6 * elapsed / 30001:5.2f} us per sample)")
+    for fast in (True, False):
+        print(f"scenarios, {'fast' if fast else 'full'} form: wall time (time inside simulate), runs")
+        for number in scenarios.SCENARIOS:
+            start = time.perf_counter()
+            result = scenarios.run_scenario(number, fast=fast)
+            wall = time.perf_counter() - start
+            print(f"  {number}. {result.title:40s} {wall:6.3f} s ({result.runtime:6.3f} s)  {len(result.runs):2d}")
+
+
+if __name__ == "__main__":
+    main()

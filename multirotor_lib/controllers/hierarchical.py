@@ -1,0 +1,428 @@
+"""Hierarchical control of a multirotor on the RPY model (time-scale separation), course form in NED.
+
+Outer loop (position), with ``e_p = p - p_d``, ``e_p_dot = v - v_d`` and the virtual
+acceleration ``mu`` (the position loop asks ``p_ddot = mu``)::
+
+    mu      = p_ddot_d - K_p e_p - K_v e_p_dot                                   [m/s^2]
+    u_T     = m sqrt(mu_x^2 + mu_y^2 + (mu_z - g)^2)                              [N]
+    phi_d   = asin(m (mu_y c_psi_d - mu_x s_psi_d) / u_T)
+    theta_d = atan((mu_x c_psi_d + mu_y s_psi_d) / (mu_z - g))
+
+These invert ``m mu = m g e3 - u_T R_b e3`` for ``R_b = Rz(psi_d) Ry(theta_d) Rx(phi_d)``:
+``Rz(psi_d)^T R_b e3 = [s_theta c_phi, -s_phi, c_theta c_phi]``.  The inversion needs
+``mu_z < g`` (``c_theta c_phi = -m (mu_z - g) / u_T > 0``): at ``mu_z = g`` theta_d is
+undefined and beyond it the thrust would have to point downwards -- the planner limit.
+
+Inner loop (attitude), feedback linearisation of ``M eta_ddot + C eta_dot = Q^T tau_b``::
+
+    nu    = eta_ddot_d - K_e_dot e_eta_dot - K_e e_eta,      e_eta = eta - eta_d
+    tau_b = I_b Q nu + Q^-T C eta_dot                        [N m]
+
+so that ``eta_ddot = nu`` (``Q^T I_b Q = M``).  ``phi_d_dot, phi_d_ddot, theta_d_dot,
+theta_d_ddot`` come from a second-order low-pass differentiating filter
+``W(s) = w_f^2 / (s^2 + 2 zeta_f w_f s + w_f^2)`` acting on phi_d and theta_d (its state is
+the filtered angle and rate; the rate and ``w_f^2 (u - x) - 2 zeta_f w_f x_dot`` are the
+derivatives), discretised by the trapezoidal rule at the sample time.  The yaw
+reference and its derivatives come from the plan.
+
+Singularities stop the run with a status (never a NaN): ``mu_z >= g``; the desired pitch
+or the measured pitch within ``90 deg - max_pitch`` of +-90 deg (``Q`` singular).
+
+This module also holds the numba versions, for ONE sample, of the RPY model's ``Q``,
+``Q_dot``, ``M`` and ``C`` that the RPY-based kernels (this one and
+:mod:`~multirotor_lib.controllers.passivity`) use; the tests compare them with
+:mod:`multirotor_lib.dynamics`.
+
+>>> ctrl = HierarchicalController.tuned(mass=1.2, inertia=(1.2416, 1.2416, 2.4832))
+>>> ctrl.name, round(float(ctrl.K_p[0, 0]), 3), round(float(ctrl.K_e[0, 0]), 3)
+('hierarchical', 9.0, 225.0)
+"""
+import numpy as np
+from numba import njit
+
+from ..dynamics import GRAVITY, inertia_matrix
+from ..simulation import controller_kernel
+from .geometric import gain_matrix
+
+# ---------------------------------------------------------------------------------------------
+# Status codes shared by the RPY-based controllers
+# ---------------------------------------------------------------------------------------------
+STATUS_MU_Z_LIMIT = 1
+STATUS_DESIRED_PITCH = 2
+STATUS_PITCH_SINGULAR = 3
+STATUS_MESSAGES = {
+    STATUS_MU_Z_LIMIT: ("mu_z >= g: the position loop asks to fall at or faster than gravity; "
+                        "theta_d = atan(.../(mu_z - g)) is undefined at mu_z = g and beyond it the "
+                        "thrust would have to point down (the planner limit mu_z < g)"),
+    STATUS_DESIRED_PITCH: ("|theta_d| reached max_pitch: the desired attitude is at the RPY "
+                           "singularity theta = +-90 deg (thrust direction horizontal along the heading)"),
+    STATUS_PITCH_SINGULAR: ("|theta| reached max_pitch: the vehicle is at the RPY singularity "
+                            "theta = +-90 deg, where Q(eta) is singular and eta_dot = Q^-1 w, "
+                            "Q^-T are unbounded"),
+}
+#: |mu_z - g| below this fraction of g counts as mu_z = g.
+MU_Z_TOL = 1e-6
+
+
+# ---------------------------------------------------------------------------------------------
+# RPY model for one sample (numba); tested against multirotor_lib.dynamics
+# ---------------------------------------------------------------------------------------------
+
+@njit(cache=True)
+def rpy_Q(eta):
+    """``Q(eta)`` with ``omega_b = Q eta_dot`` (COURSE.md), eta (3,) -> (3, 3)."""
+    sp, cp = np.sin(eta[0]), np.cos(eta[0])
+    st, ct = np.sin(eta[1]), np.cos(eta[1])
+    return np.array([[1.0, 0.0, -st], [0.0, cp, ct * sp], [0.0, -sp, ct * cp]])
+
+
+@njit(cache=True)
+def rpy_Q_inv(eta):
+    """``Q(eta)^-1 = [[1, s_phi t_theta, c_phi t_theta], [0, c_phi, -s_phi], [0, s_phi/c_theta,
+    c_phi/c_theta]]`` (``det Q = c_theta``); the caller keeps theta away from +-pi/2."""
+    sp, cp = np.sin(eta[0]), np.cos(eta[0])
+    st, ct = np.sin(eta[1]), np.cos(eta[1])
+    return np.array([[1.0, sp * st / ct, cp * st / ct], [0.0, cp, -sp], [0.0, sp / ct, cp / ct]])
+
+
+@njit(cache=True)
+def rpy_Q_dot(eta, eta_dot):
+    """Time derivative of :func:`rpy_Q` along ``eta_dot`` (3, 3)."""
+    sp, cp = np.sin(eta[0]), np.cos(eta[0])
+    st, ct = np.sin(eta[1]), np.cos(eta[1])
+    dphi, dtheta = eta_dot[0], eta_dot[1]
+    return np.array([[0.0, 0.0, -ct * dtheta],
+                     [0.0, -sp * dphi, -st * sp * dtheta + ct * cp * dphi],
+                     [0.0, -cp * dphi, -st * cp * dtheta - ct * sp * dphi]])
+
+
+@njit(cache=True)
+def skew(v):
+    """``S(v)`` with ``S(v) w = v x w``."""
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+@njit(cache=True)
+def rpy_M(eta, I_b):
+    """``M(eta) = Q^T I_b Q`` [kg m^2] (3, 3)."""
+    Q = rpy_Q(eta)
+    return Q.T @ I_b @ Q
+
+
+@njit(cache=True)
+def rpy_C(eta, eta_dot, I_b, course_form):
+    """Coriolis matrix (3, 3).  ``course_form=False``: ``Q^T I_b Q_dot - Q^T S(I_b Q eta_dot) Q``
+    (``M_dot - 2C`` skew-symmetric, the default of :func:`multirotor_lib.dynamics.C_matrix`);
+    True: the course's ``Q^T S(Q eta_dot) I_b Q + Q^T I_b Q_dot``.  Same ``C eta_dot``."""
+    Q = rpy_Q(eta)
+    Qd = rpy_Q_dot(eta, eta_dot)
+    w = Q @ eta_dot
+    if course_form:
+        return Q.T @ skew(w) @ I_b @ Q + Q.T @ I_b @ Qd
+    return Q.T @ I_b @ Qd - Q.T @ skew(I_b @ w) @ Q
+
+
+@njit(cache=True)
+def mv(A, x):
+    """``A x`` for a 3x3 ``A`` (written out: no BLAS call inside the kernels)."""
+    return np.array([A[0, 0] * x[0] + A[0, 1] * x[1] + A[0, 2] * x[2],
+                     A[1, 0] * x[0] + A[1, 1] * x[1] + A[1, 2] * x[2],
+                     A[2, 0] * x[0] + A[2, 1] * x[1] + A[2, 2] * x[2]])
+
+
+@njit(cache=True)
+def mtv(A, x):
+    """``A^T x`` for a 3x3 ``A``."""
+    return np.array([A[0, 0] * x[0] + A[1, 0] * x[1] + A[2, 0] * x[2],
+                     A[0, 1] * x[0] + A[1, 1] * x[1] + A[2, 1] * x[2],
+                     A[0, 2] * x[0] + A[1, 2] * x[1] + A[2, 2] * x[2]])
+
+
+@njit(cache=True)
+def cross(a, b):
+    """``a x b``."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
+@njit(cache=True)
+def M_times(Q, I_b, x):
+    """``M x = Q^T I_b Q x`` from ``Q`` (kernels compute Q once per sample)."""
+    return mtv(Q, mv(I_b, mv(Q, x)))
+
+
+@njit(cache=True)
+def C_times(Q, Q_dot, I_b, w, x, course_form):
+    """``C x`` from ``Q``, ``Q_dot`` and ``w = Q eta_dot``: skew form ``Q^T [I_b Q_dot x - (I_b w) x (Q x)]``,
+    course form ``Q^T [w x (I_b Q x) + I_b Q_dot x]``."""
+    Qx = mv(Q, x)
+    IQdx = mv(I_b, mv(Q_dot, x))
+    if course_form:
+        return mtv(Q, cross(w, mv(I_b, Qx)) + IQdx)
+    return mtv(Q, IQdx - cross(mv(I_b, w), Qx))
+
+
+@njit(cache=True)
+def C_transpose_times(Q, Q_dot, I_b, w, y):
+    """``C^T y`` of the skew form: ``Q_dot^T I_b Q y + Q^T [(I_b w) x (Q y)]``."""
+    Qy = mv(Q, y)
+    return mtv(Q_dot, mv(I_b, Qy)) + mtv(Q, cross(mv(I_b, w), Qy))
+
+
+@njit(cache=True)
+def rpy_M_times(eta, I_b, x):
+    """``M(eta) x`` without forming M (same as ``rpy_M(eta, I_b) @ x``)."""
+    return M_times(rpy_Q(eta), I_b, x)
+
+
+@njit(cache=True)
+def rpy_C_times(eta, eta_dot, I_b, x, course_form):
+    """``C(eta, eta_dot) x`` without forming C (same as ``rpy_C(eta, eta_dot, I_b, course_form) @ x``)."""
+    Q = rpy_Q(eta)
+    return C_times(Q, rpy_Q_dot(eta, eta_dot), I_b, mv(Q, eta_dot), x, course_form)
+
+
+@njit(cache=True)
+def rpy_C_transpose_times(eta, eta_dot, I_b, y):
+    """``C^T y`` of the skew form (the estimator's ``C^T eta_dot``; same as ``rpy_C(..., False).T @ y``)."""
+    Q = rpy_Q(eta)
+    return C_transpose_times(Q, rpy_Q_dot(eta, eta_dot), I_b, mv(Q, eta_dot), y)
+
+
+@njit(cache=True)
+def rpy_from_R(R):
+    """``[phi, theta, psi]`` of ``R = Rz(psi) Ry(theta) Rx(phi)``, theta in [-pi/2, pi/2] (3,)."""
+    s = min(1.0, max(-1.0, -R[2, 0]))
+    return np.array([np.arctan2(R[2, 1], R[2, 2]), np.arcsin(s), np.arctan2(R[1, 0], R[0, 0])])
+
+
+@njit(cache=True)
+def R_from_rpy(eta):
+    """``Rz(psi) Ry(theta) Rx(phi)`` (3, 3)."""
+    sp, cp = np.sin(eta[0]), np.cos(eta[0])
+    st, ct = np.sin(eta[1]), np.cos(eta[1])
+    ss, cs = np.sin(eta[2]), np.cos(eta[2])
+    return np.array([[cs * ct, cs * st * sp - ss * cp, cs * st * cp + ss * sp],
+                     [ss * ct, ss * st * sp + cs * cp, ss * st * cp - cs * sp],
+                     [-st, ct * sp, ct * cp]])
+
+
+@njit(cache=True)
+def wrap_angle(a):
+    """``a`` wrapped to [-pi, pi) [rad]."""
+    return (a + np.pi) % (2.0 * np.pi) - np.pi
+
+
+@njit(cache=True)
+def thrust_and_attitude(mu, psi_d, m, g):
+    """Outer-loop inversion ``(u_T, phi_d, theta_d)`` of ``m mu = m g e3 - u_T R_b e3`` (mu_z < g)."""
+    c, s = np.cos(psi_d), np.sin(psi_d)
+    u_T = m * np.sqrt(mu[0] ** 2 + mu[1] ** 2 + (mu[2] - g) ** 2)
+    ratio = min(1.0, max(-1.0, m * (mu[1] * c - mu[0] * s) / u_T))
+    return u_T, np.arcsin(ratio), np.arctan((mu[0] * c + mu[1] * s) / (mu[2] - g))
+
+
+@njit(cache=True)
+def lowpass_differentiator_step(x, x_dot, u_prev, u, w_f, zeta_f, h):
+    """One trapezoidal step of ``x_ddot = w_f^2 (u - x) - 2 zeta_f w_f x_dot`` over ``h`` [s].
+
+    Returns ``(x, x_dot, x_ddot)`` at the end of the step (the input ramps from ``u_prev``
+    to ``u``): the filtered signal and its first two derivatives.
+    """
+    a, b = w_f * w_f, 2.0 * zeta_f * w_f
+    # state z = [x, x_dot], z_dot = A z + B u with A = [[0, 1], [-a, -b]], B = [0, a]
+    # (I - hA/2) z+ = (I + hA/2) z + h B (u_prev + u)/2
+    r0 = x + 0.5 * h * x_dot
+    r1 = x_dot + 0.5 * h * (-a * x - b * x_dot) + 0.5 * h * a * (u_prev + u)
+    m00, m01, m10, m11 = 1.0, -0.5 * h, 0.5 * h * a, 1.0 + 0.5 * h * b
+    det = m00 * m11 - m01 * m10
+    x_new = (m11 * r0 - m01 * r1) / det
+    x_dot_new = (-m10 * r0 + m00 * r1) / det
+    return x_new, x_dot_new, a * (u - x_new) - b * x_dot_new
+
+
+@njit(cache=True)
+def desired_roll_pitch_derivatives(phi_d, theta_d, w_f, zeta_f, Ts, memory):
+    """Filter ``[phi_d, theta_d]``; memory[0:7] = ``[x (2), x_dot (2), u_prev (2), started]``.
+
+    Starts at rest on the first sample's angles.  Returns ``(eta_d_dot[0:2], eta_d_ddot[0:2])``.
+    """
+    rates, accelerations = np.zeros(2), np.zeros(2)
+    if memory[6] < 0.5:
+        memory[0], memory[1] = phi_d, theta_d
+        memory[2], memory[3] = 0.0, 0.0
+        memory[4], memory[5] = phi_d, theta_d
+        memory[6] = 1.0
+        return rates, accelerations
+    angles = np.array([phi_d, theta_d])
+    for i in range(2):
+        u = angles[i]
+        x, x_dot, x_ddot = lowpass_differentiator_step(memory[i], memory[2 + i], memory[4 + i], u,
+                                                       w_f, zeta_f, Ts)
+        memory[i], memory[2 + i], memory[4 + i] = x, x_dot, u
+        rates[i], accelerations[i] = x_dot, x_ddot
+    return rates, accelerations
+
+
+# ---------------------------------------------------------------------------------------------
+# The kernel
+# ---------------------------------------------------------------------------------------------
+
+# params layout: mass, gravity, w_f, zeta_f, max_pitch, feedforward (0/1), then row-major 3x3
+# I_b [6:15], K_p [15:24], K_v [24:33], K_e [33:42], K_e_dot [42:51]
+PARAMS_SIZE = 51
+MEMORY_SIZE = 7   # differentiating filter: x (2), x_dot (2), u_prev (2), started flag
+
+#: One log row: RPY angles and their desired values, rates and accelerations, errors, the virtual
+#: acceleration mu, the desired attitude as a matrix, the thrust and torque just computed.
+LOG_LAYOUT = (("eta", (3,)), ("eta_d", (3,)), ("eta_d_dot", (3,)), ("eta_d_ddot", (3,)),
+              ("e_eta", (3,)), ("e_eta_dot", (3,)), ("mu", (3,)), ("R_d", (3, 3)),
+              ("u_T_now", ()), ("tau_now", (3,)))
+
+
+@njit(cache=True)
+def measured_rpy(R, w, max_pitch):
+    """``(eta, eta_dot, ok)`` of the measured attitude; ``ok`` False when ``|theta| >= max_pitch``."""
+    eta = rpy_from_R(R)
+    if abs(eta[1]) >= max_pitch:
+        return eta, np.zeros(3), False
+    return eta, mv(rpy_Q_inv(eta), w), True
+
+
+@controller_kernel
+def hierarchical_kernel(k, t, Ts, p, v, R, w, ref_row, u_prev, params, memory, out_cmd, out_log):
+    """One sample of the hierarchical controller (calling convention of multirotor_lib.simulation)."""
+    m, g, w_f, zeta_f, max_pitch = params[0], params[1], params[2], params[3], params[4]
+    feedforward = params[5] > 0.5
+    I_b = params[6:15].reshape((3, 3))
+    K_p, K_v = params[15:24].reshape((3, 3)), params[24:33].reshape((3, 3))
+    K_e, K_e_dot = params[33:42].reshape((3, 3)), params[42:51].reshape((3, 3))
+    p_d, v_d, a_d = ref_row[0:3], ref_row[3:6], ref_row[6:9]
+    psi_d, psi_d_dot, psi_d_ddot = ref_row[15], ref_row[16], ref_row[17]
+
+    eta, eta_dot, ok = measured_rpy(R, w, max_pitch)
+    if not ok:
+        return STATUS_PITCH_SINGULAR
+
+    # outer loop
+    mu = a_d - mv(K_p, p - p_d) - mv(K_v, v - v_d)
+    if mu[2] - g >= -MU_Z_TOL * g:
+        return STATUS_MU_Z_LIMIT
+    u_T, phi_d, theta_d = thrust_and_attitude(mu, psi_d, m, g)
+    if abs(theta_d) >= max_pitch:
+        return STATUS_DESIRED_PITCH
+    rates, accelerations = desired_roll_pitch_derivatives(phi_d, theta_d, w_f, zeta_f, Ts, memory)
+    if not feedforward:
+        rates[:], accelerations[:] = 0.0, 0.0
+    eta_d = np.array([phi_d, theta_d, psi_d])
+    eta_d_dot = np.array([rates[0], rates[1], psi_d_dot])
+    eta_d_ddot = np.array([accelerations[0], accelerations[1], psi_d_ddot])
+
+    # inner loop: feedback linearisation
+    e_eta = np.empty(3)
+    for i in range(3):
+        e_eta[i] = wrap_angle(eta[i] - eta_d[i])
+    e_eta_dot = eta_dot - eta_d_dot
+    nu = eta_d_ddot - mv(K_e_dot, e_eta_dot) - mv(K_e, e_eta)
+    Q = rpy_Q(eta)
+    C_eta_dot = C_times(Q, rpy_Q_dot(eta, eta_dot), I_b, w, eta_dot, False)
+    tau = mv(I_b, mv(Q, nu)) + mtv(rpy_Q_inv(eta), C_eta_dot)
+
+    out_cmd[0] = u_T
+    out_cmd[1:4] = tau
+    out_log[0:3] = eta
+    out_log[3:6] = eta_d
+    out_log[6:9] = eta_d_dot
+    out_log[9:12] = eta_d_ddot
+    out_log[12:15] = e_eta
+    out_log[15:18] = e_eta_dot
+    out_log[18:21] = mu
+    out_log[21:30] = R_from_rpy(eta_d).ravel()
+    out_log[30] = u_T
+    out_log[31:34] = tau
+    return 0
+
+
+# ---------------------------------------------------------------------------------------------
+# Parameter checks shared by the RPY-based controllers
+# ---------------------------------------------------------------------------------------------
+
+def positive_number(value, name, unit):
+    """``value`` as a positive finite float, or a ValueError/TypeError naming ``name`` and its unit."""
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be a number [{unit}], got {value!r}") from None
+    if not np.isfinite(value) or value <= 0.0:
+        raise ValueError(f"{name} must be a positive number [{unit}], got {value}")
+    return value
+
+
+def check_flag(value, name):
+    """``value`` if it is a bool (numpy bools accepted), else a TypeError naming ``name``."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise TypeError(f"{name} must be True or False, got {value!r}")
+    return bool(value)
+
+
+def filter_and_limits(filter_frequency, filter_damping, max_pitch):
+    """Checked ``(w_f [rad/s], zeta_f, max_pitch [rad])``; max_pitch must lie in (0, pi/2)."""
+    w_f = positive_number(filter_frequency, "filter_frequency", "rad/s")
+    zeta_f = positive_number(filter_damping, "filter_damping", "-")
+    max_pitch = positive_number(max_pitch, "max_pitch", "rad")
+    if max_pitch >= np.pi / 2:
+        raise ValueError(f"max_pitch must be below pi/2 (the singularity itself), got {max_pitch}")
+    return w_f, zeta_f, max_pitch
+
+
+def second_order_gains(omega, zeta, name):
+    """``(omega^2, 2 zeta omega)`` after checking the natural frequency and damping."""
+    omega = positive_number(omega, f"{name} natural frequency", "rad/s")
+    zeta = positive_number(zeta, f"{name} damping", "-")
+    return omega * omega, 2.0 * zeta * omega
+
+
+class HierarchicalController:
+    """Hierarchical controller of the course (see the module docstring).
+
+    Parameters (keyword-only): ``mass`` [kg] and ``inertia`` [kg m^2] of the controller's
+    model; position gains ``K_p`` [1/s^2], ``K_v`` [1/s] and attitude gains ``K_e`` [1/s^2],
+    ``K_e_dot`` [1/s] (acceleration units: the loops are linearised; scalar, 3 diagonal
+    entries or 3x3); ``filter_frequency`` w_f [rad/s] and ``filter_damping`` zeta_f of the
+    roll/pitch differentiating filter; ``max_pitch`` [rad], the pitch (measured or desired)
+    at which the run stops as singular; ``attitude_feedforward``: False drops the filtered
+    roll/pitch rates and accelerations from the inner loop (pure time-scale separation: the
+    inner loop then regulates towards a moving set point); ``gravity`` [m/s^2].
+    """
+    kernel = hierarchical_kernel
+    log_layout = LOG_LAYOUT
+    status_messages = STATUS_MESSAGES
+
+    def __init__(self, *, mass, inertia, K_p, K_v, K_e, K_e_dot, filter_frequency=50.0,
+                 filter_damping=1.0, max_pitch=np.radians(88.0), attitude_feedforward=True,
+                 gravity=GRAVITY):
+        self.mass = positive_number(mass, "mass", "kg")
+        self.inertia = inertia_matrix(inertia)
+        self.gravity = positive_number(gravity, "gravity", "m/s^2")
+        self.K_p, self.K_v = gain_matrix(K_p, "K_p"), gain_matrix(K_v, "K_v")
+        self.K_e, self.K_e_dot = gain_matrix(K_e, "K_e"), gain_matrix(K_e_dot, "K_e_dot")
+        self.filter_frequency, self.filter_damping, self.max_pitch = filter_and_limits(
+            filter_frequency, filter_damping, max_pitch)
+        self.attitude_feedforward = check_flag(attitude_feedforward, "attitude_feedforward")
+        self.name = "hierarchical"
+        self.params = np.concatenate([
+            [self.mass, self.gravity, self.filter_frequency, self.filter_damping, self.max_pitch,
+             1.0 if self.attitude_feedforward else 0.0],
+            self.inertia.ravel(), self.K_p.ravel(), self.K_v.ravel(), self.K_e.ravel(),
+            self.K_e_dot.ravel()])
+
+    def initial_memory(self):
+        """Differentiating filter not started (it starts at rest on the first desired angles)."""
+        return np.zeros(MEMORY_SIZE)
+
+    @classmethod
+    def tuned(cls, *, mass, inertia, omega_p=3.0, zeta_p=1.0, omega_a=15.0, zeta_a=1.0, **options):
+        """Gains for chosen closed loops: ``e_p_ddot + 2 zeta_p omega_p e_p_dot + omega_p^2 e_p = 0``
+        and the same for ``e_eta`` with ``omega_a, zeta_a`` [rad/s]; other options as in the class."""
+        K_p, K_v = second_order_gains(omega_p, zeta_p, "position loop")
+        K_e, K_e_dot = second_order_gains(omega_a, zeta_a, "attitude loop")
+        return cls(mass=mass, inertia=inertia, K_p=K_p, K_v=K_v, K_e=K_e, K_e_dot=K_e_dot, **options)

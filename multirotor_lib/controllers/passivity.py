@@ -1,0 +1,277 @@
+"""Passivity-based control of a multirotor on the RPY model (after Ruggiero et al., RAS 2015).
+
+Reference velocities replace the desired ones inside the model terms.  Angular part,
+with ``e_eta = eta - eta_d`` and the coupling gain ``sigma`` [1/s]::
+
+    eta_r_dot  = eta_d_dot - sigma e_eta,         eta_r_ddot = eta_d_ddot - sigma e_eta_dot
+    nu_eta     = eta_dot - eta_r_dot = e_eta_dot + sigma e_eta
+    tau_tilde  = M eta_r_ddot + C eta_r_dot - D_0 nu_eta - K_0 e_eta   (- tau_e_hat)
+    tau_b      = Q^-T tau_tilde                                                  [N m]
+
+Closed loop (``M eta_ddot + C eta_dot = Q^T tau_b + tau_e``, ``C eta_dot - C eta_r_dot = C nu``)::
+
+    M nu_eta_dot + C nu_eta + D_0 nu_eta + K_0 e_eta = tau_e     (- tau_e_hat)
+
+With the storage function ``V = 1/2 nu^T M nu + 1/2 e^T K_0 e`` and ``M_dot = C + C^T``
+(true for the skew-symmetric factorisation of C, :mod:`multirotor_lib.dynamics`)::
+
+    V_dot = -nu^T D_0 nu - sigma e^T K_0 e + nu^T tau_e
+
+so the map ``tau_e -> nu`` is passive and, without disturbance, V decreases strictly
+(the tests check this identity).  With the course's factorisation ``C_course`` the term
+``nu^T (M_dot/2 - C_course) nu`` does not vanish (only its value at ``nu = eta_dot`` does)
+and the proof fails; ``coriolis_form="course"`` builds the controller with it, for comparison
+(tests/test_passivity.py shows the identity failing).
+
+Linear part, ``e_p = p - p_d``, ``sigma_p`` [1/s]::
+
+    p_r_dot = v_d - sigma_p e_p,   p_r_ddot = a_d - sigma_p e_p_dot,   nu_p = e_p_dot + sigma_p e_p
+    mu_d    = p_r_ddot - (D_p nu_p + K_p e_p) / m     (- f_e_hat / m)
+
+(closed loop ``m nu_p_dot + D_p nu_p + K_p e_p = f_e - f_e_hat`` when the attitude is tracked),
+then ``u_T`` and ``phi_d, theta_d`` as in the hierarchical controller
+(:func:`~multirotor_lib.controllers.hierarchical.thrust_and_attitude`), with the same
+differentiating filter and the same singularity reports.
+
+Estimator in the loop (optional): the momentum-based estimator of exercise 4 in the
+course's discrete form (:func:`multirotor_lib.estimation.observer_step`) runs inside the
+kernel on ``q = [m v ; M(eta) eta_dot]`` and ``L = [m g e3 - u_T R e3 ; C^T eta_dot + Q^T tau_b]``
+built from the controller's own model and its last command; its estimate
+``w_hat = [f_e_hat (world), tau_e_hat (eta space)]`` is subtracted as shown above.
+With a wrong model mass the force estimate also absorbs ``(m - m_true)(p_ddot - g e3)``,
+so the compensation corrects the mass error too.
+
+>>> ctrl = PassivityController.tuned(mass=1.2, inertia=(1.2416, 1.2416, 2.4832))
+>>> ctrl.name, ctrl.sigma, ctrl.estimator is None
+('passivity', 7.5, True)
+"""
+import numpy as np
+from numba import njit
+
+from ..dynamics import GRAVITY, inertia_matrix
+from ..estimation import EstimatorFilter, observer_step
+from ..simulation import controller_kernel
+from .geometric import gain_matrix
+from .hierarchical import (MU_Z_TOL, STATUS_DESIRED_PITCH, STATUS_MESSAGES, STATUS_MU_Z_LIMIT,
+                           STATUS_PITCH_SINGULAR, C_times, C_transpose_times, M_times, R_from_rpy,
+                           check_flag, desired_roll_pitch_derivatives, filter_and_limits, measured_rpy,
+                           mtv, mv, positive_number, rpy_Q, rpy_Q_dot, rpy_Q_inv, thrust_and_attitude,
+                           wrap_angle)
+
+CORIOLIS_FORMS = ("skew", "course")
+
+# params layout: [0] mass, [1] gravity, [2] w_f, [3] zeta_f, [4] max_pitch, [5] sigma_p, [6] sigma,
+# [7] course Coriolis form (0/1), [8] estimator order r (0: none), [9] feedforward (0/1), then row-major
+# 3x3 I_b [10:19], K_p [19:28], D_p [28:37], K_0 [37:46], D_0 [46:55], then the estimator gains
+# K_1..K_r [55:55+r]
+_HEAD = 55
+# memory layout: [0:7] differentiating filter, [7] estimator started, [8:14] q(k-1), [14:20] L(k-1),
+# [20:20+6r] gamma (r, 6) row-major
+_EST = 7
+
+#: One log row: as the hierarchical controller's, plus nu_eta, the estimate w_hat = [f_hat, tau_hat
+#: (eta space)], and the storage functions of the angular and linear closed loops.
+LOG_LAYOUT = (("eta", (3,)), ("eta_d", (3,)), ("eta_d_dot", (3,)), ("eta_d_ddot", (3,)),
+              ("e_eta", (3,)), ("e_eta_dot", (3,)), ("nu_eta", (3,)), ("mu", (3,)), ("R_d", (3, 3)),
+              ("w_hat", (6,)), ("V_angular", ()), ("V_linear", ()), ("u_T_now", ()), ("tau_now", (3,)))
+
+
+@njit(cache=True)
+def attitude_torque(eta, eta_dot, eta_d, eta_d_dot, eta_d_ddot, I_b, K_0, D_0, sigma, course_form):
+    """``(tau_tilde, e_eta, e_eta_dot, nu_eta)``: the angular passivity-based law in eta space [N m].
+
+    ``tau_tilde = M eta_r_ddot + C eta_r_dot - D_0 nu_eta - K_0 e_eta`` (module docstring); the
+    body torque is ``Q^-T tau_tilde``.  Angle errors are wrapped to [-pi, pi).
+    """
+    Q = rpy_Q(eta)
+    return _attitude_torque(Q, rpy_Q_dot(eta, eta_dot), mv(Q, eta_dot), eta, eta_dot, eta_d, eta_d_dot,
+                            eta_d_ddot, I_b, K_0, D_0, sigma, course_form)
+
+
+@njit(cache=True)
+def _attitude_torque(Q, Q_dot, w, eta, eta_dot, eta_d, eta_d_dot, eta_d_ddot, I_b, K_0, D_0, sigma,
+                     course_form):
+    """:func:`attitude_torque` from ``Q``, ``Q_dot`` and ``w = Q eta_dot`` computed once per sample."""
+    e_eta = np.empty(3)
+    for i in range(3):
+        e_eta[i] = wrap_angle(eta[i] - eta_d[i])
+    e_eta_dot = eta_dot - eta_d_dot
+    eta_r_dot = eta_d_dot - sigma * e_eta
+    eta_r_ddot = eta_d_ddot - sigma * e_eta_dot
+    nu_eta = e_eta_dot + sigma * e_eta
+    tau_tilde = (M_times(Q, I_b, eta_r_ddot) + C_times(Q, Q_dot, I_b, w, eta_r_dot, course_form)
+                 - mv(D_0, nu_eta) - mv(K_0, e_eta))
+    return tau_tilde, e_eta, e_eta_dot, nu_eta
+
+
+@njit(cache=True)
+def _momentum(m, I_b, v, Q, eta_dot):
+    """``q = [m v ; M eta_dot]`` (6,) of the estimator."""
+    q = np.empty(6)
+    q[0:3] = m * v
+    q[3:6] = M_times(Q, I_b, eta_dot)
+    return q
+
+
+@njit(cache=True)
+def _model_term(m, g, I_b, R, Q, Q_dot, w, eta_dot, u_T, tau_b):
+    """``L = [m g e3 - u_T R e3 ; C^T eta_dot + Q^T tau_b]`` (6,) of the estimator."""
+    L = np.empty(6)
+    L[0:3] = -u_T * R[:, 2]
+    L[2] += m * g
+    L[3:6] = C_transpose_times(Q, Q_dot, I_b, w, eta_dot) + mtv(Q, tau_b)
+    return L
+
+
+@controller_kernel
+def passivity_kernel(k, t, Ts, p, v, R, w, ref_row, u_prev, params, memory, out_cmd, out_log):
+    """One sample of the passivity-based controller (calling convention of multirotor_lib.simulation)."""
+    m, g, w_f, zeta_f, max_pitch = params[0], params[1], params[2], params[3], params[4]
+    sigma_p, sigma, course_form = params[5], params[6], params[7] > 0.5
+    r, feedforward = int(params[8]), params[9] > 0.5
+    I_b = params[10:19].reshape((3, 3))
+    K_p, D_p = params[19:28].reshape((3, 3)), params[28:37].reshape((3, 3))
+    K_0, D_0 = params[37:46].reshape((3, 3)), params[46:55].reshape((3, 3))
+    p_d, v_d, a_d = ref_row[0:3], ref_row[3:6], ref_row[6:9]
+    psi_d, psi_d_dot, psi_d_ddot = ref_row[15], ref_row[16], ref_row[17]
+
+    eta, eta_dot, ok = measured_rpy(R, w, max_pitch)
+    if not ok:
+        return STATUS_PITCH_SINGULAR
+
+    # estimator of exercise 4 (course's discrete cascade): gamma(k) from q(k) - q(k-1) and L(k-1)
+    w_hat = np.zeros(6)
+    Q, Q_dot = rpy_Q(eta), rpy_Q_dot(eta, eta_dot)
+    q = _momentum(m, I_b, v, Q, eta_dot)
+    if r > 0:
+        gamma = memory[20:20 + 6 * r].reshape((r, 6))
+        if memory[_EST] > 0.5:
+            gamma[:, :] = observer_step(gamma, params[_HEAD:_HEAD + r], Ts, q - memory[8:14],
+                                        memory[14:20])
+        w_hat[:] = gamma[r - 1]
+    f_hat, tau_hat = w_hat[0:3], w_hat[3:6]
+
+    # linear part: reference velocity, virtual acceleration, thrust and desired roll/pitch
+    e_p, e_p_dot = p - p_d, v - v_d
+    nu_p = e_p_dot + sigma_p * e_p
+    mu = a_d - sigma_p * e_p_dot - (mv(D_p, nu_p) + mv(K_p, e_p)) / m - f_hat / m
+    if mu[2] - g >= -MU_Z_TOL * g:
+        return STATUS_MU_Z_LIMIT
+    u_T, phi_d, theta_d = thrust_and_attitude(mu, psi_d, m, g)
+    if abs(theta_d) >= max_pitch:
+        return STATUS_DESIRED_PITCH
+    rates, accelerations = desired_roll_pitch_derivatives(phi_d, theta_d, w_f, zeta_f, Ts, memory)
+    if not feedforward:
+        rates[:], accelerations[:] = 0.0, 0.0
+    eta_d = np.array([phi_d, theta_d, psi_d])
+    eta_d_dot = np.array([rates[0], rates[1], psi_d_dot])
+    eta_d_ddot = np.array([accelerations[0], accelerations[1], psi_d_ddot])
+
+    # angular part
+    tau_tilde, e_eta, e_eta_dot, nu_eta = _attitude_torque(Q, Q_dot, w, eta, eta_dot, eta_d, eta_d_dot,
+                                                           eta_d_ddot, I_b, K_0, D_0, sigma, course_form)
+    tau = mtv(rpy_Q_inv(eta), tau_tilde - tau_hat)
+
+    if r > 0:   # keep q(k) and L(k) (from the command just issued) for the next update
+        memory[8:14] = q
+        memory[14:20] = _model_term(m, g, I_b, R, Q, Q_dot, w, eta_dot, u_T, tau)
+        memory[_EST] = 1.0
+
+    out_cmd[0] = u_T
+    out_cmd[1:4] = tau
+    out_log[0:3] = eta
+    out_log[3:6] = eta_d
+    out_log[6:9] = eta_d_dot
+    out_log[9:12] = eta_d_ddot
+    out_log[12:15] = e_eta
+    out_log[15:18] = e_eta_dot
+    out_log[18:21] = nu_eta
+    out_log[21:24] = mu
+    out_log[24:33] = R_from_rpy(eta_d).ravel()
+    out_log[33:39] = w_hat
+    out_log[39] = 0.5 * np.sum(nu_eta * M_times(Q, I_b, nu_eta)) + 0.5 * np.sum(e_eta * mv(K_0, e_eta))
+    out_log[40] = 0.5 * m * np.sum(nu_p * nu_p) + 0.5 * np.sum(e_p * mv(K_p, e_p))
+    out_log[41] = u_T
+    out_log[42:45] = tau
+    return 0
+
+
+def passivity_gains(omega, zeta, sigma, inertia, name):
+    """``(K, D)`` that give the loop ``J nu_dot + D nu + K e = 0`` (``nu = e_dot + sigma e``, J a 3x3
+    inertia or a mass times I) the characteristic polynomial ``s^2 + 2 zeta omega s + omega^2``
+    per axis: ``D = J (2 zeta omega - sigma)``, ``K = J (omega^2 - sigma (2 zeta omega - sigma))``.
+
+    Needs ``0 < sigma < 2 zeta omega`` (then K > 0 too).
+    """
+    omega = positive_number(omega, f"{name} natural frequency", "rad/s")
+    zeta = positive_number(zeta, f"{name} damping", "-")
+    sigma = positive_number(sigma, f"{name} sigma", "1/s")
+    if sigma >= 2.0 * zeta * omega:
+        raise ValueError(f"{name} sigma must be below 2 zeta omega = {2 * zeta * omega:g} 1/s for a "
+                         f"positive damping D, got {sigma:g}")
+    J = np.asarray(inertia, dtype=float)
+    return J * (omega ** 2 - sigma * (2 * zeta * omega - sigma)), J * (2 * zeta * omega - sigma)
+
+
+class PassivityController:
+    """Passivity-based controller (see the module docstring).
+
+    Parameters (keyword-only): ``mass`` [kg], ``inertia`` [kg m^2] of the controller's model;
+    linear gains ``K_p`` [N/m], ``D_p`` [N s/m], ``sigma_p`` [1/s]; angular gains ``K_0`` [N m],
+    ``D_0`` [N m s], ``sigma`` [1/s] (matrices: scalar, 3 diagonal entries or 3x3; sigmas scalar);
+    ``estimator``: None (no compensation) or an :class:`~multirotor_lib.estimation.EstimatorFilter`
+    (e.g. ``estimation.butterworth(2, 5.0)``) run in the loop in the course's discrete form;
+    ``coriolis_form`` "skew" (default, passive) or "course"; ``filter_frequency``,
+    ``filter_damping``, ``max_pitch`` [rad], ``attitude_feedforward`` and ``gravity`` as in the
+    hierarchical controller.
+    """
+    kernel = passivity_kernel
+    log_layout = LOG_LAYOUT
+    status_messages = STATUS_MESSAGES
+
+    def __init__(self, *, mass, inertia, K_p, D_p, sigma_p, K_0, D_0, sigma, estimator=None,
+                 coriolis_form="skew", filter_frequency=50.0, filter_damping=1.0,
+                 max_pitch=np.radians(88.0), attitude_feedforward=True, gravity=GRAVITY):
+        if coriolis_form not in CORIOLIS_FORMS:
+            raise ValueError(f"coriolis_form must be one of {CORIOLIS_FORMS}, got {coriolis_form!r}")
+        if estimator is not None and not isinstance(estimator, EstimatorFilter):
+            raise TypeError("estimator must be None or an estimation.EstimatorFilter (e.g. "
+                            f"estimation.butterworth(2, 5.0)), got {type(estimator).__name__}")
+        self.mass = positive_number(mass, "mass", "kg")
+        self.inertia = inertia_matrix(inertia)
+        self.gravity = positive_number(gravity, "gravity", "m/s^2")
+        self.K_p, self.D_p = gain_matrix(K_p, "K_p"), gain_matrix(D_p, "D_p")
+        self.K_0, self.D_0 = gain_matrix(K_0, "K_0"), gain_matrix(D_0, "D_0")
+        self.sigma_p = positive_number(sigma_p, "sigma_p", "1/s")
+        self.sigma = positive_number(sigma, "sigma", "1/s")
+        self.filter_frequency, self.filter_damping, self.max_pitch = filter_and_limits(
+            filter_frequency, filter_damping, max_pitch)
+        self.estimator, self.coriolis_form = estimator, coriolis_form
+        self.attitude_feedforward = check_flag(attitude_feedforward, "attitude_feedforward")
+        gains = np.zeros(0) if estimator is None else np.asarray(estimator.K, dtype=float)
+        self.name = "passivity" if estimator is None else "passivity + estimator"
+        self.params = np.concatenate([
+            [self.mass, self.gravity, self.filter_frequency, self.filter_damping, self.max_pitch,
+             self.sigma_p, self.sigma, 1.0 if coriolis_form == "course" else 0.0, float(gains.size),
+             1.0 if self.attitude_feedforward else 0.0],
+            self.inertia.ravel(), self.K_p.ravel(), self.D_p.ravel(), self.K_0.ravel(), self.D_0.ravel(),
+            gains])
+
+    def initial_memory(self):
+        """Filter not started, estimator not started, ``gamma = 0`` (the course's zero start)."""
+        r = 0 if self.estimator is None else self.estimator.order
+        return np.zeros(20 + 6 * r)
+
+    @classmethod
+    def tuned(cls, *, mass, inertia, omega_p=3.0, zeta_p=1.0, omega_a=15.0, zeta_a=1.0,
+              sigma_ratio=0.5, **options):
+        """Gains for closed loops with the characteristic polynomials of
+        :meth:`HierarchicalController.tuned` (``omega_p, zeta_p``, ``omega_a, zeta_a`` [rad/s]), with
+        ``sigma = sigma_ratio omega`` in each loop (:func:`passivity_gains`, linearised at hover
+        where ``M = I_b``); other options as in the class."""
+        ratio = positive_number(sigma_ratio, "sigma_ratio", "-")
+        mass, I_b = positive_number(mass, "mass", "kg"), inertia_matrix(inertia)
+        K_p, D_p = passivity_gains(omega_p, zeta_p, ratio * omega_p, mass * np.eye(3), "position loop")
+        K_0, D_0 = passivity_gains(omega_a, zeta_a, ratio * omega_a, I_b, "attitude loop")
+        return cls(mass=mass, inertia=I_b, K_p=K_p, D_p=D_p, sigma_p=ratio * omega_p, K_0=K_0, D_0=D_0,
+                   sigma=ratio * omega_a, **options)

@@ -1,0 +1,664 @@
+"""Exercise 2: the hierarchical, passivity-based and geometric controllers compared in simulation.
+
+One harness flies the same :class:`Flight` (plan, vehicle, plant, disturbances, initial
+state) with each controller and returns a table of :class:`Metrics`.  The three
+controllers get the SAME linearised closed loops (:class:`Tuning`): position error
+``s^2 + 2 zeta_p omega_p s + omega_p^2`` and attitude error
+``s^2 + 2 zeta_a omega_a s + omega_a^2``, so what differs in a scenario is structure,
+not tuning:
+
+* hierarchical: ``K_p = omega_p^2``, ``K_v = 2 zeta_p omega_p`` (accelerations),
+  ``K_e = omega_a^2``, ``K_e_dot = 2 zeta_a omega_a``;
+* passivity: :func:`~multirotor_lib.controllers.passivity.passivity_gains` with
+  ``sigma = sigma_ratio * omega`` in each loop;
+* geometric: ``K_p = m omega_p^2``, ``K_v = 2 zeta_p omega_p m``, ``K_R = omega_a^2 I_b``,
+  ``K_w = 2 zeta_a omega_a I_b``; by default in its "ideal" mode (analytic feedforward, no
+  output delays); in "template" mode the delay's initial thrust is the model's ``m g``.
+
+The six scenarios of the course's claims (COURSE.md, exercise 2) are the functions
+``scenario_1_nominal`` ... ``scenario_6_inner_loop_bandwidth`` (:data:`SCENARIOS`, flights from
+:func:`scenario_flight`); each returns a :class:`ScenarioResult` (runs, metrics table and the
+figures its claim is checked on).  ``plot_*`` draw them.
+
+>>> flight = Flight(name="hover", plan=planning.hover((0.0, 0.0, -1.0)), t_final=1.0)
+>>> row = run(flight, "hierarchical").metrics
+>>> row.outcome, round(row.peak_thrust, 3)        # hover thrust m g = 1.2 * 9.81
+('completed', 11.772)
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from . import config, estimation, planning
+from .controllers.geometric import GeometricController
+from .controllers.hierarchical import HierarchicalController
+from .controllers.passivity import PassivityController
+from .dynamics import GRAVITY
+from .rotations import rpy_to_R
+from .simulation import SimulationDiverged, simulate
+
+#: Controllers the harness knows; "passivity+estimator" is the passivity-based controller with the
+#: exercise 4 estimator in the loop.
+CONTROLLERS = ("hierarchical", "passivity", "passivity+estimator", "geometric")
+#: The three-way comparison.
+THREE = ("hierarchical", "passivity", "geometric")
+
+#: Exercise 5's vehicle: 1.2 kg, I_b = diag(1.2416, 1.2416, 2 * 1.2416) kg m^2.
+COURSE_MASS = 1.2
+COURSE_INERTIA = (1.2416, 1.2416, 2 * 1.2416)
+
+
+# ---------------------------------------------------------------------------------------------
+# Tuning and controller construction
+# ---------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Tuning:
+    """Closed-loop design shared by the three controllers.
+
+    ``omega_p`` [rad/s], ``zeta_p``: position loop; ``omega_a`` [rad/s], ``zeta_a``: attitude
+    loop; ``sigma_ratio``: passivity coupling gain as a fraction of each loop's omega;
+    ``filter_frequency`` [rad/s], ``filter_damping``: roll/pitch differentiating filter of the
+    RPY-based controllers; ``estimator_order``, ``estimator_cutoff`` [rad/s]: the Butterworth
+    estimator run in the loop by "passivity+estimator"; ``geometric_mode``: "ideal" (analytic
+    feedforward, no delays: like the RPY-based controllers) or "template" (exercise 5's backward
+    differences and one-step delays); ``attitude_feedforward``: the RPY-based controllers' use of the
+    filtered roll/pitch rates and accelerations.
+    """
+    omega_p: float = 3.0
+    zeta_p: float = 1.0
+    omega_a: float = 15.0
+    zeta_a: float = 1.0
+    sigma_ratio: float = 0.5
+    filter_frequency: float = 50.0
+    filter_damping: float = 1.0
+    estimator_order: int = 2
+    estimator_cutoff: float = 5.0
+    geometric_mode: str = "ideal"
+    attitude_feedforward: bool = True
+
+
+def make_controller(kind, *, mass=COURSE_MASS, inertia=COURSE_INERTIA, tuning=None):
+    """The controller ``kind`` (one of :data:`CONTROLLERS`) for a model of ``mass`` [kg] and
+    ``inertia`` [kg m^2], with the gains of ``tuning`` (:class:`Tuning`, default ``Tuning()``)."""
+    tuning = Tuning() if tuning is None else tuning
+    if not isinstance(tuning, Tuning):
+        raise TypeError(f"tuning must be a scenarios.Tuning, got {type(tuning).__name__}")
+    loops = dict(omega_p=tuning.omega_p, zeta_p=tuning.zeta_p, omega_a=tuning.omega_a,
+                 zeta_a=tuning.zeta_a)
+    rpy_filter = dict(filter_frequency=tuning.filter_frequency, filter_damping=tuning.filter_damping,
+                      attitude_feedforward=tuning.attitude_feedforward)
+    if kind == "hierarchical":
+        return HierarchicalController.tuned(mass=mass, inertia=inertia, **loops, **rpy_filter)
+    if kind in ("passivity", "passivity+estimator"):
+        estimator = None
+        if kind == "passivity+estimator":
+            estimator = estimation.butterworth(tuning.estimator_order, tuning.estimator_cutoff)
+        return PassivityController.tuned(mass=mass, inertia=inertia, **loops, sigma_ratio=tuning.sigma_ratio,
+                                         estimator=estimator, **rpy_filter)
+    if kind == "geometric":
+        I_b = np.diag(inertia) if np.ndim(inertia) == 1 else np.asarray(inertia, dtype=float)
+        return GeometricController(
+            mass=mass, inertia=I_b, K_p=mass * tuning.omega_p ** 2,
+            K_v=2.0 * tuning.zeta_p * tuning.omega_p * mass, K_R=tuning.omega_a ** 2 * I_b,
+            K_w=2.0 * tuning.zeta_a * tuning.omega_a * I_b, mode=tuning.geometric_mode,
+            initial_thrust=mass * GRAVITY)
+    raise ValueError(f"kind must be one of {CONTROLLERS}, got {kind!r}")
+
+
+# ---------------------------------------------------------------------------------------------
+# A flight and its metrics
+# ---------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Flight:
+    """What is flown: a plan for ``t_final`` [s] at ``Ts`` [s]; the controllers' model
+    (``controller_mass`` [kg], ``inertia`` [kg m^2]); the plant's mass ``plant_mass`` [kg] (None:
+    the model's); a constant external ``wrench`` ``[f_e world N, tau_e body N m]`` (None: none);
+    the initial attitude ``initial_rpy`` [rad] (None: level at the plan's yaw) and body rate
+    ``initial_rate`` [rad/s]."""
+    name: str
+    plan: object
+    t_final: float
+    Ts: float = 1e-3
+    controller_mass: float = COURSE_MASS
+    inertia: tuple = COURSE_INERTIA
+    plant_mass: float | None = None
+    wrench: tuple | None = None
+    initial_rpy: tuple | None = None
+    initial_rate: tuple = (0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class Metrics:
+    """One row of a comparison table (SI units; angles in degrees).
+
+    ``outcome``: "completed", "singularity" (the controller stopped the run: its
+    status message is in ``reason``) or "diverged"; ``t_stop`` [s] when it stopped (None if
+    completed).  Errors and inputs are over the samples flown: RMS, peak and final position
+    error |p - p_d| [m]; peak attitude error [deg] = angle of ``R_d^T R``; peak, minimum and
+    total thrust (``integral u_T dt`` [N s]); peak torque ``|tau|`` [N m]; ``runtime`` [s] of
+    the simulation.
+    """
+    controller: str
+    variant: str
+    outcome: str
+    t_stop: float | None
+    reason: str
+    rms_position_error: float
+    peak_position_error: float
+    final_position_error: float
+    peak_attitude_error: float
+    peak_thrust: float
+    min_thrust: float
+    total_thrust: float
+    peak_torque: float
+    runtime: float
+
+
+@dataclass
+class Run:
+    """A flight of one controller: its :class:`Metrics` and the :class:`~multirotor_lib.simulation.SimulationResult`."""
+    kind: str
+    variant: str
+    flight: Flight
+    result: object
+    metrics: Metrics
+
+
+def attitude_error_angle(R, R_d):
+    """Angle [rad] of ``R_d^T R`` per sample, ``R``, ``R_d`` of shape (N, 3, 3)."""
+    cosine = (np.einsum("nij,nij->n", R_d, R) - 1.0) / 2.0
+    return np.arccos(np.clip(cosine, -1.0, 1.0))
+
+
+def tilt_angle(R):
+    """Angle [rad] between the body z axis and the world's down axis e3, per sample (0 = level)."""
+    return np.arccos(np.clip(R[:, 2, 2], -1.0, 1.0))
+
+
+def flight_metrics(result, *, kind, variant="", outcome=None, runtime=0.0):
+    """:class:`Metrics` of a :class:`~multirotor_lib.simulation.SimulationResult`."""
+    if outcome is None:
+        outcome = "completed" if result.completed else "singularity"
+    n = len(result.t)
+    t_stop = None if outcome == "completed" else n * result.Ts
+    if n == 0:
+        nan = float("nan")
+        return Metrics(kind, variant, outcome, t_stop, result.reason, nan, nan, nan, nan, nan, nan, 0.0,
+                       nan, runtime)
+    error = np.linalg.norm(result.e_p, axis=1)
+    attitude = attitude_error_angle(result.R, result.log["R_d"])
+    u_T = result.u_T
+    return Metrics(
+        controller=kind, variant=variant, outcome=outcome, t_stop=t_stop, reason=result.reason,
+        rms_position_error=float(np.sqrt(np.mean(error ** 2))), peak_position_error=float(error.max()),
+        final_position_error=float(error[-1]), peak_attitude_error=float(np.degrees(attitude.max())),
+        peak_thrust=float(u_T.max()), min_thrust=float(u_T.min()),
+        total_thrust=float(np.sum(u_T) * result.Ts),          # each command is held for Ts
+        peak_torque=float(np.linalg.norm(result.tau, axis=1).max()), runtime=float(runtime))
+
+
+def run(flight, kind, *, tuning=None, variant=""):
+    """Fly ``flight`` with the controller ``kind`` (:func:`make_controller`); returns a :class:`Run`.
+
+    A divergence is caught and recorded (``outcome = "diverged"``), as is a controller's stop.
+    """
+    if not isinstance(flight, Flight):
+        raise TypeError(f"flight must be a scenarios.Flight, got {type(flight).__name__}")
+    controller = make_controller(kind, mass=flight.controller_mass, inertia=flight.inertia, tuning=tuning)
+    R0 = None if flight.initial_rpy is None else rpy_to_R(flight.initial_rpy)
+    start = time.perf_counter()
+    try:
+        result = simulate(controller, flight.plan, t_final=flight.t_final, Ts=flight.Ts, R0=R0,
+                          w0=flight.initial_rate, mass=flight.plant_mass, inertia=flight.inertia,
+                          wrench=flight.wrench)
+        outcome = None
+    except SimulationDiverged as diverged:
+        result, outcome = diverged.result, "diverged"
+    runtime = time.perf_counter() - start
+    return Run(kind, variant, flight, result,
+               flight_metrics(result, kind=kind, variant=variant, outcome=outcome, runtime=runtime))
+
+
+def compare(flight, *, kinds=THREE, tuning=None, variant=""):
+    """The same ``flight`` with each controller in ``kinds``: a list of :class:`Run`."""
+    return [run(flight, kind, tuning=tuning, variant=variant) for kind in kinds]
+
+
+# ---------------------------------------------------------------------------------------------
+# Tables
+# ---------------------------------------------------------------------------------------------
+
+#: (header, attribute, format) of the comparison table's columns.
+COLUMNS = (
+    ("controller", "controller", "{}"), ("variant", "variant", "{}"), ("outcome", "outcome", "{}"),
+    ("t_stop [s]", "t_stop", "{:.3f}"), ("RMS e_p [m]", "rms_position_error", "{:.3g}"),
+    ("peak e_p [m]", "peak_position_error", "{:.3g}"), ("final e_p [m]", "final_position_error", "{:.3g}"),
+    ("peak e_R [deg]", "peak_attitude_error", "{:.3g}"), ("peak u_T [N]", "peak_thrust", "{:.4g}"),
+    ("min u_T [N]", "min_thrust", "{:.4g}"), ("∫u_T dt [N s]", "total_thrust", "{:.4g}"),
+    ("peak |tau| [N m]", "peak_torque", "{:.3g}"), ("runtime [s]", "runtime", "{:.3f}"),
+)
+
+
+def _cell(row, attribute, fmt):
+    value = getattr(row, attribute)
+    if value is None:
+        return "-"
+    return fmt.format(value)
+
+
+class MetricsTable:
+    """A list of :class:`Metrics` shown as a text table (``str``) or HTML (in a notebook)."""
+
+    def __init__(self, rows):
+        self.rows = list(rows)
+
+    def _columns(self):
+        return [c for c in COLUMNS if c[1] != "variant" or any(r.variant for r in self.rows)]
+
+    def __str__(self):
+        columns = self._columns()
+        cells = [[header for header, _, _ in columns]]
+        cells += [[_cell(r, a, f) for _, a, f in columns] for r in self.rows]
+        widths = [max(len(line[j]) for line in cells) for j in range(len(columns))]
+        lines = ["  ".join(text.rjust(w) for text, w in zip(line, widths)) for line in cells]
+        lines.insert(1, "  ".join("-" * w for w in widths))
+        return "\n".join(lines)
+
+    def _repr_html_(self):
+        import html
+        columns = self._columns()
+        head = "".join(f"<th>{html.escape(h)}</th>" for h, _, _ in columns)
+        body = "".join("<tr>" + "".join(f"<td>{html.escape(_cell(r, a, f))}</td>" for _, a, f in columns)
+                       + "</tr>" for r in self.rows)
+        return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+
+    def __len__(self):
+        return len(self.rows)
+
+
+@dataclass
+class ScenarioResult:
+    """The runs of one scenario, their table, and the figures the scenario's claim is checked on
+    (``facts``, a dict: e.g. the time the plan's acceleration reaches g)."""
+    number: int
+    title: str
+    claim: str
+    runs: list
+    facts: dict = field(default_factory=dict)
+
+    @property
+    def table(self):
+        return MetricsTable(r.metrics for r in self.runs)
+
+    def get(self, kind, variant=None):
+        """The :class:`Run` of controller ``kind`` (and ``variant``, if the scenario has several)."""
+        for r in self.runs:
+            if r.kind == kind and (variant is None or r.variant == variant):
+                return r
+        raise KeyError(f"scenario {self.number} has no run of {kind!r}"
+                       + ("" if variant is None else f" with variant {variant!r}")
+                       + f"; runs: {[(r.kind, r.variant) for r in self.runs]}")
+
+    @property
+    def variants(self):
+        seen = []
+        for r in self.runs:
+            if r.variant not in seen:
+                seen.append(r.variant)
+        return seen
+
+    @property
+    def runtime(self):
+        """Total simulation time of the scenario's runs [s]."""
+        return sum(r.metrics.runtime for r in self.runs)
+
+    def _repr_html_(self):
+        return f"<h4>Scenario {self.number}: {self.title}</h4><p>{self.claim}</p>" + self.table._repr_html_()
+
+    def __str__(self):
+        return f"Scenario {self.number}: {self.title}\n{self.claim}\n{self.table}"
+
+
+def _fast(fast):
+    return config.FAST_MODE if fast is None else bool(fast)
+
+
+def first_time(t, condition):
+    """First ``t`` where ``condition`` holds, or None."""
+    index = np.flatnonzero(condition)
+    return None if index.size == 0 else float(t[index[0]])
+
+
+def _sample_plan(plan, t_final, Ts=1e-3):
+    t = np.arange(int(round(t_final / Ts)) + 1) * Ts
+    return t, plan.sample(t)
+
+
+def peak_time_law_acceleration(order=7):
+    """Largest ``|s''(tau)|`` of the rest-to-rest law of ``order`` over ``tau`` in [0, 1] (7.513 for order 7)."""
+    from numpy.polynomial import Polynomial
+    law = Polynomial(planning.time_law_coefficients(order))
+    jerk_roots = law.deriv(3).roots()
+    candidates = [0.0, 1.0] + [float(r.real) for r in jerk_roots if abs(r.imag) < 1e-12 and 0 <= r.real <= 1]
+    return max(abs(float(law.deriv(2)(tau))) for tau in candidates)
+
+
+def minimum_duration(distance, a_max, *, order=7):
+    """Shortest rest-to-rest duration [s] over ``distance`` [m] whose peak acceleration stays at
+    ``a_max`` [m/s^2]: ``T = sqrt(distance s''_max / a_max)`` -- the planner limit behind ``mu_z < g``
+    when ``a_max`` is a fraction of g for a descent."""
+    distance = abs(float(distance))
+    a_max = float(a_max)
+    if not np.isfinite(a_max) or a_max <= 0.0:
+        raise ValueError(f"a_max must be a positive acceleration [m/s^2], got {a_max}")
+    if not np.isfinite(distance) or distance == 0.0:
+        raise ValueError(f"distance must be a non-zero finite length [m], got {distance}")
+    return float(np.sqrt(distance * peak_time_law_acceleration(order) / a_max))
+
+
+# ---------------------------------------------------------------------------------------------
+# The six scenarios
+# ---------------------------------------------------------------------------------------------
+
+#: Exercise 4's flight conditions: model 1.5 kg, true 1.25 kg, 0.5 N along world x and y, 0.2 N m about body z.
+EXERCISE_4_CONDITIONS = dict(controller_mass=1.5, plant_mass=1.25, wrench=(0.5, 0.5, 0.0, 0.0, 0.0, 0.2))
+#: Initial roll errors [deg] of scenario 4 (full and fast form).
+ATTITUDE_ERRORS = (30.0, 60.0, 90.0, 120.0, 150.0, 178.0)
+ATTITUDE_ERRORS_FAST = (30.0, 90.0, 150.0, 178.0)
+#: Peak downward accelerations [g] of scenario 5's two plans: faster than free fall, and within the limit.
+DESCENT_PEAKS = (1.25, 0.8)
+DESCENT_DISTANCE = 8.0
+#: Ratios omega_a / omega_p of scenario 6 (full and fast form).
+BANDWIDTH_RATIOS = (10.0, 5.0, 3.0, 2.0, 1.0)
+BANDWIDTH_RATIOS_FAST = (5.0, 2.0, 1.0)
+
+
+def _descent(peak, t_final):
+    duration = minimum_duration(DESCENT_DISTANCE, peak * GRAVITY)
+    plan = planning.RestToRest((0.0, 0.0, -10.0), (0.0, 0.0, -10.0 + DESCENT_DISTANCE), duration)
+    return Flight(name=f"descent, a_max = {peak:g} g in {duration:.2f} s", plan=plan, t_final=t_final)
+
+
+def scenario_flight(number, *, fast=None, roll_error=150.0, descent_peak=DESCENT_PEAKS[0]):
+    """The :class:`Flight` of scenario ``number`` (1..6); scenario 4 takes the initial ``roll_error``
+    [deg], scenario 5 the plan's peak downward acceleration ``descent_peak`` [g]."""
+    fast = _fast(fast)
+    if number == 1:
+        return Flight(name="template trajectory", plan=planning.course_trajectory(),
+                      t_final=22.0 if fast else 30.0)
+    if number == 2:
+        return Flight(name="mass error and disturbances", plan=planning.course_trajectory(),
+                      t_final=22.0 if fast else 30.0, **EXERCISE_4_CONDITIONS)
+    if number == 3:
+        return Flight(name="dive", plan=planning.RestToRest((0.0, 0.0, -10.0), (3.0, 3.0, -2.0), 2.0),
+                      t_final=4.0 if fast else 6.0)
+    if number == 4:
+        return Flight(name=f"hover, roll error {roll_error:g} deg", plan=planning.hover((0.0, 0.0, -1.0)),
+                      t_final=4.0 if fast else 6.0, initial_rpy=(np.radians(roll_error), 0.0, 0.0))
+    if number == 5:
+        return _descent(descent_peak, 5.0 if fast else 6.0)
+    if number == 6:
+        return Flight(name="3 s move", plan=planning.RestToRest((0.0, 0.0, -1.0), (2.0, 2.0, -2.0), 3.0),
+                      t_final=6.0 if fast else 8.0)
+    raise ValueError(f"number must be one of {sorted(SCENARIOS)}, got {number!r}")
+
+
+def scenario_1_nominal(*, tuning=None, fast=None):
+    """Scenario 1: the template trajectory (exercise 5) with the nominal model: all three track."""
+    return ScenarioResult(1, "template trajectory, nominal model",
+                          "With an exact model and no disturbance all three controllers track the "
+                          "template trajectory, to a few micrometres.",
+                          compare(scenario_flight(1, fast=fast), tuning=tuning))
+
+
+def scenario_2_model_errors(*, tuning=None, fast=None):
+    """Scenario 2: mass error and constant disturbances (exercise 4's conditions).
+
+    Without compensation every controller ends with the static error of its position loop,
+    ``e_ss = [f_x, f_y, f_z - (m - m_true) g] / (m omega_p^2)`` (``facts["predicted_error"]``); the
+    passivity-based controller with the estimator in the loop removes it, its force estimate
+    reaching ``facts["expected_estimate"]`` (``[0.5, 0.5, -2.4525]`` N, COURSE.md exercise 4).  The
+    geometric controller is flown in both of its modes (the "ideal" feedforward uses the model's
+    acceleration, which the wrong mass biases).
+    """
+    tuning = Tuning() if tuning is None else tuning
+    flight = scenario_flight(2, fast=fast)
+    runs = compare(flight, kinds=("hierarchical", "passivity", "passivity+estimator", "geometric"),
+                   tuning=tuning)
+    other_mode = "template" if tuning.geometric_mode == "ideal" else "ideal"
+    runs.append(run(flight, "geometric", tuning=replace(tuning, geometric_mode=other_mode),
+                    variant=f"{other_mode} mode"))
+    m, m_true = flight.controller_mass, flight.plant_mass
+    f = np.array(flight.wrench[:3])
+    expected = np.array([f[0], f[1], f[2] - (m - m_true) * GRAVITY])
+    with_estimator = next(r for r in runs if r.kind == "passivity+estimator").result
+    facts = {"predicted_error": expected / (m * tuning.omega_p ** 2), "expected_estimate": expected,
+             "final_estimate": with_estimator.w_hat[-1]}
+    return ScenarioResult(2, "mass error and constant disturbances",
+                          "Model 1.5 kg (true 1.25 kg), 0.5 N along world x and y, 0.2 N m about body "
+                          "z: without compensation all degrade to the static error of their position "
+                          "loops; the exercise 4 estimator in the passivity loop removes it.",
+                          runs, facts)
+
+
+def scenario_3_steep_manoeuvre(*, tuning=None, fast=None):
+    """Scenario 3: a dive along the diagonal, 8 m down and (3, 3) m across in 2 s.
+
+    The plan's downward acceleration exceeds g (``facts["t_cross"]`` is when it reaches g), so the
+    thrust direction ``-(a_d - g e3)`` turns through the horizontal: the required pitch passes 90 deg.
+    The RPY-based controllers stop at their singularity; the geometric one flies through
+    (the vehicle inverts, ``facts["geometric_max_tilt"]`` [deg]) with positive thrust and recovers.
+    """
+    flight = scenario_flight(3, fast=fast)
+    runs = compare(flight, tuning=tuning)
+    t, ref = _sample_plan(flight.plan, flight.t_final)
+    geometric = next(r for r in runs if r.kind == "geometric").result
+    facts = {"t_cross": first_time(t, ref.a[:, 2] >= GRAVITY),
+             "peak_planned_acceleration": float(ref.a[:, 2].max()),
+             "geometric_max_tilt": float(np.degrees(tilt_angle(geometric.R).max()))}
+    return ScenarioResult(3, "steep manoeuvre: pitch through 90 deg",
+                          "A dive faster than gravity with a horizontal dash asks for pitch through "
+                          "90 deg: the RPY-based controllers hit their singularity, the geometric one "
+                          "inverts and recovers.", runs, facts)
+
+
+def scenario_4_attitude_error(*, angles=None, tuning=None, fast=None):
+    """Scenario 4: hover with a large initial roll error ``angles`` [deg] (variants "roll0 = ...").
+
+    The RPY-based thrust ``u_T = m |g e3 - mu|`` ignores the attitude: it starts at ``m g`` whatever
+    the error and grows with the position error the tilted thrust causes.  The geometric thrust
+    ``u_T = -A^T R e3 = |A| z_bd^T z_b`` starts at ``m g cos(error)`` and stays below ``|A|``.
+    ``facts``: the angles, and per controller the peak thrust and the first computed thrust.
+    """
+    angles = (ATTITUDE_ERRORS_FAST if _fast(fast) else ATTITUDE_ERRORS) if angles is None else tuple(angles)
+    runs = []
+    for angle in angles:
+        runs += compare(scenario_flight(4, fast=fast, roll_error=angle), tuning=tuning,
+                        variant=f"roll0 = {angle:g} deg")
+    facts = {"angles": np.array(angles)}
+    for kind in THREE:
+        own = [r for r in runs if r.kind == kind]
+        facts[f"{kind}_peak_thrust"] = np.array([r.metrics.peak_thrust for r in own])
+        facts[f"{kind}_first_thrust"] = np.array([r.result.u_T_now[0] for r in own])
+    return ScenarioResult(4, "large initial attitude error",
+                          "The hierarchical and passivity thrust starts at m g whatever the attitude "
+                          "and grows with the error; the geometric thrust is |A| z_bd^T z_b: it "
+                          "starts at m g cos(error) and is bounded by |A|.", runs, facts)
+
+
+def scenario_5_fast_descent(*, tuning=None, fast=None):
+    """Scenario 5: a vertical descent of :data:`DESCENT_DISTANCE` m planned with a peak downward
+    acceleration above g, then re-planned with :func:`minimum_duration` below g
+    (:data:`DESCENT_PEAKS`).  The RPY-based controllers stop at ``mu_z >= g`` on the first plan (the
+    planner limit); the geometric one completes it only by commanding negative thrust
+    (``min u_T < 0``: upside down, pushing down).  All three fly the re-planned descent.
+    ``facts[variant]``: the plan's duration and the time its acceleration reaches g (None: never).
+    """
+    runs, facts = [], {}
+    for peak in DESCENT_PEAKS:
+        flight = scenario_flight(5, fast=fast, descent_peak=peak)
+        label = ("faster than gravity" if peak > 1.0 else "planner-limited") + f": {flight.name}"
+        runs += compare(flight, tuning=tuning, variant=label)
+        t, ref = _sample_plan(flight.plan, flight.t_final)
+        facts[label] = {"duration": flight.plan.duration, "t_cross": first_time(t, ref.a[:, 2] >= GRAVITY)}
+    return ScenarioResult(5, "descent faster than gravity",
+                          "The hierarchical inversion needs mu_z < g: a descent planned faster than "
+                          "free fall stops it; the same descent re-planned within the limit flies.",
+                          runs, facts)
+
+
+def scenario_6_inner_loop_bandwidth(*, ratios=None, tuning=None, fast=None):
+    """Scenario 6: attitude loop ``omega_a = ratio * omega_p`` on a 3 s move (0, 0, -1) -> (2, 2, -2).
+
+    Flown by the hierarchical controller with and without the feedforward of the filtered
+    roll/pitch rates and accelerations ("no feedforward" is the textbook time-scale-separation
+    design), and by the geometric controller.  Without feedforward the cascade needs the inner
+    loop clearly faster than the outer one; with it (and in the geometric controller, whose
+    feedforward is analytic) a slow inner loop costs accuracy, not stability.
+    """
+    tuning = Tuning() if tuning is None else tuning
+    ratios = (BANDWIDTH_RATIOS_FAST if _fast(fast) else BANDWIDTH_RATIOS) if ratios is None else tuple(ratios)
+    flight = scenario_flight(6, fast=fast)
+    runs = []
+    for ratio in ratios:
+        loop = replace(tuning, omega_a=ratio * tuning.omega_p)
+        variant = f"omega_a/omega_p = {ratio:g}"
+        runs.append(run(flight, "hierarchical", tuning=loop, variant=variant))
+        runs.append(run(flight, "hierarchical", tuning=replace(loop, attitude_feedforward=False),
+                        variant=variant + ", no feedforward"))
+        runs.append(run(flight, "geometric", tuning=loop, variant=variant))
+    return ScenarioResult(6, "inner-loop bandwidth",
+                          "Time-scale separation: without the attitude reference's derivatives the "
+                          "hierarchical loop needs omega_a well above omega_p; with them a slow inner "
+                          "loop costs accuracy only.", runs, {"ratios": np.array(ratios)})
+
+
+#: Short titles of the six scenarios, by number (the widget's menu).
+SCENARIO_TITLES = {1: "template trajectory, nominal", 2: "mass error and disturbances", 3: "steep dive",
+                   4: "large attitude error", 5: "descent faster than g", 6: "3 s move (bandwidth)"}
+
+#: The six scenarios by number.
+SCENARIOS = {1: scenario_1_nominal, 2: scenario_2_model_errors, 3: scenario_3_steep_manoeuvre,
+             4: scenario_4_attitude_error, 5: scenario_5_fast_descent, 6: scenario_6_inner_loop_bandwidth}
+
+
+def run_scenario(number, *, tuning=None, fast=None):
+    """Run scenario ``number`` (1..6) of :data:`SCENARIOS`."""
+    if number not in SCENARIOS:
+        raise ValueError(f"number must be one of {sorted(SCENARIOS)}, got {number!r}")
+    return SCENARIOS[number](tuning=tuning, fast=fast)
+
+
+# ---------------------------------------------------------------------------------------------
+# Figures
+# ---------------------------------------------------------------------------------------------
+
+def _norm(a):
+    return np.linalg.norm(a, axis=1)
+
+
+#: Quantities :func:`plot_runs` can draw: label -> function of a SimulationResult (N,).
+QUANTITIES = {
+    "|e_p| [m]": lambda r: _norm(r.e_p),
+    "attitude error [deg]": lambda r: np.degrees(attitude_error_angle(r.R, r.log["R_d"])),
+    "u_T [N]": lambda r: r.u_T,
+    "|tau| [N m]": lambda r: _norm(r.tau),
+    "tilt [deg]": lambda r: np.degrees(tilt_angle(r.R)),
+    "height -z [m]": lambda r: -r.p[:, 2],
+}
+DEFAULT_QUANTITIES = ("|e_p| [m]", "attitude error [deg]", "u_T [N]", "|tau| [N m]")
+
+
+def plot_runs(runs, *, quantities=DEFAULT_QUANTITIES, title=None, log_error=False, show_variant=True):
+    """One panel per quantity (:data:`QUANTITIES`), one line per run (labelled by controller, and by
+    variant if ``show_variant``); a cross marks where a run stopped (singularity or divergence).
+    Returns the matplotlib figure."""
+    import matplotlib.pyplot as plt
+    for q in quantities:
+        if q not in QUANTITIES:
+            raise ValueError(f"quantities must be among {list(QUANTITIES)}, got {q!r}")
+    n = len(quantities)
+    columns = 2 if n > 1 else 1
+    rows = (n + columns - 1) // columns
+    fig, axes = plt.subplots(rows, columns, figsize=(11, 3.0 * rows), squeeze=False, sharex=True)
+    for ax, q in zip(axes.flat, quantities):
+        for r in runs:
+            if len(r.result.t) == 0:
+                continue
+            y = QUANTITIES[q](r.result)
+            label = r.kind + (f" ({r.variant})" if r.variant and show_variant else "")
+            line, = ax.plot(r.result.t, y, label=label)
+            if r.metrics.outcome != "completed":
+                ax.plot(r.result.t[-1], y[-1], "x", color=line.get_color(), markersize=10, mew=2)
+        ax.set_ylabel(q)
+        ax.grid(True, alpha=0.3)
+        if log_error and q == "|e_p| [m]":
+            ax.set_yscale("log")
+    for ax in axes[-1]:
+        ax.set_xlabel("t [s]")
+    for ax in list(axes.flat)[n:]:
+        ax.set_visible(False)
+    axes.flat[0].legend(fontsize=8)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def plot_scenario(result, *, variant=None, quantities=DEFAULT_QUANTITIES, log_error=False):
+    """:func:`plot_runs` of a :class:`ScenarioResult` (only ``variant``'s runs if given)."""
+    runs = [r for r in result.runs if variant is None or r.variant == variant]
+    title = f"Scenario {result.number}: {result.title}" + (f" — {variant}" if variant else "")
+    return plot_runs(runs, quantities=quantities, title=title, log_error=log_error,
+                     show_variant=variant is None)
+
+
+def plot_thrust_versus_attitude_error(result):
+    """Scenario 4: peak thrust and first thrust against the initial attitude error, per controller,
+    with the geometric bound ``m g cos(error)`` at the start."""
+    import matplotlib.pyplot as plt
+    angles = result.facts["angles"]
+    fig, (left, right) = plt.subplots(1, 2, figsize=(11, 3.5))
+    for kind in THREE:
+        left.plot(angles, result.facts[f"{kind}_peak_thrust"], "o-", label=kind)
+        right.plot(angles, result.facts[f"{kind}_first_thrust"], "o-", label=kind)
+    fine = np.linspace(0.0, 180.0, 181)
+    mg = result.runs[0].flight.controller_mass * GRAVITY
+    right.plot(fine, mg * np.cos(np.radians(fine)), "k:", label="m g cos(error)")
+    left.set_ylabel("peak u_T [N]")
+    right.set_ylabel("u_T at t = 0 [N]")
+    for ax in (left, right):
+        ax.set_xlabel("initial roll error [deg]")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def plot_bandwidth_sweep(result):
+    """Scenario 6: RMS position error against ``omega_a / omega_p``; a cross marks a failed run."""
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(7, 3.8))
+    ratios = result.facts["ratios"]
+    for kind, suffix, label in (("hierarchical", "", "hierarchical"),
+                                ("hierarchical", ", no feedforward", "hierarchical, no feedforward"),
+                                ("geometric", "", "geometric")):
+        rows = [result.get(kind, f"omega_a/omega_p = {ratio:g}{suffix}").metrics for ratio in ratios]
+        rms = np.array([m.rms_position_error for m in rows])
+        line, = ax.plot(ratios, rms, "o-", label=label)
+        failed = np.array([m.outcome != "completed" for m in rows])
+        if failed.any():
+            ax.plot(ratios[failed], rms[failed], "x", color=line.get_color(), markersize=12, mew=2)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("omega_a / omega_p")
+    ax.set_ylabel("RMS |e_p| [m]")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    return fig

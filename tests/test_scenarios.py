@@ -1,0 +1,191 @@
+"""Exercise 2's comparison harness and the claims of its six scenarios (COURSE.md, exercise 2).
+
+The scenarios run in their fast form (as in CI); each test asserts the behaviour the notebook's
+claims table states."""
+import numpy as np
+import pytest
+
+from multirotor_lib import planning, scenarios
+from multirotor_lib.controllers import hierarchical as h
+from multirotor_lib.dynamics import GRAVITY
+from multirotor_lib.scenarios import Flight, Tuning
+from multirotor_lib.simulation import simulate
+
+RPY_BASED = ("hierarchical", "passivity")
+
+
+@pytest.fixture(scope="module")
+def results():
+    return {n: scenarios.run_scenario(n, fast=True) for n in scenarios.SCENARIOS}
+
+
+def test_matched_tuning_gives_the_same_linear_position_loop():
+    # a 1 cm vertical step at hover (no tilt needed): the three controllers share the linearised
+    # position loop s^2 + 2 zeta_p omega_p s + omega_p^2, so all follow its step response
+    flight = Flight(name="step", plan=planning.hover((0.0, 0.0, -1.0)), t_final=3.0)
+    tuning = Tuning(omega_a=60.0, filter_frequency=200.0)
+    curves = []
+    for kind in scenarios.THREE:
+        ctrl = scenarios.make_controller(kind, tuning=tuning)
+        curves.append(simulate(ctrl, flight.plan, t_final=3.0, p0=(0.0, 0.0, -0.99)).e_p[:, 2])
+    t = np.arange(3001) * 1e-3
+    expected = 0.01 * (1 + 3.0 * t) * np.exp(-3.0 * t)      # critically damped, omega_p = 3 rad/s
+    for curve in curves:
+        np.testing.assert_allclose(curve, expected, atol=2e-5)
+
+
+def test_hover_metrics_are_exact():
+    flight = Flight(name="hover", plan=planning.hover((0.0, 0.0, -1.0)), t_final=2.0)
+    row = scenarios.run(flight, "passivity").metrics
+    mg = scenarios.COURSE_MASS * GRAVITY
+    assert row.outcome == "completed" and row.t_stop is None
+    assert row.peak_thrust == pytest.approx(mg) and row.min_thrust == pytest.approx(mg)
+    assert row.total_thrust == pytest.approx(mg * 2.001), "integral of the held command over 2001 samples"
+    assert row.rms_position_error == 0.0 and row.peak_torque == 0.0
+
+
+def test_scenario_1_all_three_track(results):
+    result = results[1]
+    assert [r.kind for r in result.runs] == list(scenarios.THREE)
+    for r in result.runs:
+        assert r.metrics.outcome == "completed"
+        assert r.metrics.peak_position_error < 1e-4 and r.metrics.final_position_error < 1e-6
+
+
+def test_scenario_2_degradation_and_recovery(results):
+    result = results[2]
+    predicted = result.facts["predicted_error"]
+    np.testing.assert_allclose(predicted, [0.5 / 13.5, 0.5 / 13.5, -0.25 * GRAVITY / 13.5])
+    for kind in RPY_BASED:
+        np.testing.assert_allclose(result.get(kind).result.e_p[-1], predicted, rtol=1e-3)
+    np.testing.assert_allclose(result.get("geometric", "template mode").result.e_p[-1], predicted, rtol=1e-3)
+    ideal = result.get("geometric", "").result.e_p[-1]
+    assert np.abs(ideal[:2]).min() > 1.5 * predicted[0], "model-based feedforward with the wrong mass"
+    recovered = result.get("passivity+estimator")
+    assert recovered.metrics.final_position_error < 1e-6
+    np.testing.assert_allclose(result.facts["final_estimate"][:3], [0.5, 0.5, -2.4525], atol=1e-5)
+
+
+def test_scenario_3_rpy_singularity_versus_geometric(results):
+    result = results[3]
+    t_cross = result.facts["t_cross"]
+    assert 0.2 < t_cross < 0.5
+    for kind in RPY_BASED:
+        r = result.get(kind)
+        assert r.metrics.outcome == "singularity" and r.result.status == h.STATUS_DESIRED_PITCH
+        assert r.metrics.t_stop <= t_cross
+    geometric = result.get("geometric").metrics
+    assert geometric.outcome == "completed" and result.facts["geometric_max_tilt"] > 110.0
+    assert geometric.min_thrust > 0.0 and geometric.final_position_error < 1e-3
+
+
+def test_scenario_4_thrust_versus_attitude_error(results):
+    facts = results[4].facts
+    angles = np.radians(facts["angles"])
+    mg = scenarios.COURSE_MASS * GRAVITY
+    for kind in RPY_BASED:
+        np.testing.assert_allclose(facts[f"{kind}_first_thrust"], mg)
+        assert np.all(np.diff(facts[f"{kind}_peak_thrust"]) > 0), "peak thrust grows with the error"
+    np.testing.assert_allclose(facts["geometric_first_thrust"], mg * np.cos(angles), atol=1e-9)
+    large = angles >= np.radians(150)
+    assert np.all(facts["geometric_peak_thrust"][large] < facts["hierarchical_peak_thrust"][large])
+    for r in results[4].runs:
+        if r.kind == "geometric":
+            res = r.result
+            norm_A = np.linalg.norm(res.A, axis=1)
+            cosine = np.einsum("ni,ni->n", res.R_d[:, :, 2], res.R[:, :, 2])
+            np.testing.assert_allclose(res.u_T_now, norm_A * cosine, rtol=1e-9, atol=1e-9)
+
+
+def test_scenario_5_planner_limit(results):
+    result = results[5]
+    fast_label, limited_label = result.variants
+    t_cross = result.facts[fast_label]["t_cross"]
+    for kind in RPY_BASED:
+        r = result.get(kind, fast_label)
+        assert r.result.status == h.STATUS_MU_Z_LIMIT and abs(r.metrics.t_stop - t_cross) < 0.02
+    assert result.get("geometric", fast_label).metrics.min_thrust < 0.0, "only with negative thrust"
+    assert result.facts[limited_label]["t_cross"] is None
+    for kind in scenarios.THREE:
+        m = result.get(kind, limited_label).metrics
+        assert m.outcome == "completed" and m.peak_position_error < 1e-2 and m.min_thrust > 0.0
+
+
+def test_scenario_6_time_scale_separation(results):
+    result = results[6]
+    ratios = result.facts["ratios"]
+    assert ratios[0] >= 5 and ratios[-1] <= 1
+    rms_ff, rms_no_ff = [], []
+    for ratio in ratios:
+        variant = f"omega_a/omega_p = {ratio:g}"
+        with_ff = result.get("hierarchical", variant).metrics
+        assert with_ff.outcome == "completed" and with_ff.peak_position_error < 0.05
+        rms_ff.append(with_ff.rms_position_error)
+        rms_no_ff.append(result.get("hierarchical", variant + ", no feedforward").metrics)
+        assert result.get("geometric", variant).metrics.outcome == "completed"
+    assert np.all(np.diff(rms_ff) > 0), "a slower inner loop costs accuracy"
+    assert rms_no_ff[0].outcome == "completed" and rms_no_ff[0].peak_position_error < 0.1
+    assert rms_no_ff[-1].outcome != "completed", "no separation, no feedforward: the cascade fails"
+
+
+def test_tables_show_one_row_per_run(results):
+    table = results[4].table
+    text = str(table)
+    assert "peak u_T [N]" in text and "variant" in text
+    assert len(text.splitlines()) == 2 + len(results[4].runs)
+    html = table._repr_html_()
+    assert html.count("<tr>") == 1 + len(results[4].runs)
+    assert "variant" not in str(results[1].table), "no empty variant column"
+
+
+def test_planner_limit_duration():
+    # peak |s''| of the rest-to-rest laws: 6 (cubic, at the ends), 10/sqrt(3) (quintic), 7.513 (order 7)
+    assert scenarios.peak_time_law_acceleration(3) == pytest.approx(6.0)
+    assert scenarios.peak_time_law_acceleration(5) == pytest.approx(10 / np.sqrt(3))
+    T = scenarios.minimum_duration(8.0, 0.8 * GRAVITY)
+    t = np.linspace(0.0, T, 20001)
+    a = planning.RestToRest((0, 0, -10), (0, 0, -2), T).sample(t).a[:, 2]
+    assert a.max() == pytest.approx(0.8 * GRAVITY, rel=1e-6)
+    with pytest.raises(ValueError, match="a_max"):
+        scenarios.minimum_duration(8.0, 0.0)
+
+
+def test_bad_arguments_are_named():
+    with pytest.raises(ValueError, match="kind"):
+        scenarios.make_controller("lqr")
+    with pytest.raises(TypeError, match="tuning"):
+        scenarios.make_controller("geometric", tuning={"omega_p": 3})
+    with pytest.raises(TypeError, match="flight"):
+        scenarios.run("hover", "geometric")
+    with pytest.raises(ValueError, match="number"):
+        scenarios.run_scenario(7)
+
+
+def test_figures_draw_one_line_per_run_and_mark_the_stops(results):
+    import matplotlib.pyplot as plt
+    result = results[3]
+    fig = scenarios.plot_scenario(result)
+    first = fig.axes[0]
+    solid = [line for line in first.lines if line.get_marker() in ("None", "")]
+    crosses = [line for line in first.lines if line.get_marker() == "x"]
+    assert len(solid) == len(result.runs)
+    assert len(crosses) == sum(r.metrics.outcome != "completed" for r in result.runs) == 2
+    plt.close(fig)
+    fig = scenarios.plot_bandwidth_sweep(results[6])
+    assert len([line for line in fig.axes[0].lines if line.get_marker() == "o"]) == 3
+    plt.close(fig)
+    fig = scenarios.plot_thrust_versus_attitude_error(results[4])
+    assert len(fig.axes) == 2
+    plt.close(fig)
+    with pytest.raises(ValueError, match="quantities"):
+        scenarios.plot_runs(result.runs, quantities=("speed",))
+
+
+def test_scenario_flights_are_the_documented_ones():
+    assert scenarios.scenario_flight(2).plant_mass == 1.25
+    assert scenarios.scenario_flight(4, roll_error=90.0).initial_rpy[0] == pytest.approx(np.pi / 2)
+    plan = scenarios.scenario_flight(5, descent_peak=0.8).plan
+    t = np.linspace(0.0, plan.duration, 5001)
+    assert plan.sample(t).a[:, 2].max() == pytest.approx(0.8 * GRAVITY, rel=1e-5)
+    with pytest.raises(ValueError, match="number"):
+        scenarios.scenario_flight(0)
