@@ -40,6 +40,7 @@ from scipy.optimize import brentq
 from .dynamics import GRAVITY
 from .rotations import rpy_to_R
 from .simulation import rotor_gain_function
+from .checks import non_negative_number, positive_number
 
 #: Illustrative ceiling-model constants (NOT fitted values: no published fit is at hand).
 #: ``k1`` [-] scales the image term, ``k2`` [m] shifts the distance.
@@ -52,26 +53,6 @@ FAR_BELOW = 1.0e3
 
 # ---------------------------------------------------------------------------------------------
 # argument checks
-
-def _positive(value, name, unit="m"):
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise TypeError(f"{name} must be a positive number [{unit}], got {value!r}") from None
-    if not np.isfinite(v) or v <= 0:
-        raise ValueError(f"{name} must be a positive finite number [{unit}], got {value!r}")
-    return v
-
-
-def _non_negative(value, name, unit):
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise TypeError(f"{name} must be a non-negative number [{unit}], got {value!r}") from None
-    if not np.isfinite(v) or v < 0:
-        raise ValueError(f"{name} must be a non-negative finite number [{unit}], got {value!r}")
-    return v
-
 
 def _finite(value, name, unit="m"):
     try:
@@ -119,7 +100,7 @@ def ground_effect_ratio(z, rho):
     >>> float(ground_effect_ratio(0.1, 0.1))   # z = rho: 1 / (1 - 1/16) = 16/15
     1.0666666666666667
     """
-    rho = _positive(rho, "rho (rotor radius)")
+    rho = positive_number(rho, "rho (rotor radius)", "m")
     z = _heights(z, "z (rotor height above the ground)")
     if np.any(z <= rho / 4):
         raise ValueError(f"z (rotor height above the ground) must exceed rho/4 = {rho / 4:g} m, where the "
@@ -150,10 +131,10 @@ def multirotor_ground_effect_ratio(z, rho, d, *, K_b=0.0, b=None):
     >>> round(float(multirotor_ground_effect_ratio(0.1, 0.1, 0.4)), 4)
     1.0822
     """
-    rho = _positive(rho, "rho (rotor radius)")
-    d = _positive(d, "d (distance between neighbouring rotors)")
-    K_b = _non_negative(K_b, "K_b (body coefficient)", "-")
-    b = d / np.sqrt(2.0) if b is None else _positive(b, "b (rotor distance from the body centre)")
+    rho = positive_number(rho, "rho (rotor radius)", "m")
+    d = positive_number(d, "d (distance between neighbouring rotors)", "m")
+    K_b = non_negative_number(K_b, "K_b (body coefficient)", "-")
+    b = d / np.sqrt(2.0) if b is None else positive_number(b, "b (rotor distance from the body centre)", "m")
     z = _heights(z, "z (rotor height above the ground)")
     if np.any(z <= rho / 4):
         raise ValueError(f"z (rotor height above the ground) must exceed rho/4 = {rho / 4:g} m, where the "
@@ -170,7 +151,7 @@ def multirotor_ground_effect_ratio(z, rho, d, *, K_b=0.0, b=None):
 
 
 def _check_ceiling_constants(k1, k2):
-    return _positive(k1, "k1 (ceiling-model constant)", "-"), _finite(k2, "k2 (ceiling-model offset)")
+    return positive_number(k1, "k1 (ceiling-model constant)", "-"), _finite(k2, "k2 (ceiling-model offset)")
 
 
 def ceiling_effect_ratio(z, rho, *, k1=CEILING_K1_ILLUSTRATIVE, k2=CEILING_K2_ILLUSTRATIVE):
@@ -185,7 +166,7 @@ def ceiling_effect_ratio(z, rho, *, k1=CEILING_K1_ILLUSTRATIVE, k2=CEILING_K2_IL
     >>> round(ceiling_effect_ratio(0.1, 0.1, k1=3.0, k2=0.0), 12)   # 1 / (1 - 1/3)
     1.5
     """
-    rho = _positive(rho, "rho (rotor radius)")
+    rho = positive_number(rho, "rho (rotor radius)", "m")
     k1, k2 = _check_ceiling_constants(k1, k2)
     z = _heights(z, "z (rotor distance below the ceiling)")
     limit = rho / np.sqrt(k1) - k2
@@ -204,8 +185,8 @@ def ground_effect_height_for_gain(gain, rho):
     >>> round(ground_effect_height_for_gain(0.0159, 0.1) / 0.1, 2)   # in rotor radii
     2.0
     """
-    gain = _positive(gain, "gain (relative thrust increase)", "-")
-    rho = _positive(rho, "rho (rotor radius)")
+    gain = positive_number(gain, "gain (relative thrust increase)", "-")
+    rho = positive_number(rho, "rho (rotor radius)", "m")
     return float(rho / 4.0 * np.sqrt((1.0 + gain) / gain))
 
 
@@ -229,9 +210,9 @@ def ceiling_negative_stiffness(z, rho, *, mass, k1=CEILING_K1_ILLUSTRATIVE, k2=C
     >>> round(float(ceiling_negative_stiffness(0.2, 0.1, mass=1.0, k1=3.0, k2=0.0)), 3)   # 2*9.81*0.01/(3*0.008)
     8.175
     """
-    rho = _positive(rho, "rho (rotor radius)")
-    mass = _positive(mass, "mass", "kg")
-    gravity = _positive(gravity, "gravity", "m/s^2")
+    rho = positive_number(rho, "rho (rotor radius)", "m")
+    mass = positive_number(mass, "mass", "kg")
+    gravity = positive_number(gravity, "gravity", "m/s^2")
     k1, k2 = _check_ceiling_constants(k1, k2)
     ceiling_effect_ratio(z, rho, k1=k1, k2=k2)  # domain check
     z = np.asarray(z, dtype=float)
@@ -249,10 +230,10 @@ def ceiling_critical_distance(*, mass, k_p_z, rho, k1=CEILING_K1_ILLUSTRATIVE, k
     Closer than ``z_crit`` no proportional altitude loop of stiffness ``k_p,z`` holds
     the vehicle: it is pulled into the ceiling.
     """
-    rho = _positive(rho, "rho (rotor radius)")
-    mass = _positive(mass, "mass", "kg")
-    k_p_z = _positive(k_p_z, "k_p_z (altitude stiffness)", "N/m")
-    gravity = _positive(gravity, "gravity", "m/s^2")
+    rho = positive_number(rho, "rho (rotor radius)", "m")
+    mass = positive_number(mass, "mass", "kg")
+    k_p_z = positive_number(k_p_z, "k_p_z (altitude stiffness)", "N/m")
+    gravity = positive_number(gravity, "gravity", "m/s^2")
     k1, k2 = _check_ceiling_constants(k1, k2)
     return float(np.cbrt(2.0 * mass * gravity * rho ** 2 / (k1 * k_p_z)) - k2)
 
@@ -271,10 +252,10 @@ def hover_equilibrium_distance(h_d, *, mass, k_p_z, thrust_ratio, surface, gravi
     equilibrium nearest the set point; raises ValueError when there is none (a
     ceiling set point too close: the vehicle is drawn into the ceiling).
     """
-    h_d = _positive(h_d, "h_d (set-point distance from the surface)")
-    mass = _positive(mass, "mass", "kg")
-    k_p_z = _positive(k_p_z, "k_p_z (altitude stiffness)", "N/m")
-    gravity = _positive(gravity, "gravity", "m/s^2")
+    h_d = positive_number(h_d, "h_d (set-point distance from the surface)", "m")
+    mass = positive_number(mass, "mass", "kg")
+    k_p_z = positive_number(k_p_z, "k_p_z (altitude stiffness)", "N/m")
+    gravity = positive_number(gravity, "gravity", "m/s^2")
     if surface not in ("ground", "ceiling"):
         raise ValueError(f"surface must be 'ground' or 'ceiling', got {surface!r}")
     if not callable(thrust_ratio):
@@ -435,11 +416,11 @@ def ground_plane(rho, *, z_ground=0.0, neighbour_images=True, K_b=0.0):
     ``rho`` rotor radius [m]; ``neighbour_images`` adds the other rotors' images
     (the multirotor model), ``K_b >= 0`` the body term (0 omits it).
     """
-    rho = _positive(rho, "rho (rotor radius)")
+    rho = positive_number(rho, "rho (rotor radius)", "m")
     z_ground = _finite(z_ground, "z_ground (world z of the ground plane)")
     if not isinstance(neighbour_images, bool):
         raise TypeError(f"neighbour_images must be True or False, got {neighbour_images!r}")
-    K_b = _non_negative(K_b, "K_b (body coefficient)", "-")
+    K_b = non_negative_number(K_b, "K_b (body coefficient)", "-")
     params = np.array([rho, z_ground, 1.0 if neighbour_images else 0.0, K_b])
     what = "own and neighbours' images" if neighbour_images else "own image only"
     return RotorGain(ground_rotor_gain, params, f"ground plane at z = {z_ground:g} m ({what}), rho = {rho:g} m")
@@ -447,7 +428,7 @@ def ground_plane(rho, *, z_ground=0.0, neighbour_images=True, K_b=0.0):
 
 def ceiling_plane(rho, *, z_ceiling, k1=CEILING_K1_ILLUSTRATIVE, k2=CEILING_K2_ILLUSTRATIVE):
     """:class:`RotorGain` of a ceiling plane at world ``z = z_ceiling`` [m] (NED: above the vehicle, smaller z)."""
-    rho = _positive(rho, "rho (rotor radius)")
+    rho = positive_number(rho, "rho (rotor radius)", "m")
     z_ceiling = _finite(z_ceiling, "z_ceiling (world z of the ceiling plane)")
     k1, k2 = _check_ceiling_constants(k1, k2)
     params = np.array([rho, z_ceiling, k1, k2])
@@ -460,7 +441,7 @@ def ledge(rho, *, z_ledge, x_edge, z_far=None):
 
     ``z_far`` defaults to :data:`FAR_BELOW` metres below the ledge (no ground effect there).
     """
-    rho = _positive(rho, "rho (rotor radius)")
+    rho = positive_number(rho, "rho (rotor radius)", "m")
     z_ledge = _finite(z_ledge, "z_ledge (world z of the ledge)")
     x_edge = _finite(x_edge, "x_edge (world x of the ledge's edge)")
     z_far = z_ledge + FAR_BELOW if z_far is None else _finite(z_far, "z_far (world z of the ground beyond the edge)")
@@ -534,7 +515,7 @@ def rotor_hook(airframe, gain, *, kappa):
     if not isinstance(gain, RotorGain):
         raise TypeError(f"gain must be a RotorGain (from ground_plane, ceiling_plane or ledge), "
                         f"got {type(gain).__name__}")
-    kappa = _positive(kappa, "kappa (drag torque per thrust)")
+    kappa = positive_number(kappa, "kappa (drag torque per thrust)", "m")
     return {"rotor_positions": np.array(airframe.positions, dtype=float, order="C"),
             "allocation": allocation_matrix(airframe, 1.0, kappa), **gain.as_kwargs()}
 
@@ -575,8 +556,8 @@ def surface_moment(airframe, gain, *, position=(0.0, 0.0, 0.0), eta=(0.0, 0.0, 0
     from .allocation import allocation_matrix
 
     _check_airframe(airframe)
-    thrust_per_rotor = _positive(thrust_per_rotor, "thrust_per_rotor", "N")
-    kappa = _non_negative(kappa, "kappa (drag torque per thrust)", "m")
+    thrust_per_rotor = positive_number(thrust_per_rotor, "thrust_per_rotor", "N")
+    kappa = non_negative_number(kappa, "kappa (drag torque per thrust)", "m")
     positions = rotor_world_positions(airframe, position=position, eta=eta)
     ratios = rotor_thrust_ratios(gain, positions)
     thrusts = thrust_per_rotor * ratios
@@ -603,7 +584,7 @@ def tilt_moment(airframe, eta, height, *, rho, surface="ground", thrust_per_roto
     >>> tilt_moment(airframe.octocopter(0.3), (0.1, 0.0, 0.0), 0.3, rho=0.1).tau_b[0] < 0
     np.True_
     """
-    height = _positive(height, "height (distance from the vehicle centre to the surface)")
+    height = positive_number(height, "height (distance from the vehicle centre to the surface)", "m")
     if surface == "ground":
         gain = ground_plane(rho, z_ground=height, neighbour_images=neighbour_images, K_b=K_b)
     elif surface == "ceiling":

@@ -40,6 +40,7 @@ from numba import njit
 
 from .dynamics import GRAVITY, C_matrix, generalized_momentum
 from .rotations import Q_matrix
+from .checks import positive_number
 
 FAMILIES = ("butterworth", "binomial", "custom")
 _REAL_TOL = 1e-12  # a pole with |Im p| below this fraction of |p| is real
@@ -70,16 +71,6 @@ def _order(r):
     if r < 1:
         raise ValueError(f"r (the estimator's order) must be >= 1, got {r}")
     return int(r)
-
-
-def _positive(value, name, unit):
-    try:
-        value = float(value)
-    except (TypeError, ValueError):
-        raise TypeError(f"{name} must be a number [{unit}], got {value!r}") from None
-    if not (np.isfinite(value) and value > 0):
-        raise ValueError(f"{name} must be positive and finite [{unit}], got {value}")
-    return value
 
 
 def gains_from_denominator(den):
@@ -116,7 +107,7 @@ def denominator_from_gains(K):
 
 def butterworth_poles(r, wc):
     """Poles of the Butterworth filter of order r and cut-off ``wc`` [rad/s]: ``wc exp(j pi (2k + r - 1) / 2r)``."""
-    r, wc = _order(r), _positive(wc, "wc", "rad/s")
+    r, wc = _order(r), positive_number(wc, "wc", "rad/s")
     k = np.arange(1, r + 1)
     return wc * np.exp(1j * np.pi * (2 * k + r - 1) / (2 * r))
 
@@ -232,7 +223,7 @@ def butterworth(r, wc=1.0):
     the analytic ones (:func:`butterworth_poles`), not roots of that polynomial.
     """
     import scipy.signal
-    r, wc = _order(r), _positive(wc, "wc", "rad/s")
+    r, wc = _order(r), positive_number(wc, "wc", "rad/s")
     _, den = scipy.signal.butter(r, wc, analog=True)
     return EstimatorFilter("butterworth", r, butterworth_poles(r, wc), np.asarray(den, dtype=float), wc)
 
@@ -244,7 +235,7 @@ def binomial(r, c0=1.0):
     array([ 1.,  6., 12.,  8.])
     """
     from scipy.special import comb
-    r, c0 = _order(r), _positive(c0, "c0", "rad/s")
+    r, c0 = _order(r), positive_number(c0, "c0", "rad/s")
     den = comb(r, np.arange(r + 1)) * c0 ** np.arange(r + 1)
     return EstimatorFilter("binomial", r, np.full(r, -c0, dtype=complex), den, c0)
 
@@ -362,7 +353,7 @@ def _check_momentum(q, L, Ts):
     for name, a in (("q", q), ("L", L)):
         if not np.all(np.isfinite(a)):
             raise ValueError(f"{name} has non-finite samples (first at row {np.flatnonzero(~np.isfinite(a).all(1))[0]})")
-    _positive(Ts, "Ts", "s")
+    positive_number(Ts, "Ts", "s")
     return q, L
 
 
@@ -476,7 +467,7 @@ def discrete_sections(filt, Ts, *, discretization="euler"):
     """
     if discretization not in DISCRETIZATIONS:
         raise ValueError(f"discretization must be one of {DISCRETIZATIONS}, got {discretization!r}")
-    _positive(Ts, "Ts", "s")
+    positive_number(Ts, "Ts", "s")
     secs = filt.sections()
     rows = [np.concatenate(_discrete_section(s, Ts, discretization, False)) for s in secs]
     first = np.concatenate(_discrete_section(secs[0], Ts, discretization, True))

@@ -33,6 +33,7 @@ import numpy as np
 
 from .rotations import SINGULARITY_TOL
 from .dynamics import inertia_matrix
+from .checks import positive_number
 
 #: The model mass the course's controller and estimator use [kg].
 COURSE_MODEL_MASS = 1.5
@@ -56,15 +57,6 @@ _FIELD_OF_VARIABLE = {"attitude": "eta", "attitude_vel": "eta_dot", "linear_vel"
                       "tau": "tau_b", "thrust": "u_T"}
 
 _UNIFORM_RTOL = 1e-6  # allowed relative jitter of the sampling period
-
-
-def _positive_scalar(value, name, unit):
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise TypeError(f"{name} must be a number [{unit}], got {type(value).__name__}")
-    value = float(value)
-    if not (np.isfinite(value) and value > 0):
-        raise ValueError(f"{name} must be positive and finite [{unit}], got {value}")
-    return value
 
 
 def check_time_vector(t, name="t"):
@@ -138,13 +130,13 @@ class FlightLog:
         for name in ("eta", "eta_dot", "p_dot", "tau_b"):
             put(name, _signal(getattr(self, name), name, n, 3))
         put("u_T", _signal(self.u_T, "u_T", n, 1))
-        put("mass", _positive_scalar(self.mass, "mass", "kg"))
+        put("mass", positive_number(self.mass, "mass", "kg"))
         put("I_b", np.array(inertia_matrix(self.I_b)))
         for name in ("f_e", "tau_e", "p_ddot"):
             if getattr(self, name) is not None:
                 put(name, _signal(getattr(self, name), name, n, 3))
         if self.true_mass is not None:
-            put("true_mass", _positive_scalar(self.true_mass, "true_mass", "kg"))
+            put("true_mass", positive_number(self.true_mass, "true_mass", "kg"))
         if np.any(np.abs(np.cos(self.eta[:, 1])) < SINGULARITY_TOL):
             k = int(np.flatnonzero(np.abs(np.cos(self.eta[:, 1])) < SINGULARITY_TOL)[0])
             raise ValueError(f"eta reaches the RPY singularity theta = +-pi/2 at t = {t[k]:.4g} s: "
@@ -314,8 +306,8 @@ def synthetic_flight(*, edition=2024, wrench=None, t_final=30.0, Ts=COURSE_TS,
 
     if edition not in COURSE_EDITIONS:
         raise ValueError(f"edition must be one of {sorted(COURSE_EDITIONS)}, got {edition!r}")
-    model_mass = _positive_scalar(model_mass, "model_mass", "kg")
-    true_mass = _positive_scalar(true_mass, "true_mass", "kg")
+    model_mass = positive_number(model_mass, "model_mass", "kg")
+    true_mass = positive_number(true_mass, "true_mass", "kg")
     I_b = inertia_matrix(I_b)
     if wrench is None:
         conditions = COURSE_EDITIONS[edition]

@@ -83,7 +83,7 @@ def R_to_rpy(R, *, allow_singular=False):
     cos_theta = np.hypot(R[0, 0], R[1, 0])
     if cos_theta < SINGULARITY_TOL and not allow_singular:
         raise SingularAttitudeError(
-            f"R is at the RPY singularity (theta = {np.degrees(np.arcsin(-R[2, 0])):+.1f} deg): "
+            f"R is at the RPY singularity (theta = {np.degrees(np.arcsin(np.clip(-R[2, 0], -1.0, 1.0))):+.1f} deg): "
             "roll and yaw cannot be told apart; use the rotation matrix, or pass allow_singular=True"
         )
     import warnings

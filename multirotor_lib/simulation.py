@@ -65,6 +65,7 @@ from numba import njit, types
 from numba.core.registry import CPUDispatcher
 
 from .dynamics import GRAVITY, inertia_matrix
+from .checks import finite_vector, positive_number
 from .planning import REFERENCE_COLUMNS, REFERENCE_WIDTH, Reference
 from .rotations import Q_matrix, SINGULARITY_TOL
 
@@ -486,25 +487,6 @@ class SimulationResult:
 
 # --------------------------------------------------------------------------- driver
 
-def _vector(value, name, size=3):
-    value = np.asarray(value, dtype=float)
-    if value.shape != (size,):
-        raise ValueError(f"{name} must have shape ({size},), got {value.shape}")
-    if not np.all(np.isfinite(value)):
-        raise ValueError(f"{name} must be finite, got {value}")
-    return value
-
-
-def _positive(value, name, unit):
-    try:
-        value = float(value)
-    except (TypeError, ValueError):
-        raise TypeError(f"{name} must be a number [{unit}], got {value!r}") from None
-    if not np.isfinite(value) or value <= 0.0:
-        raise ValueError(f"{name} must be a positive number [{unit}], got {value}")
-    return value
-
-
 def _loop_array(value, dtype=float):
     """A private, writable, C-contiguous copy for the compiled loop (numba refuses read-only arrays)."""
     return np.array(value, dtype=dtype, order="C")
@@ -519,7 +501,7 @@ def _wrench_table(wrench, t):
             raise ValueError(f"wrench(t) must return an array of shape (len(t), 6) = ({t.size}, 6) "
                              f"[f_e world N, tau_e body N m], got {table.shape}")
     else:
-        table = np.broadcast_to(_vector(wrench, "wrench", 6), (t.size, 6))
+        table = np.broadcast_to(finite_vector(wrench, "wrench", 6), (t.size, 6))
     if not np.all(np.isfinite(table)):
         raise ValueError("wrench must be finite at every sample")
     return _loop_array(table, dtype=float)
@@ -527,9 +509,9 @@ def _wrench_table(wrench, t):
 
 def _initial_state(reference, p0, v0, R0, w0):
     from .rotations import Rz, check_rotation
-    p0 = reference.p[0] if p0 is None else _vector(p0, "p0")
+    p0 = reference.p[0] if p0 is None else finite_vector(p0, "p0")
     R0 = Rz(reference.psi[0]) if R0 is None else check_rotation(R0, "R0")
-    return np.concatenate([p0, _vector(v0, "v0"), R0.ravel(), _vector(w0, "w0")])
+    return np.concatenate([p0, finite_vector(v0, "v0"), R0.ravel(), finite_vector(w0, "w0")])
 
 
 def _check_controller(controller):
@@ -597,8 +579,8 @@ def simulate(controller, reference, *, t_final=30.0, Ts=1e-3, substeps=1,
     SimulationDiverged
         when the state leaves the bounds or turns non-finite (``exc.result`` holds the flight so far).
     """
-    t_final = _positive(t_final, "t_final", "s")
-    Ts = _positive(Ts, "Ts", "s")
+    t_final = positive_number(t_final, "t_final", "s")
+    Ts = positive_number(Ts, "Ts", "s")
     if not isinstance(substeps, (int, np.integer)) or substeps < 1:
         raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
     n_samples = int(round(t_final / Ts)) + 1
@@ -607,14 +589,14 @@ def simulate(controller, reference, *, t_final=30.0, Ts=1e-3, substeps=1,
     if not hasattr(reference, "sample"):
         raise TypeError("reference must be a plan with a sample(t) method, e.g. planning.course_trajectory()")
     params, memory = _check_controller(controller)
-    mass = _positive(getattr(controller, "mass", None) if mass is None else mass, "mass", "kg")
+    mass = positive_number(getattr(controller, "mass", None) if mass is None else mass, "mass", "kg")
     inertia = getattr(controller, "inertia", None) if inertia is None else inertia
     if inertia is None:
         raise ValueError("inertia must be given (the controller does not define one) [kg m^2]")
     inertia = _loop_array(inertia_matrix(inertia))
     gravity = float(gravity)
-    limits = np.array([_positive(max_position, "max_position", "m"), _positive(max_speed, "max_speed", "m/s"),
-                       _positive(max_rate, "max_rate", "rad/s")])
+    limits = np.array([positive_number(max_position, "max_position", "m"), positive_number(max_speed, "max_speed", "m/s"),
+                       positive_number(max_rate, "max_rate", "rad/s")])
 
     t = np.arange(n_samples) * Ts
     ref = reference.sample(t)

@@ -98,9 +98,9 @@ def test_order_must_be_a_positive_integer(bad, error):
 
 
 def test_cut_off_must_be_positive():
-    with pytest.raises(ValueError, match="wc must be positive"):
+    with pytest.raises(ValueError, match="wc must be a positive"):
         est.butterworth(2, 0.0)
-    with pytest.raises(ValueError, match="c0 must be positive"):
+    with pytest.raises(ValueError, match="c0 must be a positive"):
         est.binomial(2, -1.0)
 
 
@@ -217,7 +217,7 @@ def test_momentum_inputs_are_checked():
     q = np.zeros((10, 6))
     with pytest.raises(ValueError, match="L must have the shape of q"):
         est.sos_estimate(q, np.zeros((9, 6)), TS, est.butterworth(2))
-    with pytest.raises(ValueError, match="Ts must be positive"):
+    with pytest.raises(ValueError, match="Ts must be a positive"):
         est.cascade_estimate(q, q, 0.0, [1.0])
     bad = q.copy()
     bad[4, 2] = np.nan
@@ -380,7 +380,7 @@ def test_a_filter_must_have_stable_paired_poles():
         est.EstimatorFilter("custom", 1, np.array([1.0 + 0j]), np.array([1.0, -1.0]))
     with pytest.raises(ValueError, match="conjugate pairs"):
         est.EstimatorFilter("custom", 1, np.array([-1.0 + 1j]), np.array([1.0, 1.0]))
-    with pytest.raises(TypeError, match="wc must be a number"):
+    with pytest.raises(TypeError, match="wc must be a positive finite number"):
         est.butterworth(2, "fast")
 
 

@@ -165,8 +165,8 @@ def _arrays(n=5):
 
 
 @pytest.mark.parametrize("field, value, message", [
-    ("mass", -1.0, "mass must be positive"),
-    ("mass", "1.5", "mass must be a number"),
+    ("mass", -1.0, "mass must be a positive"),
+    ("mass", "1.5", "mass must be a positive finite number"),
     ("I_b", np.diag([1.0, -1.0, 1.0]), "I_b must be a finite symmetric positive definite"),
     ("u_T", np.zeros(4), r"u_T must have shape \(5,\)"),
     ("p_dot", np.zeros((5, 2)), r"p_dot must have shape \(5, 3\)"),
@@ -263,7 +263,7 @@ def test_synthetic_flight_checks_its_arguments():
         flightlog.synthetic_flight(edition=2000)
     with pytest.raises(ValueError, match="wrench must be"):
         flightlog.synthetic_flight(wrench=[0.5, 0.5])
-    with pytest.raises(ValueError, match="true_mass must be positive"):
+    with pytest.raises(ValueError, match="true_mass must be a positive"):
         flightlog.synthetic_flight(true_mass=0.0)
 
 

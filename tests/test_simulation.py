@@ -258,7 +258,7 @@ def test_divergence_reports_time_quantity_and_partial_result():
     ({"t_final": 0.0}, "t_final must be a positive"),
     ({"t_final": 1.0005, "Ts": 1e-3}, "whole number of samples"),
     ({"mass": -1.0}, "mass must be a positive"),
-    ({"mass": "heavy"}, "mass must be a number"),
+    ({"mass": "heavy"}, "mass must be a positive finite number"),
     ({"p0": [0.0, np.nan, 0.0]}, "p0 must be finite"),
     ({"w0": [0.0, 0.0]}, r"w0 must have shape \(3,\)"),
     ({"R0": 2 * np.eye(3)}, "R0 is not a rotation"),

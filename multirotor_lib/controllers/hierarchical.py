@@ -42,6 +42,7 @@ from numba import njit
 
 from ..dynamics import GRAVITY, inertia_matrix
 from ..simulation import controller_kernel
+from ..checks import positive_number
 from .geometric import gain_matrix
 
 # ---------------------------------------------------------------------------------------------
@@ -345,17 +346,6 @@ def hierarchical_kernel(k, t, Ts, p, v, R, w, ref_row, u_prev, params, memory, o
 # ---------------------------------------------------------------------------------------------
 # Parameter checks shared by the RPY-based controllers
 # ---------------------------------------------------------------------------------------------
-
-def positive_number(value, name, unit):
-    """``value`` as a positive finite float, or a ValueError/TypeError naming ``name`` and its unit."""
-    try:
-        value = float(value)
-    except (TypeError, ValueError):
-        raise TypeError(f"{name} must be a number [{unit}], got {value!r}") from None
-    if not np.isfinite(value) or value <= 0.0:
-        raise ValueError(f"{name} must be a positive number [{unit}], got {value}")
-    return value
-
 
 def check_flag(value, name):
     """``value`` if it is a bool (numpy bools accepted), else a TypeError naming ``name``."""
