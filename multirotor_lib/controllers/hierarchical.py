@@ -289,6 +289,29 @@ def measured_rpy(R, w, max_pitch):
     return eta, mv(rpy_Q_inv(eta), w), True
 
 
+@njit(cache=True)
+def attitude_reference(mu, ref_row, m, g, max_pitch, w_f, zeta_f, Ts, memory, feedforward):
+    """From the virtual acceleration ``mu``: ``(status, u_T, eta_d, eta_d_dot, eta_d_ddot)``.
+
+    ``u_T`` and the desired roll/pitch by :func:`thrust_and_attitude`, their rates and
+    accelerations by the low-pass differentiating filter (zero when ``feedforward`` is off),
+    yaw and its derivatives from the reference row.  A non-zero status reports the planner
+    limit ``mu_z >= g`` or a desired pitch beyond ``max_pitch``.
+    """
+    eta_d, eta_d_dot, eta_d_ddot = np.zeros(3), np.zeros(3), np.zeros(3)
+    if mu[2] - g >= -MU_Z_TOL * g:
+        return STATUS_MU_Z_LIMIT, 0.0, eta_d, eta_d_dot, eta_d_ddot
+    u_T, phi_d, theta_d = thrust_and_attitude(mu, ref_row[15], m, g)
+    if abs(theta_d) >= max_pitch:
+        return STATUS_DESIRED_PITCH, u_T, eta_d, eta_d_dot, eta_d_ddot
+    rates, accelerations = desired_roll_pitch_derivatives(phi_d, theta_d, w_f, zeta_f, Ts, memory)
+    eta_d[0], eta_d[1], eta_d[2] = phi_d, theta_d, ref_row[15]
+    if feedforward:
+        eta_d_dot[0:2], eta_d_ddot[0:2] = rates, accelerations
+    eta_d_dot[2], eta_d_ddot[2] = ref_row[16], ref_row[17]
+    return 0, u_T, eta_d, eta_d_dot, eta_d_ddot
+
+
 @controller_kernel
 def hierarchical_kernel(k, t, Ts, p, v, R, w, ref_row, u_prev, params, memory, out_cmd, out_log):
     """One sample of the hierarchical controller (calling convention of multirotor_lib.simulation)."""
@@ -298,7 +321,6 @@ def hierarchical_kernel(k, t, Ts, p, v, R, w, ref_row, u_prev, params, memory, o
     K_p, K_v = params[15:24].reshape((3, 3)), params[24:33].reshape((3, 3))
     K_e, K_e_dot = params[33:42].reshape((3, 3)), params[42:51].reshape((3, 3))
     p_d, v_d, a_d = ref_row[0:3], ref_row[3:6], ref_row[6:9]
-    psi_d, psi_d_dot, psi_d_ddot = ref_row[15], ref_row[16], ref_row[17]
 
     eta, eta_dot, ok = measured_rpy(R, w, max_pitch)
     if not ok:
@@ -306,17 +328,10 @@ def hierarchical_kernel(k, t, Ts, p, v, R, w, ref_row, u_prev, params, memory, o
 
     # outer loop
     mu = a_d - mv(K_p, p - p_d) - mv(K_v, v - v_d)
-    if mu[2] - g >= -MU_Z_TOL * g:
-        return STATUS_MU_Z_LIMIT
-    u_T, phi_d, theta_d = thrust_and_attitude(mu, psi_d, m, g)
-    if abs(theta_d) >= max_pitch:
-        return STATUS_DESIRED_PITCH
-    rates, accelerations = desired_roll_pitch_derivatives(phi_d, theta_d, w_f, zeta_f, Ts, memory)
-    if not feedforward:
-        rates[:], accelerations[:] = 0.0, 0.0
-    eta_d = np.array([phi_d, theta_d, psi_d])
-    eta_d_dot = np.array([rates[0], rates[1], psi_d_dot])
-    eta_d_ddot = np.array([accelerations[0], accelerations[1], psi_d_ddot])
+    status, u_T, eta_d, eta_d_dot, eta_d_ddot = attitude_reference(
+        mu, ref_row, m, g, max_pitch, w_f, zeta_f, Ts, memory, feedforward)
+    if status != 0:
+        return status
 
     # inner loop: feedback linearisation
     e_eta = np.empty(3)

@@ -48,14 +48,15 @@ so the compensation corrects the mass error too.
 import numpy as np
 from numba import njit
 
+from ..checks import positive_number
 from ..dynamics import GRAVITY, inertia_matrix
 from ..estimation import EstimatorFilter, observer_step
 from ..simulation import controller_kernel
 from .geometric import gain_matrix
-from .hierarchical import (MU_Z_TOL, STATUS_DESIRED_PITCH, STATUS_MESSAGES, STATUS_MU_Z_LIMIT,
+from .hierarchical import (STATUS_MESSAGES,
                            STATUS_PITCH_SINGULAR, C_times, C_transpose_times, M_times, R_from_rpy,
-                           check_flag, desired_roll_pitch_derivatives, filter_and_limits, measured_rpy,
-                           mtv, mv, positive_number, rpy_Q, rpy_Q_dot, rpy_Q_inv, thrust_and_attitude,
+                           attitude_reference, check_flag, filter_and_limits, measured_rpy,
+                           mtv, mv, rpy_Q, rpy_Q_dot, rpy_Q_inv,
                            wrap_angle)
 
 CORIOLIS_FORMS = ("skew", "course")
@@ -133,7 +134,6 @@ def passivity_kernel(k, t, Ts, p, v, R, w, ref_row, u_prev, params, memory, out_
     K_p, D_p = params[19:28].reshape((3, 3)), params[28:37].reshape((3, 3))
     K_0, D_0 = params[37:46].reshape((3, 3)), params[46:55].reshape((3, 3))
     p_d, v_d, a_d = ref_row[0:3], ref_row[3:6], ref_row[6:9]
-    psi_d, psi_d_dot, psi_d_ddot = ref_row[15], ref_row[16], ref_row[17]
 
     eta, eta_dot, ok = measured_rpy(R, w, max_pitch)
     if not ok:
@@ -155,17 +155,10 @@ def passivity_kernel(k, t, Ts, p, v, R, w, ref_row, u_prev, params, memory, out_
     e_p, e_p_dot = p - p_d, v - v_d
     nu_p = e_p_dot + sigma_p * e_p
     mu = a_d - sigma_p * e_p_dot - (mv(D_p, nu_p) + mv(K_p, e_p)) / m - f_hat / m
-    if mu[2] - g >= -MU_Z_TOL * g:
-        return STATUS_MU_Z_LIMIT
-    u_T, phi_d, theta_d = thrust_and_attitude(mu, psi_d, m, g)
-    if abs(theta_d) >= max_pitch:
-        return STATUS_DESIRED_PITCH
-    rates, accelerations = desired_roll_pitch_derivatives(phi_d, theta_d, w_f, zeta_f, Ts, memory)
-    if not feedforward:
-        rates[:], accelerations[:] = 0.0, 0.0
-    eta_d = np.array([phi_d, theta_d, psi_d])
-    eta_d_dot = np.array([rates[0], rates[1], psi_d_dot])
-    eta_d_ddot = np.array([accelerations[0], accelerations[1], psi_d_ddot])
+    status, u_T, eta_d, eta_d_dot, eta_d_ddot = attitude_reference(
+        mu, ref_row, m, g, max_pitch, w_f, zeta_f, Ts, memory, feedforward)
+    if status != 0:
+        return status
 
     # angular part
     tau_tilde, e_eta, e_eta_dot, nu_eta = _attitude_torque(Q, Q_dot, w, eta, eta_dot, eta_d, eta_d_dot,
