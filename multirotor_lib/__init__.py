@@ -10,7 +10,7 @@ __version__ = "0.1.0"
 
 _SUBMODULES = {
     "config", "rotations", "airframe", "allocation", "drawing", "dynamics",
-    "planning", "simulation", "controllers", "estimation", "flightlog",
+    "planning", "simulation", "controllers", "estimation", "flightlog", "tuning", "checks",
     "metrics", "aero", "plotting", "widgets", "scenarios",
 }
 
