@@ -10,6 +10,7 @@ dependencies:
   - scipy>=1.11
   - sympy>=1.12
   - matplotlib>=3.8
+  - pillow>=10
   - ipywidgets>=8.1
   - jupyterlab>=4.0
   - control>=0.10
