@@ -1,0 +1,240 @@
+"""The static HTML book: ``python tools/build_book.py --fast`` into a temporary folder, once per session.
+
+Checks that every exercise notebook has a page linked from the landing page,
+that no page shows an error output, that each page has figures, that every
+interactive widget became a note plus the static figure of its default state,
+that all links and local files resolve, and that MathJax is served from the
+book itself (offline). A last test opens the book in headless Chromium, waits
+for MathJax, checks the equations were typeset and saves screenshots to
+``artifacts/book/``.
+"""
+import importlib.util
+import json
+import re
+import subprocess
+import sys
+import time
+from html.parser import HTMLParser
+from pathlib import Path
+from urllib.parse import unquote, urlsplit
+
+import nbformat
+import pytest
+
+from browser_support import ARTIFACTS, REPO, chromium_context, in_ci, require_chromium
+
+BUILD_SCRIPT = REPO / "tools" / "build_book.py"
+_spec = importlib.util.spec_from_file_location("build_book", BUILD_SCRIPT)
+build_book = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(build_book)
+
+NOTEBOOKS = build_book.exercise_notebooks()
+SHOTS = ARTIFACTS / "book"
+TRACEBACK = re.compile(r"Traceback \(most recent call last\)|^\w*(Error|Exception): ", re.M)
+
+
+class _Page(HTMLParser):
+    """What the tests need from one HTML page: links, sources, ids, images, stderr blocks, notes."""
+
+    def __init__(self):
+        super().__init__(convert_charrefs=True)
+        self.links, self.sources, self.ids, self.images = [], [], set(), []
+        self.stderr_blocks, self.widget_notes, self.title = [], 0, ""
+        self._stderr_depth = 0     # >0 while inside a stderr output div
+        self._div_depth = 0
+        self._in_title = False
+
+    def handle_starttag(self, tag, attrs):
+        attrs = dict(attrs)
+        if "id" in attrs:
+            self.ids.add(attrs["id"])
+        if tag == "a" and "href" in attrs:
+            self.links.append(attrs["href"])
+        if tag in ("script", "img", "link") and (attrs.get("src") or attrs.get("href")):
+            self.sources.append(attrs.get("src") or attrs.get("href"))
+        if tag == "img":
+            self.images.append(attrs.get("src", ""))
+        if tag == "title":
+            self._in_title = True
+        if tag == "div":
+            self._div_depth += 1
+            if build_book.WIDGET_NOTE_CLASS in attrs.get("class", "").split():
+                self.widget_notes += 1
+            if attrs.get("data-mime-type") == "application/vnd.jupyter.stderr" and not self._stderr_depth:
+                self._stderr_depth = self._div_depth
+                self.stderr_blocks.append("")
+
+    def handle_endtag(self, tag):
+        if tag == "title":
+            self._in_title = False
+        if tag == "div":
+            if self._stderr_depth == self._div_depth:
+                self._stderr_depth = 0
+            self._div_depth -= 1
+
+    def handle_data(self, data):
+        if self._in_title:
+            self.title += data
+        if self._stderr_depth:
+            self.stderr_blocks[-1] += data
+
+
+def parse(path):
+    page = _Page()
+    page.feed(Path(path).read_text(encoding="utf-8"))
+    return page
+
+
+def _uses_widgets(notebook):
+    source = "\n".join(c.source for c in nbformat.read(notebook, as_version=4).cells if c.cell_type == "code")
+    return bool(re.search(r"\binteract(ive)?\(|\.widget\b|\bipywidgets\.\w+\(|\bwidgets\.\w*(slider|dropdown)\(",
+                          source))
+
+
+# --------------------------------------------------------------------------- the build (once)
+
+@pytest.fixture(scope="session")
+def book(tmp_path_factory):
+    """Build the book in fast mode into a temporary folder; returns (folder, build report, log)."""
+    assert NOTEBOOKS, "no exercise notebooks notebooks/NN_name.ipynb to build a book from"
+    output = tmp_path_factory.mktemp("book")
+    start = time.perf_counter()
+    run = subprocess.run([sys.executable, str(BUILD_SCRIPT), "--fast", "--output", str(output)],
+                         capture_output=True, text=True, timeout=1800, cwd=REPO)
+    seconds = time.perf_counter() - start
+    log = run.stdout + run.stderr
+    report_path = output / "build.json"
+    assert report_path.is_file(), f"the build wrote no report (exit {run.returncode}):\n{log[-3000:]}"
+    report = json.loads(report_path.read_text())
+    report["returncode"], report["wall_seconds"] = run.returncode, seconds
+    return output, report, log
+
+
+def test_build_succeeds(book, capsys):
+    output, report, log = book
+    with capsys.disabled():
+        per_page = ", ".join(f"{p['notebook']} {p['seconds']:.0f} s" for p in report["pages"])
+        print(f"\n  book (fast mode): {report['wall_seconds']:.0f} s wall; {per_page}")
+    assert report["returncode"] == 0, f"build_book.py exited with {report['returncode']}:\n{log[-3000:]}"
+
+
+def test_every_notebook_has_a_page_linked_from_the_index(book):
+    output, report, _ = book
+    index = parse(output / "index.html")
+    assert [p["notebook"] for p in report["pages"]] == [n.name for n in NOTEBOOKS]
+    for notebook in NOTEBOOKS:
+        page = output / f"{notebook.stem}.html"
+        assert page.is_file(), f"no page for {notebook.name}"
+        assert page.name in index.links, f"the landing page does not link {page.name}"
+        title, _ = build_book.notebook_title(nbformat.read(notebook, as_version=4), notebook.stem)
+        assert title.startswith("Exercise"), f"{notebook.name}: first cell should be '# Exercise N — ...'"
+        assert parse(page).title.strip() == title
+        assert title in (output / "index.html").read_text(encoding="utf-8")
+
+
+@pytest.mark.parametrize("notebook", NOTEBOOKS, ids=[n.stem for n in NOTEBOOKS])
+def test_page_shows_no_error(book, notebook):
+    output, report, _ = book
+    entry = next(p for p in report["pages"] if p["notebook"] == notebook.name)
+    assert entry["failure"] is None, f"{notebook.name} stopped: {entry['failure']}"
+    assert not entry["errors"], f"{notebook.name}: error outputs {entry['errors']}"
+    tracebacks = [b.strip()[:800] for b in parse(output / entry["page"]).stderr_blocks if TRACEBACK.search(b)]
+    assert not tracebacks, f"{entry['page']} shows an error:\n" + "\n\n".join(tracebacks)
+
+
+@pytest.mark.parametrize("notebook", NOTEBOOKS, ids=[n.stem for n in NOTEBOOKS])
+def test_page_has_figures_and_frozen_widgets(book, notebook):
+    output, report, _ = book
+    entry = next(p for p in report["pages"] if p["notebook"] == notebook.name)
+    html_text = (output / entry["page"]).read_text(encoding="utf-8")
+    page = parse(output / entry["page"])
+    pictures = [src for src in page.images if src.startswith("data:image/")]
+    assert pictures, f"{entry['page']} has no figure"
+    assert build_book.WIDGET_VIEW not in html_text, f"{entry['page']} still holds a live widget view"
+    assert page.widget_notes == entry["widgets"]
+    if _uses_widgets(notebook):
+        assert entry["widgets"] >= 1, f"{notebook.name} uses widgets but none was frozen into a picture"
+        # each note is followed, in the same output area, by the figure the callback drew
+        after_notes = html_text.split(f'class="{build_book.WIDGET_NOTE_CLASS}"')[1:]
+        with_figure = [chunk for chunk in after_notes if "<img" in chunk.split("jp-Cell-inputWrapper")[0]]
+        assert with_figure, f"{entry['page']}: no widget note is followed by its static figure"
+
+
+def test_links_and_local_files_resolve(book):
+    output, _, _ = book
+    pages = sorted(output.glob("*.html"))
+    ids = {p.name: parse(p).ids for p in pages}
+    broken = []
+    for path in pages:
+        page = parse(path)
+        for target in page.links + page.sources:
+            parts = urlsplit(target)
+            if parts.scheme in ("http", "https", "data", "mailto") or target.startswith("//"):
+                continue
+            file_name = unquote(parts.path) or path.name
+            if not (output / file_name).is_file():
+                broken.append(f"{path.name}: {target} (no file)")
+            elif parts.fragment and file_name.endswith(".html") and not (
+                    {parts.fragment, unquote(parts.fragment)} & ids.get(Path(file_name).name, set())):
+                broken.append(f"{path.name}: {target} (no such anchor)")
+    assert not broken, "broken links:\n" + "\n".join(broken)
+    for path in pages:
+        if path.name != "index.html":
+            assert "index.html" in parse(path).links, f"{path.name} does not link back to the contents"
+
+
+def test_mathjax_is_served_from_the_book(book):
+    output, report, _ = book
+    if report["mathjax"] != "local":
+        message = "Debian's libjs-mathjax is not installed: the book's equations need the network"
+        if in_ci():
+            pytest.fail(message + " (apt-get install -y libjs-mathjax)")
+        pytest.skip(message)
+    for path in output.glob("*.html"):
+        scripts = [s for s in parse(path).sources if "MathJax.js" in s]
+        assert scripts and all(s.startswith("mathjax/MathJax.js") for s in scripts), (path.name, scripts)
+    assert (output / "mathjax" / "MathJax.js").is_file()
+
+
+def test_book_renders_in_chromium(book):
+    """Landing page and every exercise page in Chromium: equations typeset, no MathJax error; screenshots."""
+    require_chromium()
+    output, report, _ = book
+    SHOTS.mkdir(parents=True, exist_ok=True)
+    problems = []
+    with chromium_context(viewport=(1280, 900)) as context:
+        page = context.new_page()
+        page.set_viewport_size({"width": 1280, "height": 900})
+        failed_requests = []
+        page.on("requestfailed", lambda r: failed_requests.append(r.url))
+        for path in [output / "index.html"] + [output / p["page"] for p in report["pages"]]:
+            page.goto(path.as_uri())
+            page.wait_for_load_state("load")
+            typeset = page.evaluate(r"""() => new Promise(done => {
+                if (!window.MathJax || !MathJax.Hub) { done({mathjax: false}); return; }
+                MathJax.Hub.Queue(() => done({
+                  mathjax: true,
+                  typeset: document.querySelectorAll('.mjx-chtml, .MathJax_CHTML, .MathJax').length,
+                  errors: document.querySelectorAll('.MathJax_Error, merror, .mjx-merror').length,
+                  raw: [...document.querySelectorAll('.jp-MarkdownOutput, .intro')]
+                         .map(e => e.innerText).filter(t => /\$\$|\$[^$\s][^$]*\$/.test(t))
+                         .map(t => t.slice(0, 120))}));
+            })""")
+            if report["mathjax"] == "local":
+                if not typeset["mathjax"]:
+                    problems.append(f"{path.name}: MathJax did not load")
+                elif typeset["errors"]:
+                    problems.append(f"{path.name}: {typeset['errors']} MathJax error(s)")
+                elif typeset["raw"]:
+                    problems.append(f"{path.name}: LaTeX left untypeset: {typeset['raw']}")
+            name = "index" if path.name == "index.html" else path.stem
+            page.screenshot(path=str(SHOTS / f"{name}.png"), full_page=path.name == "index.html")
+            note = page.locator(f".{build_book.WIDGET_NOTE_CLASS}").first
+            if note.count():
+                note.scroll_into_view_if_needed()
+                page.evaluate("() => window.scrollBy(0, -40)")
+                page.screenshot(path=str(SHOTS / f"{name}-widget.png"))
+        page.close()
+    local_failures = [u for u in failed_requests if u.startswith("file:")]
+    assert not local_failures, f"files of the book that failed to load: {local_failures}"
+    assert not problems, "\n".join(problems)

@@ -1,0 +1,296 @@
+"""End-to-end tests in a real browser: every notebook in JupyterLab, the instructor view in Voila.
+
+For each ``notebooks/*.ipynb``: JupyterLab (started once per session, on
+127.0.0.1 with a token) opens a copy of the notebook in headless Chromium,
+runs all cells, and the test checks that no cell (nor widget output) shows an
+error, that every widget rendered, and that moving the first slider of each
+widget changes the plot's image bytes and the shown text. Screenshots go to
+``artifacts/browser/``; slider-to-redrawn-plot latencies to
+``artifacts/browser/latency.json`` (printed, not asserted: speed goals are not tests).
+
+Two small harness notebooks made here (one with a slider, one that raises)
+prove that the checks can fail. The instructor view ``apps/instructor.ipynb``
+is served with Voila, exactly as the README's command does, and tested the same way.
+
+Needs Debian's ``chromium`` and the ``playwright`` package; without them the
+tests skip, except under ``CI=1`` where they fail.
+"""
+import contextlib
+import json
+import os
+import re
+import shutil
+import signal
+import statistics
+
+import nbformat
+import pytest
+
+from browser_support import (ARTIFACTS, REPO, JupyterLabServer, NotebookPage, VoilaServer,
+                             chromium_context, image_digests, require_chromium)
+
+NOTEBOOKS = sorted((REPO / "notebooks").glob("[0-9]*.ipynb"))
+INSTRUCTOR_APP = REPO / "apps" / "instructor.ipynb"
+SHOTS = ARTIFACTS / "browser"
+
+#: The most expensive widget: the geometric controller's gain tuning (exercise 5).
+LATENCY_NOTEBOOK = "05_geometric_control.ipynb"
+LATENCY_MOVES = 5
+LATENCY_GOAL_MS = 250.0
+
+
+# --------------------------------------------------------------------------- fixtures
+
+@pytest.fixture(scope="session")
+def chromium():
+    require_chromium()
+    with chromium_context() as context:
+        yield context
+
+
+def _harness_notebooks(folder):
+    """Two tiny notebooks that prove the harness: a slider that redraws a plot, and a failing cell."""
+    meta = {"kernelspec": {"name": "python3", "display_name": "Python 3", "language": "python"}}
+    cell, md = nbformat.v4.new_code_cell, nbformat.v4.new_markdown_cell
+    slider_nb = nbformat.v4.new_notebook(metadata=meta, cells=[
+        md("# Harness check — a slider redraws a plot"),
+        cell("%matplotlib inline\nimport numpy as np\nimport matplotlib.pyplot as plt\n"
+             "from ipywidgets import interact\nfrom multirotor_lib.widgets import slider"),
+        cell("def first_order_step(rate):\n"
+             "    t = np.linspace(0.0, 5.0, 200)\n"
+             "    return t, 1.0 - np.exp(-rate * t)\n\n"
+             "def explore(rate=1.0):\n"
+             "    t, y = first_order_step(rate)\n"
+             "    plt.figure(figsize=(4, 2.5))\n"
+             "    plt.plot(t, y)\n"
+             "    print(f'y(1 s) = {y[40]:.4f}')\n"
+             "    plt.show()\n\n"
+             "interact(explore, rate=slider(1.0, 0.2, 5.0, 0.1, 'a', '1/s'));"),
+    ])
+    failing_nb = nbformat.v4.new_notebook(metadata=meta, cells=[
+        md("# Harness check — a failing widget callback and a failing cell"),
+        cell("import math\nfrom ipywidgets import interact\nfrom multirotor_lib.widgets import slider"),
+        cell("def hover_thrust(mass=0.0):\n"
+             "    print('thrust per kg', 9.81 * 1.0 / mass)\n\n"
+             "interact(hover_thrust, mass=slider(0.0, 0.0, 2.0, 0.5, 'm', 'kg'));"),
+        cell("raise ValueError('harness check: rotor count must be positive')"),
+        cell("print('not reached')"),
+    ])
+    folder.mkdir(parents=True, exist_ok=True)
+    nbformat.write(slider_nb, folder / "slider_check.ipynb")
+    nbformat.write(failing_nb, folder / "failing_check.ipynb")
+
+
+@pytest.fixture(scope="session")
+def lab(tmp_path_factory):
+    """JupyterLab serving COPIES of the notebooks (running them must never write into the repo)."""
+    require_chromium()
+    root = tmp_path_factory.mktemp("lab-root")
+    (root / "notebooks").mkdir()
+    for notebook in NOTEBOOKS:
+        shutil.copy(notebook, root / "notebooks" / notebook.name)
+    _harness_notebooks(root / "harness")
+    server = JupyterLabServer(root_dir=root, workdir=tmp_path_factory.mktemp("lab-server"))
+    server.start()
+    yield server
+    server.shutdown()
+    left = server.leftover_processes(timeout=5)
+    for pid, _ in left:      # never leave a process behind, even when a test failed
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+
+
+@pytest.fixture(scope="session")
+def latency_log(request):
+    """Collects slider latencies; writes artifacts/browser/latency.json and prints a summary at the end."""
+    log = {}
+    yield log
+    if not log:
+        return
+    SHOTS.mkdir(parents=True, exist_ok=True)
+    summary = {}
+    for name, moves in log.items():
+        figures = [m for m in moves if m is not None]
+        summary[name] = {"moves": len(moves), "latency_ms": [round(m, 1) for m in figures],
+                         "median_ms": round(statistics.median(figures), 1) if figures else None}
+    payload = {"goal_ms": LATENCY_GOAL_MS, "measure": "key press on a slider handle to the new "
+               "plot image in the page (performance.now, in the page)", "widgets": summary}
+    (SHOTS / "latency.json").write_text(json.dumps(payload, indent=2))
+    lines = [f"slider -> redrawn plot latency (goal < {LATENCY_GOAL_MS:.0f} ms), written to {SHOTS / 'latency.json'}:"]
+    lines += [f"  {name}: median {entry['median_ms']} ms over {len(entry['latency_ms'])} move(s) {entry['latency_ms']}"
+              for name, entry in summary.items()]
+    capture = request.config.pluginmanager.get_plugin("capturemanager")
+    with capture.global_and_fixture_disabled() if capture is not None else contextlib.nullcontext():
+        print("\n" + "\n".join(lines))
+
+
+# --------------------------------------------------------------------------- shared checks
+
+def _format_errors(errors):
+    return "\n\n".join(f"cell {e['cell']}:\n{e['text']}" for e in errors)
+
+
+def _check_rendered_without_errors(nb_page, where):
+    unrendered = nb_page.unrendered_widgets()
+    assert not unrendered, (f"{where}: the widget manager did not load — outputs show the widget's "
+                            f"text instead of controls: {unrendered}")
+    errors = nb_page.errors()
+    assert not errors, f"{where}: error output in the page:\n{_format_errors(errors)}"
+
+
+def _pick_tuning_group(groups):
+    """The slider group to time: the one whose labels name K_R (gain tuning), else the largest."""
+    for group in groups:
+        if any(re.search(r"K_?R|k_?R|K_R", label) for label in group["labels"]):
+            return group["group"]
+    return max(groups, key=lambda g: len(g["labels"]))["group"]
+
+
+def _move_and_check(nb_page, group, where, *, moves=1):
+    """Move the first slider of ``group`` ``moves`` times; each move must change text/plot bytes."""
+    results = []
+    for _ in range(moves):
+        result = nb_page.move_slider(group)
+        assert result["value_after"] != result["value_before"], (
+            f"{where}: slider {group} did not move ({result['key']} at {result['value_before']})")
+        if result["before"]["imgs"]:
+            assert result["after"]["imgs"], f"{where}: the plot disappeared after moving slider {group}"
+            assert image_digests(result["after"]) != image_digests(result["before"]), (
+                f"{where}: moving slider {group} changed the text but not the plot's image bytes")
+        results.append(result)
+    errors = nb_page.errors()
+    assert not errors, f"{where}: error after moving slider {group}:\n{_format_errors(errors)}"
+    return results
+
+
+def _uses_sliders(notebook):
+    source = "\n".join(c.source for c in nbformat.read(notebook, as_version=4).cells if c.cell_type == "code")
+    return bool(re.search(r"\binteract(ive)?\(|\.widget\b|slider\(|Slider\(", source))
+
+
+# --------------------------------------------------------------------------- harness checks
+
+def test_readiness_loop_notices_a_dead_server(tmp_path):
+    """A server that exits at once (here: its root folder is missing) is reported, not waited for."""
+    server = JupyterLabServer(root_dir=tmp_path / "no-such-folder", workdir=tmp_path / "server")
+    with pytest.raises(RuntimeError, match="exited with code"):
+        server.start(timeout=60)
+    assert server.proc.poll() is not None
+    assert not server.leftover_processes(timeout=5)
+
+
+def test_harness_sees_slider_redraw(lab, chromium):
+    page = chromium.new_page()
+    try:
+        nb_page = NotebookPage(page, kind="lab")
+        nb_page.open_in_lab(lab, "harness/slider_check.ipynb")
+        nb_page.run_all()
+        _check_rendered_without_errors(nb_page, "slider_check")
+        groups = nb_page.slider_groups()
+        assert [g["labels"] for g in groups] == [["a [1/s]"]]
+        (result,) = _move_and_check(nb_page, 0, "slider_check")
+        assert result["value_after"] == pytest.approx(1.1)
+        assert "y(1 s) = 0.6690" in result["after"]["text"]    # 1 - exp(-1.1 * 40 * 5/199)
+        assert result["latency_ms"] is not None and result["latency_ms"] > 0
+    finally:
+        lab.shut_down_kernels()
+        page.close()
+
+
+def test_harness_reports_cell_errors(lab, chromium):
+    page = chromium.new_page()
+    try:
+        nb_page = NotebookPage(page, kind="lab")
+        nb_page.open_in_lab(lab, "harness/failing_check.ipynb")
+        nb_page.run_all()
+        errors = nb_page.errors()
+        assert len(errors) == 2, errors
+        assert "ZeroDivisionError" in errors[0]["text"]           # shown inside the widget's output
+        assert "rotor count must be positive" in errors[1]["text"]
+    finally:
+        lab.shut_down_kernels()
+        page.close()
+
+
+# --------------------------------------------------------------------------- the exercise notebooks
+
+@pytest.mark.parametrize("notebook", NOTEBOOKS, ids=[n.stem for n in NOTEBOOKS])
+def test_notebook_in_jupyterlab(notebook, lab, chromium, latency_log, capsys):
+    page = chromium.new_page()
+    try:
+        nb_page = NotebookPage(page, kind="lab")
+        nb_page.open_in_lab(lab, f"notebooks/{notebook.name}")
+        nb_page.run_all(timeout=300)
+        lab.remember_processes()
+        _check_rendered_without_errors(nb_page, notebook.name)
+        groups = nb_page.slider_groups()
+        if _uses_sliders(notebook):
+            assert groups, f"{notebook.name} creates sliders, but none rendered in JupyterLab"
+        if not groups:
+            nb_page.page.screenshot(path=str(SHOTS / f"{notebook.stem}-after-run.png"))
+            return
+        timed = _pick_tuning_group(groups) if notebook.name == LATENCY_NOTEBOOK else None
+        latencies = []
+        for group in groups:
+            moves = LATENCY_MOVES if group["group"] == timed else 1
+            results = _move_and_check(nb_page, group["group"], f"{notebook.name} {group['labels']}",
+                                      moves=moves)
+            key = f"lab:{notebook.stem}:{group['labels'][0]}"
+            latency_log[key] = [r["latency_ms"] for r in results]
+            latencies += [r["latency_ms"] for r in results if r["latency_ms"] is not None]
+        nb_page.screenshot_group(timed if timed is not None else groups[0]["group"],
+                                 SHOTS / f"{notebook.stem}-after-slider.png")
+        with capsys.disabled():
+            figures = ", ".join(f"{x:.0f}" for x in latencies)
+            print(f"\n  {notebook.name}: {len(groups)} slider widget(s), latencies [ms]: {figures}")
+    finally:
+        lab.shut_down_kernels()
+        page.close()
+
+
+def test_jupyterlab_shuts_down_cleanly(lab):
+    """POST /api/shutdown ends the server; no server or kernel process is left."""
+    returncode = lab.shutdown()
+    assert returncode == 0, f"JupyterLab exited with {returncode}:\n{lab.log_tail()}"
+    left = lab.leftover_processes()
+    assert not left, f"processes left after JupyterLab's shutdown: {left}"
+
+
+# --------------------------------------------------------------------------- the instructor view
+
+def test_instructor_view_in_voila(chromium, latency_log, tmp_path, capsys):
+    """``voila apps/instructor.ipynb``: loads, sliders redraw plots, SIGTERM ends everything."""
+    require_chromium()
+    assert INSTRUCTOR_APP.is_file(), f"missing {INSTRUCTOR_APP.relative_to(REPO)}"
+    server = VoilaServer(INSTRUCTOR_APP, workdir=tmp_path / "voila").start()
+    page = chromium.new_page()
+    try:
+        nb_page = NotebookPage(page, kind="voila")
+        page.goto(server.url(), timeout=180_000)
+        page.wait_for_selector(".noUi-handle, [data-mime-type*='stderr'], [data-mime-type*='error']",
+                               timeout=180_000)
+        nb_page.wait_for_stable_outputs(quiet=1.0)
+        server.remember_processes()
+        _check_rendered_without_errors(nb_page, "instructor view")
+        groups = nb_page.slider_groups()
+        assert groups, "the instructor view shows no slider"
+        timed = _pick_tuning_group(groups)
+        for group in groups:
+            results = _move_and_check(nb_page, group["group"], f"instructor view {group['labels']}",
+                                      moves=LATENCY_MOVES if group["group"] == timed else 1)
+            assert results[0]["before"]["imgs"], f"instructor view {group['labels']}: no plot to redraw"
+            latency_log[f"voila:instructor:{group['labels'][0]}"] = [r["latency_ms"] for r in results]
+        nb_page.screenshot_group(timed, SHOTS / "voila-instructor-after-slider.png")
+        timed_label = next(g["labels"][0] for g in groups if g["group"] == timed)
+        with capsys.disabled():
+            figures = ", ".join(f"{x:.0f}" for x in latency_log[f"voila:instructor:{timed_label}"]
+                                if x is not None)
+            print(f"\n  instructor view: {len(groups)} slider widget(s), timed {timed_label!r}: {figures} ms")
+    finally:
+        page.close()
+        returncode = server.shutdown()
+    assert returncode == 0, f"Voila exited with {returncode} after SIGTERM:\n{server.log_tail()}"
+    left = server.leftover_processes()
+    assert not left, f"processes left after Voila's shutdown: {left}"
