@@ -295,12 +295,14 @@ class RotorGain(NamedTuple):
     (:data:`multirotor_lib.simulation.ROTOR_GAIN_SIGNATURE`) so its loop can call it;
     pass both fields to the simulator (``simulate(..., **gain.as_kwargs())``, or all the
     rotor-level arguments with :func:`rotor_hook`) or evaluate them with
-    :func:`rotor_thrust_ratios`. A rotor outside the model's domain makes ``rotor_gain``
-    raise ValueError (from inside the simulator's loop too: the run stops with it).
+    :func:`rotor_thrust_ratios`. A rotor outside the model's domain gets a NaN ratio:
+    :func:`rotor_thrust_ratios` then raises ValueError with ``domain_error``, and the
+    simulator stops the flight, saying when (``SimulationDiverged``, flight kept).
     """
     rotor_gain: Callable
     rotor_gain_params: np.ndarray
     description: str
+    domain_error: str
 
     def as_kwargs(self):
         """``{"rotor_gain": ..., "rotor_gain_params": ...}`` for ``simulate(**...)``."""
@@ -318,8 +320,8 @@ def ground_rotor_gain(rotor_world_positions, params):
     ``rho^2 (h_i + h_j) / (4 (r_ij^2 + (h_i + h_j)^2)^(3/2))`` (for a level square
     layout this is the Sanchez-Cuevas formula), and the body term with ``K_b`` (the
     body centre taken at the rotors' centroid). Returns ``1 / (1 - sum)`` per rotor.
-    Raises ValueError when a rotor is at or below ``rho/4`` above the ground (or its
-    sum reaches 1): the vehicle has reached the ground, and the simulation stops.
+    A rotor at or below ``rho/4`` above the ground (or whose sum reaches 1) gets NaN: the
+    vehicle has reached the ground, :func:`rotor_thrust_ratios` raises and a simulation stops.
     """
     rho = params[0]
     z_g = params[1]
@@ -338,8 +340,8 @@ def ground_rotor_gain(rotor_world_positions, params):
     for i in range(n):
         h_i = z_g - rotor_world_positions[i, 2]
         if h_i <= 0.25 * rho:
-            raise ValueError("ground effect: a rotor is at or below rho/4 above the ground plane, where the "
-                             "image model is singular: the vehicle has reached the ground")
+            ratios[i] = np.nan        # outside the model: reported by the caller (see RotorGain)
+            continue
         s = (rho / (4.0 * h_i)) ** 2
         if neighbours:
             for j in range(n):
@@ -354,10 +356,7 @@ def ground_rotor_gain(rotor_world_positions, params):
             by = cy - rotor_world_positions[i, 1]
             depth = h_i + h_body
             s += K_b * rho ** 2 * depth / (bx * bx + by * by + depth * depth) ** 1.5
-        if s >= 1.0:
-            raise ValueError("ground effect: the image sum reaches 1 (infinite thrust): the rotors are too "
-                             "close to the ground for the model")
-        ratios[i] = 1.0 / (1.0 - s)
+        ratios[i] = 1.0 / (1.0 - s) if s < 1.0 else np.nan
     return ratios
 
 
@@ -378,10 +377,9 @@ def ceiling_rotor_gain(rotor_world_positions, params):
     for i in range(n):
         h_i = rotor_world_positions[i, 2] - z_c
         if h_i <= 0.0 or h_i + k2 <= 0.0 or (rho / (h_i + k2)) ** 2 / k1 >= 1.0:
-            raise ValueError("ceiling effect: a rotor is at or closer than rho/sqrt(k1) - k2 below the "
-                             "ceiling (or above it), where the model's denominator is <= 0: the vehicle "
-                             "has been drawn into the ceiling")
-        ratios[i] = 1.0 / (1.0 - (rho / (h_i + k2)) ** 2 / k1)
+            ratios[i] = np.nan        # outside the model: reported by the caller (see RotorGain)
+        else:
+            ratios[i] = 1.0 / (1.0 - (rho / (h_i + k2)) ** 2 / k1)
     return ratios
 
 
@@ -403,10 +401,7 @@ def ledge_rotor_gain(rotor_world_positions, params):
     for i in range(n):
         z_ground = z_ledge if rotor_world_positions[i, 0] < x_edge else z_far
         h_i = z_ground - rotor_world_positions[i, 2]
-        if h_i <= 0.25 * rho:
-            raise ValueError("ground effect (ledge): a rotor is at or below rho/4 above the ground beneath "
-                             "it: the vehicle has reached the ledge or the ground")
-        ratios[i] = 1.0 / (1.0 - (rho / (4.0 * h_i)) ** 2)
+        ratios[i] = 1.0 / (1.0 - (rho / (4.0 * h_i)) ** 2) if h_i > 0.25 * rho else np.nan
     return ratios
 
 
@@ -423,7 +418,9 @@ def ground_plane(rho, *, z_ground=0.0, neighbour_images=True, K_b=0.0):
     K_b = non_negative_number(K_b, "K_b (body coefficient)", "-")
     params = np.array([rho, z_ground, 1.0 if neighbour_images else 0.0, K_b])
     what = "own and neighbours' images" if neighbour_images else "own image only"
-    return RotorGain(ground_rotor_gain, params, f"ground plane at z = {z_ground:g} m ({what}), rho = {rho:g} m")
+    return RotorGain(ground_rotor_gain, params, f"ground plane at z = {z_ground:g} m ({what}), rho = {rho:g} m",
+                     "ground effect: a rotor is at or below rho/4 above the ground plane, where the image "
+                     "model is singular (or the image sum reaches 1): the vehicle has reached the ground")
 
 
 def ceiling_plane(rho, *, z_ceiling, k1=CEILING_K1_ILLUSTRATIVE, k2=CEILING_K2_ILLUSTRATIVE):
@@ -433,7 +430,10 @@ def ceiling_plane(rho, *, z_ceiling, k1=CEILING_K1_ILLUSTRATIVE, k2=CEILING_K2_I
     k1, k2 = _check_ceiling_constants(k1, k2)
     params = np.array([rho, z_ceiling, k1, k2])
     return RotorGain(ceiling_rotor_gain, params,
-                     f"ceiling plane at z = {z_ceiling:g} m, rho = {rho:g} m, k1 = {k1:g}, k2 = {k2:g} m")
+                     f"ceiling plane at z = {z_ceiling:g} m, rho = {rho:g} m, k1 = {k1:g}, k2 = {k2:g} m",
+                     "ceiling effect: a rotor is at or closer than rho/sqrt(k1) - k2 below the ceiling "
+                     "(or above it), where the model's denominator is <= 0: the vehicle has been drawn "
+                     "into the ceiling")
 
 
 def ledge(rho, *, z_ledge, x_edge, z_far=None):
@@ -447,7 +447,9 @@ def ledge(rho, *, z_ledge, x_edge, z_far=None):
     z_far = z_ledge + FAR_BELOW if z_far is None else _finite(z_far, "z_far (world z of the ground beyond the edge)")
     params = np.array([rho, z_ledge, x_edge, z_far])
     return RotorGain(ledge_rotor_gain, params,
-                     f"ledge at z = {z_ledge:g} m for x < {x_edge:g} m (ground at z = {z_far:g} m beyond)")
+                     f"ledge at z = {z_ledge:g} m for x < {x_edge:g} m (ground at z = {z_far:g} m beyond)",
+                     "ground effect (ledge): a rotor is at or below rho/4 above the ground beneath it: "
+                     "the vehicle has reached the ledge or the ground")
 
 
 def _check_airframe(airframe):
@@ -481,7 +483,11 @@ def rotor_thrust_ratios(gain, rotor_world_positions):
         raise ValueError(f"rotor_world_positions must have shape (n, 3), got {positions.shape}")
     if not np.all(np.isfinite(positions)):
         raise ValueError("rotor_world_positions must be finite [m]")
-    return gain.rotor_gain(positions, gain.rotor_gain_params)
+    ratios = gain.rotor_gain(positions, gain.rotor_gain_params)
+    if not np.all(np.isfinite(ratios)):
+        outside = np.flatnonzero(~np.isfinite(ratios)) + 1
+        raise ValueError(f"{gain.domain_error} (rotor(s) {outside.tolist()})")
+    return ratios
 
 
 def level_thrust_ratio(airframe, gain, z):

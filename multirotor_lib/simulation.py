@@ -85,7 +85,9 @@ ROTOR_GAIN_SIGNATURE = _f8_1d(_f8_2d, _f8_1d)
 STATE_SIZE = 18  #: plant state ``[p, v, R (row-major), w]``
 #: Loop status codes below zero: divergence of the named quantity.
 _DIVERGENCE = {-1: "state (non-finite)", -2: "position |p|", -3: "velocity |v|",
-               -4: "angular velocity |w|", -5: "command (non-finite)"}
+               -4: "angular velocity |w|", -5: "command (non-finite)",
+               -6: "rotor thrust gain (non-finite: a rotor left the rotor-gain model's domain, "
+                   "e.g. it reached the ground or was drawn into the ceiling)"}
 
 
 def controller_kernel(function):
@@ -215,13 +217,19 @@ def unit_rotor_gain(rotor_world_positions, params):
 
 @njit(cache=True)
 def _actuate(cmd, p, R, rotor_positions, allocation, allocation_pinv, rotor_gain, rotor_params, applied):
-    """``[u_T, tau]`` delivered by the rotors: allocate by pseudo-inverse, scale each thrust by its gain."""
+    """``[u_T, tau]`` delivered by the rotors: allocate by pseudo-inverse, scale each thrust by its gain.
+
+    Returns False (and applies nothing) when a gain is not finite: the rotor is outside the model.
+    """
     thrusts = allocation_pinv @ cmd
     world = np.empty_like(rotor_positions)
     for i in range(rotor_positions.shape[0]):
         world[i] = p + R @ rotor_positions[i]
     gains = rotor_gain(world, rotor_params)
+    if not np.all(np.isfinite(gains)):
+        return False
     applied[:] = allocation @ (gains * thrusts)
+    return True
 
 
 @njit(cache=True)
@@ -286,8 +294,9 @@ def _closed_loop(kernel, params, memory, reference, wrench, x0, Ts, substeps,
         u_prev[:] = cmd
         applied = out_applied[k]
         if use_rotors:
-            _actuate(cmd, p, R, rotor_positions, allocation, allocation_pinv, rotor_gain,
-                     rotor_params, applied)
+            if not _actuate(cmd, p, R, rotor_positions, allocation, allocation_pinv, rotor_gain,
+                            rotor_params, applied):
+                return -6, k
         else:
             applied[:] = cmd
         if k == n_samples - 1:

@@ -438,3 +438,18 @@ def test_rotor_gains_plain_python_twins_agree_with_the_compiled_ones():
                  aero.ledge(0.12, z_ledge=0.0, x_edge=0.0)):
         np.testing.assert_allclose(gain.rotor_gain.py_func(positions, gain.rotor_gain_params),
                                    aero.rotor_thrust_ratios(gain, positions), rtol=1e-14)
+
+
+def test_a_flight_into_a_step_stops_saying_when_and_keeps_the_flight(closed_loop):
+    # Near the ground the image model's cushion keeps a descending vehicle above rho/4; flying level
+    # into a step higher than the rotors is what leaves the model's domain.
+    simulation, planning, controller, frame = closed_loop
+    rho, x_edge = 0.12, 1.0
+    step = aero.ledge(rho, z_ledge=0.0, x_edge=x_edge, z_far=-0.5)    # ground 0.5 m higher beyond x = 1 m
+    plan = planning.RestToRest((0.0, 0.0, -0.3), (2.0, 0.0, -0.3), 4.0)
+    with pytest.raises(simulation.SimulationDiverged, match=r"t = \d+\.\d+ s: rotor thrust gain") as stop:
+        simulation.simulate(controller, plan, t_final=6.0, **aero.rotor_hook(frame, step, kappa=0.02))
+    flight = stop.value.result
+    assert 0.0 < stop.value.t < 6.0 and flight.t[-1] <= stop.value.t
+    front_rotor_x = flight.p[-1, 0] + (flight.R[-1] @ frame.positions.T)[0].max()
+    assert front_rotor_x == pytest.approx(x_edge, abs=0.01), "it stops as the first rotor crosses the edge"
