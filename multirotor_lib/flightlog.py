@@ -325,7 +325,23 @@ def synthetic_flight(*, edition=2024, wrench=None, t_final=30.0, Ts=COURSE_TS,
     result = simulate(controller, plan, t_final=t_final, Ts=Ts, mass=true_mass, inertia=I_b, wrench=wrench)
     if not result.completed:
         raise RuntimeError(f"the synthetic flight stopped at t = {result.t[-1]:.3f} s: {result.reason}")
-    return FlightLog(t=result.t, eta=result.eta, eta_dot=result.eta_dot, p_dot=result.v,
-                     tau_b=result.tau_applied, u_T=result.u_T_applied, mass=model_mass, I_b=I_b,
-                     f_e=result.f_e, tau_e=result.tau_e, true_mass=true_mass, p_ddot=result.a,
-                     source=f"synthetic flight (project simulator, {label})")
+    return from_simulation(result, mass=model_mass, I_b=I_b, with_truth=True,
+                           source=f"synthetic flight (project simulator, {label})")
+
+
+def from_simulation(result, *, mass=None, I_b=None, inputs="applied", with_truth=False, source="simulated flight"):
+    """The :class:`FlightLog` of a :class:`~multirotor_lib.simulation.SimulationResult`.
+
+    ``mass``, ``I_b``: the model the estimator assumes (default: the plant's). ``inputs``:
+    ``"applied"`` logs the thrust and torques the plant received, ``"commanded"`` those the
+    controller asked for (what an on-board estimator knows: then an aerodynamic effect of the
+    rotors appears as an external wrench). ``with_truth`` also records the applied external
+    wrench, the plant mass and the acceleration, so estimates can be compared with the truth.
+    """
+    if inputs not in ("applied", "commanded"):
+        raise ValueError(f"inputs must be 'applied' or 'commanded', got {inputs!r}")
+    u_T, tau_b = (result.u_T_applied, result.tau_applied) if inputs == "applied" else (result.u_T, result.tau)
+    truths = dict(f_e=result.f_e, tau_e=result.tau_e, true_mass=result.mass, p_ddot=result.a) if with_truth else {}
+    return FlightLog(t=result.t, eta=result.eta, eta_dot=result.eta_dot, p_dot=result.v, tau_b=tau_b, u_T=u_T,
+                     mass=result.mass if mass is None else mass, I_b=result.inertia if I_b is None else I_b,
+                     source=source, **truths)

@@ -275,3 +275,18 @@ def test_a_flightlog_does_not_freeze_the_callers_arrays():
     inertia[0, 0] = 1.5  # still writable
     kwargs["t"][0] = 0.0
     assert flightlog.COURSE_INERTIA.flags.writeable
+
+
+def test_from_simulation_logs_commanded_or_applied_inputs():
+    from multirotor_lib import planning, simulation
+    from multirotor_lib.controllers.geometric import GeometricController
+    from multirotor_lib.flightlog import from_simulation
+    result = simulation.simulate(GeometricController.course_template(initial_thrust=1.2 * 9.81),
+                                 planning.hover((0.0, 0.0, -1.0)), t_final=0.5, mass=1.3,
+                                 wrench=[0.1, 0.0, 0.0, 0.0, 0.0, 0.0])
+    log = from_simulation(result, mass=1.2, with_truth=True)
+    assert log.mass == 1.2 and log.true_mass == 1.3 and np.allclose(log.f_e[:, 0], 0.1)
+    assert np.array_equal(log.u_T, result.u_T_applied)
+    assert np.array_equal(from_simulation(result, inputs="commanded").u_T, result.u_T)
+    with pytest.raises(ValueError, match="inputs"):
+        from_simulation(result, inputs="measured")
