@@ -9,5 +9,5 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 os.environ.setdefault("MULTIROTOR_FAST", "1")
 
 REPO = Path(__file__).resolve().parent
-COURSE_DATA = REPO.parent / "shared" / "data"
+COURSE_DATA = Path(os.environ.get("MULTIROTOR_COURSE_DATA") or REPO.parent / "shared" / "data")
 os.environ.setdefault("MULTIROTOR_WORKSPACE", str(COURSE_DATA / "ws_homework_3_2024.mat"))

@@ -1,5 +1,4 @@
 """Momentum-based wrench estimator: gains, filters, the course cascade, the robust sections, course data."""
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -10,14 +9,10 @@ from multirotor_lib import estimation as est
 from multirotor_lib import flightlog, metrics
 from multirotor_lib.rotations import Q_matrix, rpy_to_R
 
-COURSE_DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
-WS = {year: COURSE_DATA / f"ws_homework_3_{year}.mat" for year in (2024, 2025)}
+from course_data import WS, needs_workspace
+
 TS = 1e-3
 RNG = np.random.default_rng(4)
-
-
-def _needs(year):
-    return pytest.mark.skipif(not WS[year].is_file(), reason=f"course file {WS[year].name} not present")
 
 
 @pytest.fixture(scope="module")
@@ -249,7 +244,7 @@ def test_estimate_wrench_rejects_a_bad_form_and_filter(synthetic_2024):
 
 # ---------------------------------------------------------------- the course data
 
-@_needs(2024)
+@needs_workspace(2024)
 def test_residual_on_course_data_is_the_known_disturbance(course_2024):
     # After the start-up transient the unfiltered residual q_dot - L equals
     # f_e + (m - m_true)(p_ddot - g e3) and Q^T tau_e: checks q, L, C^T eta_dot and the frames.
@@ -260,7 +255,7 @@ def test_residual_on_course_data_is_the_known_disturbance(course_2024):
     assert np.max(np.abs(residual[after] - expected[after])) < 5e-5
 
 
-@_needs(2024)
+@needs_workspace(2024)
 @pytest.mark.parametrize("form", est.FORMS)
 @pytest.mark.parametrize("make", [lambda r: est.butterworth(r, 1.0), lambda r: est.binomial(r, 1.0)],
                          ids=["butterworth", "binomial"])
@@ -277,7 +272,7 @@ def test_course_2024_final_estimates(course_2024, form, make, r):
     assert w.mass_estimate[-1] == pytest.approx(1.25, abs=1e-5)
 
 
-@_needs(2025)
+@needs_workspace(2025)
 def test_course_2025_final_estimates():
     # 2025 edition: 1 N on world x and y, -0.4 N m about body yaw, the same mass error.
     log = flightlog.load_workspace(WS[2025], edition=2025)
@@ -288,7 +283,7 @@ def test_course_2025_final_estimates():
     assert w.mass_estimate[-1] == pytest.approx(1.25, abs=1e-5)
 
 
-@_needs(2024)
+@needs_workspace(2024)
 def test_course_2024_overshoot_follows_the_filter(course_2024):
     # The seed's table: Butterworth wc = 1 overshoots ~5 %, 8.7 %, 16 %, 18 % for r = 2, 3, 7, 10 — the
     # filter's own step overshoot (4.3 %, 8.2 %, 15.4 %, 17.8 %) plus the start-up transient of the flight.

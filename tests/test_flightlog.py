@@ -1,5 +1,4 @@
 """Flight logs: the course workspace loader (real files and defective ones) and FlightLog validation."""
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -8,11 +7,10 @@ import scipy.io
 from multirotor_lib import flightlog
 from multirotor_lib.flightlog import FlightLog, load_workspace
 
-COURSE_DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
-WS_2024 = COURSE_DATA / "ws_homework_3_2024.mat"
-WS_2025 = COURSE_DATA / "ws_homework_3_2025.mat"
-needs_2024 = pytest.mark.skipif(not WS_2024.is_file(), reason="course file ws_homework_3_2024.mat not present")
-needs_2025 = pytest.mark.skipif(not WS_2025.is_file(), reason="course file ws_homework_3_2025.mat not present")
+from course_data import WS, needs_workspace
+
+WS_2024, WS_2025 = WS[2024], WS[2025]
+needs_2024, needs_2025 = needs_workspace(2024), needs_workspace(2025)
 
 N = 101
 TS = 1e-3
