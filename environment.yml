@@ -15,10 +15,10 @@ dependencies:
   - jupyterlab>=4.0
   - control>=0.10
   - numba>=0.59
+  - voila>=0.5
   # test extras
   - pytest>=8
   - nbval>=0.11
   - playwright>=1.40
-  - voila>=0.5
   - pip:
       - -e .
