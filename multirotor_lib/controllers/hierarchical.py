@@ -275,9 +275,21 @@ MEMORY_SIZE = 7   # differentiating filter: x (2), x_dot (2), u_prev (2), starte
 
 #: One log row: RPY angles and their desired values, rates and accelerations, errors, the virtual
 #: acceleration mu, the desired attitude as a matrix, the thrust and torque just computed.
-LOG_LAYOUT = (("eta", (3,)), ("eta_d", (3,)), ("eta_d_dot", (3,)), ("eta_d_ddot", (3,)),
-              ("e_eta", (3,)), ("e_eta_dot", (3,)), ("mu", (3,)), ("R_d", (3, 3)),
-              ("u_T_now", ()), ("tau_now", (3,)))
+# the attitude-tracking block that both RPY controllers log first (see log_attitude_tracking)
+ATTITUDE_LOG_LAYOUT = (("eta", (3,)), ("eta_d", (3,)), ("eta_d_dot", (3,)), ("eta_d_ddot", (3,)),
+                       ("e_eta", (3,)), ("e_eta_dot", (3,)))
+LOG_LAYOUT = ATTITUDE_LOG_LAYOUT + (("mu", (3,)), ("R_d", (3, 3)), ("u_T_now", ()), ("tau_now", (3,)))
+
+
+@njit(cache=True)
+def log_attitude_tracking(out_log, eta, eta_d, eta_d_dot, eta_d_ddot, e_eta, e_eta_dot):
+    """Write the ATTITUDE_LOG_LAYOUT block (measured, desired and error RPY) into ``out_log[0:18]``."""
+    out_log[0:3] = eta
+    out_log[3:6] = eta_d
+    out_log[6:9] = eta_d_dot
+    out_log[9:12] = eta_d_ddot
+    out_log[12:15] = e_eta
+    out_log[15:18] = e_eta_dot
 
 
 @njit(cache=True)
@@ -345,12 +357,7 @@ def hierarchical_kernel(k, t, Ts, p, v, R, w, ref_row, u_prev, params, memory, o
 
     out_cmd[0] = u_T
     out_cmd[1:4] = tau
-    out_log[0:3] = eta
-    out_log[3:6] = eta_d
-    out_log[6:9] = eta_d_dot
-    out_log[9:12] = eta_d_ddot
-    out_log[12:15] = e_eta
-    out_log[15:18] = e_eta_dot
+    log_attitude_tracking(out_log, eta, eta_d, eta_d_dot, eta_d_ddot, e_eta, e_eta_dot)
     out_log[18:21] = mu
     out_log[21:30] = R_from_rpy(eta_d).ravel()
     out_log[30] = u_T

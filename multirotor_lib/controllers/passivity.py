@@ -53,9 +53,9 @@ from ..dynamics import GRAVITY, inertia_matrix
 from ..estimation import EstimatorFilter, observer_step
 from ..simulation import controller_kernel
 from .geometric import gain_matrix
-from .hierarchical import (STATUS_MESSAGES,
+from .hierarchical import (ATTITUDE_LOG_LAYOUT, STATUS_MESSAGES,
                            STATUS_PITCH_SINGULAR, C_times, C_transpose_times, M_times, R_from_rpy,
-                           attitude_reference, check_flag, filter_and_limits, measured_rpy,
+                           attitude_reference, check_flag, filter_and_limits, log_attitude_tracking, measured_rpy,
                            mtv, mv, rpy_Q, rpy_Q_dot, rpy_Q_inv,
                            wrap_angle)
 
@@ -72,9 +72,8 @@ _EST = 7
 
 #: One log row: as the hierarchical controller's, plus nu_eta, the estimate w_hat = [f_hat, tau_hat
 #: (eta space)], and the storage functions of the angular and linear closed loops.
-LOG_LAYOUT = (("eta", (3,)), ("eta_d", (3,)), ("eta_d_dot", (3,)), ("eta_d_ddot", (3,)),
-              ("e_eta", (3,)), ("e_eta_dot", (3,)), ("nu_eta", (3,)), ("mu", (3,)), ("R_d", (3, 3)),
-              ("w_hat", (6,)), ("V_angular", ()), ("V_linear", ()), ("u_T_now", ()), ("tau_now", (3,)))
+LOG_LAYOUT = ATTITUDE_LOG_LAYOUT + (("nu_eta", (3,)), ("mu", (3,)), ("R_d", (3, 3)), ("w_hat", (6,)),
+                                   ("V_angular", ()), ("V_linear", ()), ("u_T_now", ()), ("tau_now", (3,)))
 
 
 @njit(cache=True)
@@ -172,12 +171,7 @@ def passivity_kernel(k, t, Ts, p, v, R, w, ref_row, u_prev, params, memory, out_
 
     out_cmd[0] = u_T
     out_cmd[1:4] = tau
-    out_log[0:3] = eta
-    out_log[3:6] = eta_d
-    out_log[6:9] = eta_d_dot
-    out_log[9:12] = eta_d_ddot
-    out_log[12:15] = e_eta
-    out_log[15:18] = e_eta_dot
+    log_attitude_tracking(out_log, eta, eta_d, eta_d_dot, eta_d_ddot, e_eta, e_eta_dot)
     out_log[18:21] = nu_eta
     out_log[21:24] = mu
     out_log[24:33] = R_from_rpy(eta_d).ravel()
