@@ -5,7 +5,7 @@ course's rest-to-rest trajectory) with the gains split into their ``xy`` and ``z
 parts. :class:`TuningPanel` draws the flight in a figure made once and, when a slider
 is released, re-simulates and only updates the lines: the figure is rendered by Agg
 into an ``ipywidgets.Image``, so a slider move costs one simulation (about 30 ms) and
-one redraw (about 0.1 s), not a new figure each time.
+one redraw of the lines (tens of milliseconds), not a new figure each time.
 
 >>> flight, status = template_flight(duration=4.0, t_final=6.0)
 >>> status.startswith("completed")
@@ -204,14 +204,18 @@ class TuningPanel:
             # slider move would cost more than the simulation.
             self.figure.set_layout_engine("none")
             self._background = canvas.copy_from_bbox(self.figure.bbox)
+            # the legends do not change either: keep their pixels and paste them over the new lines
+            # (laying out their text again would cost as much as the simulation)
+            self._legends = [canvas.copy_from_bbox(ax.get_legend().get_window_extent())
+                             for ax in self.axes.flat]
             for line in lines:
                 line.set_visible(True)
         canvas.restore_region(self._background)
         for ax in data_axes:
             for line in ax.lines:
                 ax.draw_artist(line)
-        for ax in self.axes.flat:
-            ax.draw_artist(ax.get_legend())
+        for legend in self._legends:
+            canvas.restore_region(legend)
         buffer = io.BytesIO()
         PIL.Image.fromarray(np.asarray(canvas.buffer_rgba())).save(buffer, format="png", compress_level=1)
         return buffer.getvalue()

@@ -1,5 +1,8 @@
 """The instructor's tuning panel (multirotor_lib.tuning): same flight as the library, honest thinning."""
+import io
+
 import numpy as np
+import PIL.Image
 import pytest
 
 from multirotor_lib import planning, simulation, tuning
@@ -51,3 +54,19 @@ def test_panel_redraws_on_a_slider_release_and_follows_the_sliders():
     assert panel.sliders["duration"].value == 10.0 and abs(panel.flight.t[-1] - 20.0) < 1e-9
     with pytest.raises(TypeError, match="unknown tuning settings"):
         panel.update(gain=1.0)
+
+
+def test_quick_redraw_looks_like_a_full_draw_of_the_same_flight():
+    """The blitted picture (saved background, new lines, pasted legends) matches a plain draw.
+
+    Only the few pixels where a line passes under a legend may differ (the full draw shows it
+    through the legend's translucent frame); stale lines or a stale axis would not pass.
+    """
+    panel = tuning.TuningPanel()
+    panel.update(K_p_xy=60.0, K_R_z=250.0, duration=12.0)
+    quick = np.asarray(PIL.Image.open(io.BytesIO(panel.png))).astype(int)
+    panel.canvas.draw()
+    full = np.asarray(panel.canvas.buffer_rgba()).astype(int)
+    assert quick.shape == full.shape
+    differs = np.abs(quick - full).max(axis=-1) > 40
+    assert differs.mean() < 0.005, f"{differs.mean():.2%} of the pixels differ"
