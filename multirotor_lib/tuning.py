@@ -3,26 +3,21 @@
 :func:`template_flight` flies the template (1.2 kg quadrotor, ``Ts`` = 1 ms, the
 course's rest-to-rest trajectory) with the gains split into their ``xy`` and ``z``
 parts. :class:`TuningPanel` draws the flight in a figure made once and, when a slider
-is released, re-simulates and only updates the lines: the figure is rendered by Agg
-into an ``ipywidgets.Image``, so a slider move costs one simulation (about 30 ms) and
-one redraw of the lines (tens of milliseconds), not a new figure each time.
+is released, re-simulates and only updates the lines (a :class:`~multirotor_lib.widgets.LiveFigure`),
+so a slider move costs one simulation (about 30 ms) and one redraw of the lines (tens of
+milliseconds), not a new figure each time.
 
 >>> flight, status = template_flight(duration=4.0, t_final=6.0)
 >>> status.startswith("completed")
 True
 """
-import io
-
 import ipywidgets
 import numpy as np
-import PIL.Image
-from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib import ticker
-from matplotlib.figure import Figure
 
 from . import planning, simulation
 from .controllers.geometric import GeometricController
-from .widgets import slider
+from .widgets import LiveFigure, slider
 
 #: The seed report's gains, split into xy and z parts, and the template's trajectory.
 DEFAULTS = {"K_p_xy": 50.0, "K_p_z": 100.0, "K_v_xy": 5.0, "K_v_z": 5.0,
@@ -96,44 +91,48 @@ class TuningPanel:
     """
 
     def __init__(self, *, max_points=1500, dpi=80, figsize=(10.5, 5.2)):
-        self.max_points, self.dpi = int(max_points), dpi
+        self.max_points = int(max_points)
         self.sliders = sliders()
         self.status = ipywidgets.HTML()
-        self.image = ipywidgets.Image(format="png")
-        self._build_figure(figsize)
+        self.live = LiveFigure(figsize=figsize, dpi=dpi)
+        self._build_figure()
         for control in self.sliders.values():
             control.observe(self._on_release, names="value")
         self.widget = ipywidgets.VBox([
             ipywidgets.HBox([ipywidgets.VBox(list(self.sliders.values())[:6]),
                              ipywidgets.VBox(list(self.sliders.values())[6:])]),
-            self.status, self.image])
+            self.status, self.live.image])
         self.flight = None
         self.update()
 
-    def _build_figure(self, figsize):
-        self.figure = Figure(figsize=figsize, dpi=self.dpi, layout="constrained")
-        self.canvas = FigureCanvasAgg(self.figure)
-        self._background = None
-        axes = self.figure.subplots(2, 2, sharex=True)
+    @property
+    def png(self):
+        """The picture currently shown (PNG bytes)."""
+        return self.live.png
+
+    def _build_figure(self):
+        live = self.live
+        axes = live.figure.subplots(2, 2, sharex=True)
         self.axes = axes
         colors = ("tab:red", "tab:green", "tab:blue")
         self.lines = {}
         for i, axis in enumerate("xyz"):
             c = colors[i]
-            self.lines["p", i], = axes[0, 0].plot([], [], color=c, label=axis)
-            self.lines["p_d", i], = axes[0, 0].plot([], [], color=c, ls="--", lw=0.8)
-            self.lines["e_p", i], = axes[0, 1].semilogy([], [], color=c, label=f"|e_p,{axis}|")
-            self.lines["e_R", i], = axes[1, 0].semilogy([], [], color=c, label=f"|e_R,{axis}|")
-            self.lines["tau", i], = axes[1, 1].plot([], [], color=c, label=f"τ_{axis}")
+            self.lines["p", i] = live.plot(axes[0, 0], [], [], color=c, label=axis)
+            self.lines["p_d", i] = live.plot(axes[0, 0], [], [], color=c, ls="--", lw=0.8)
+            self.lines["e_p", i] = live.plot(axes[0, 1], [], [], color=c, label=f"|e_p,{axis}|")
+            self.lines["e_R", i] = live.plot(axes[1, 0], [], [], color=c, label=f"|e_R,{axis}|")
+            self.lines["tau", i] = live.plot(axes[1, 1], [], [], color=c, label=f"τ_{axis}")
         self.thrust_axis = axes[1, 1].twinx()
-        self.lines["u_T"], = self.thrust_axis.plot([], [], color="k", lw=0.8, label="u_T")
+        self.lines["u_T"] = live.plot(self.thrust_axis, [], [], color="k", lw=0.8, label="u_T")
         axes[0, 0].set(ylabel="p [m] (dashed: p_d)")
         axes[0, 1].set(ylabel="|e_p| [m]")
         axes[1, 0].set(ylabel="|e_R| [-]", xlabel="t [s]")
         axes[1, 1].set(ylabel="τ [N m]", xlabel="t [s]")
         self.thrust_axis.set_ylabel("u_T [N] (black)")
         for ax, (low, high) in ((axes[0, 1], (1e-14, 10.0)), (axes[1, 0], (1e-16, 10.0))):
-            # fixed decades with plain labels: mathtext tick labels would dominate the redraw time
+            # log axes with fixed decades and plain labels (mathtext tick labels are slow to draw)
+            ax.set_yscale("log")
             ax.set_ylim(low, high)
             ax.yaxis.set_major_locator(ticker.FixedLocator(10.0 ** np.arange(np.log10(low), 1.5, 4)))
             ax.yaxis.set_major_formatter(ticker.FuncFormatter(lambda value, _: f"{value:.0e}"))
@@ -155,7 +154,7 @@ class TuningPanel:
             unknown = set(settings) - set(self.sliders)
             if unknown:
                 raise TypeError(f"unknown tuning settings {sorted(unknown)}; expected some of {list(self.sliders)}")
-            with self.image.hold_trait_notifications():
+            with self.live.image.hold_trait_notifications():
                 for control in self.sliders.values():
                     control.unobserve(self._on_release, names="value")
                 try:
@@ -182,59 +181,9 @@ class TuningPanel:
             self.lines["e_p", i].set_data(t_env, e_p[:, i] + 1e-18)
             self.lines["e_R", i].set_data(t_env, e_R[:, i] + 1e-18)
         self.lines["u_T"].set_data(t[::step], flight.u_T[::step])
-        rescaled = _fit_limits(self.axes[0, 0], "x", t[0], t[-1], exact=True)
+        self.live.fit_limits(self.axes[0, 0], "x", t[0], t[-1], exact=True)
         for ax, data in ((self.axes[0, 0], (flight.p, flight.p_d)), (self.axes[1, 1], (flight.tau,)),
                          (self.thrust_axis, (flight.u_T,))):
             values = np.concatenate([np.ravel(d) for d in data])
-            rescaled |= _fit_limits(ax, "y", values.min(), values.max())
-        self.png = self._render(full=rescaled or self._background is None)
-        self.image.value = self.png
-
-    def _render(self, *, full):
-        """PNG of the figure. A full draw when the axes changed; otherwise only the lines are drawn
-        again over the saved background (axes, ticks and labels are the slow part of a redraw)."""
-        canvas = self.canvas
-        data_axes = (*self.axes.flat, self.thrust_axis)
-        lines = [line for ax in data_axes for line in ax.lines]
-        if full:
-            for line in lines:
-                line.set_visible(False)
-            canvas.draw()
-            # The layout is solved on the first picture and then kept: solving it on every
-            # slider move would cost more than the simulation.
-            self.figure.set_layout_engine("none")
-            self._background = canvas.copy_from_bbox(self.figure.bbox)
-            # the legends do not change either: keep their pixels and paste them over the new lines
-            # (laying out their text again would cost as much as the simulation)
-            self._legends = [canvas.copy_from_bbox(ax.get_legend().get_window_extent())
-                             for ax in self.axes.flat]
-            for line in lines:
-                line.set_visible(True)
-        canvas.restore_region(self._background)
-        for ax in data_axes:
-            for line in ax.lines:
-                ax.draw_artist(line)
-        for legend in self._legends:
-            canvas.restore_region(legend)
-        buffer = io.BytesIO()
-        PIL.Image.fromarray(np.asarray(canvas.buffer_rgba())).save(buffer, format="png", compress_level=1)
-        return buffer.getvalue()
-
-
-def _fit_limits(ax, which, low, high, *, exact=False):
-    """Widen (or, when the data use under a third of it, tighten) an axis to [low, high] plus a margin.
-
-    Returns True when the limits changed. Keeping them otherwise lets a redraw reuse the background.
-    """
-    span = max(high - low, 1e-9 * max(1.0, abs(high)), 1e-12)
-    want = (low, high) if exact else (low - 0.08 * span, high + 0.08 * span)
-    current = ax.get_xlim() if which == "x" else ax.get_ylim()
-    inside = current[0] <= want[0] and want[1] <= current[1]
-    if exact:
-        keep = np.allclose(current, want)
-    else:
-        keep = inside and (want[1] - want[0]) > (current[1] - current[0]) / 3
-    if keep:
-        return False
-    (ax.set_xlim if which == "x" else ax.set_ylim)(*want)
-    return True
+            self.live.fit_limits(ax, "y", values.min(), values.max())
+        self.live.show()

@@ -1,14 +1,21 @@
-"""Slider helpers for the notebooks' interactive sections.
+"""Slider helpers and a quickly redrawn figure for the notebooks' interactive sections.
 
 Every slider is created with ``continuous_update=False``: a simulation re-runs
 when the slider is released, not on every pixel. Labels use the course's
 notation with the unit, e.g. ``slider(50, 1, 200, 1, "K_p,xy", "1/s²")``.
+:class:`LiveFigure` is the figure of the panels that must answer a slider quickly.
 
 >>> s = slider(1.0, 0.1, 5.0, 0.1, "ω_c", "rad/s")
 >>> s.continuous_update, s.value
 (False, 1.0)
 """
+import io
+
 import ipywidgets as widgets
+import numpy as np
+import PIL.Image
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
 
 _STYLE = {"description_width": "initial"}
 _LAYOUT = {"width": "420px"}
@@ -59,3 +66,80 @@ def dropdown(options, value, description):
     """A drop-down menu; ``options`` a list of labels or of (label, value) pairs."""
     return widgets.Dropdown(options=options, value=value, description=description,
                             style=_STYLE, layout=_LAYOUT)
+
+
+class LiveFigure:
+    """A figure drawn once and then only its changing lines again, shown as an ``ipywidgets.Image``.
+
+    Make the axes on ``live.figure``; plot the lines that change with ``live.plot(ax, ...)`` (the
+    rest, e.g. a reference drawn dashed, is static); after setting new data, widen or narrow the axes
+    with :meth:`fit_limits` and call :meth:`show`. When no limits moved, the saved background
+    (axes, ticks, labels, legends: the slow part of a redraw) is pasted and only the live lines are
+    drawn over it; otherwise the whole figure is drawn once more. ``live.png`` is the picture shown.
+    """
+
+    def __init__(self, *, figsize, dpi=80):
+        self.figure = Figure(figsize=figsize, dpi=dpi, layout="constrained")
+        self.canvas = FigureCanvasAgg(self.figure)
+        self.image = widgets.Image(format="png")
+        self.png = None
+        self.live_lines = []
+        self._background = None
+        self._legends = []
+        self._limits_moved = False
+
+    def plot(self, ax, *args, **kwargs):
+        """``ax.plot(...)`` for a line whose data will change; returns the line."""
+        lines = ax.plot(*args, **kwargs)
+        self.live_lines.extend(lines)
+        return lines[0] if len(lines) == 1 else lines
+
+    def fit_limits(self, ax, which, low, high, *, exact=False, margin=0.08, min_span=0.0):
+        """Fit an axis to data in [low, high]: keep its limits while the data fit inside and fill
+        over a third of it, else set [low, high] plus ``margin`` (a fraction of the span) each side.
+
+        ``min_span`` keeps a nearly constant signal (e.g. a zero torque's noise) from zooming in
+        on every update; ``exact`` sets exactly [low, high] when they differ from the current
+        limits. Keeping the limits is what lets :meth:`show` reuse the background.
+        """
+        current = ax.get_xlim() if which == "x" else ax.get_ylim()
+        if exact:
+            keep, want = np.allclose(current, (low, high)), (low, high)
+        else:
+            span = max(high - low, min_span, 1e-9 * max(1.0, abs(high)), 1e-12)
+            width = current[1] - current[0]
+            keep = current[0] <= low and high <= current[1] and width / 3 < span and width >= min_span
+            middle = 0.5 * (low + high)
+            want = (middle - (0.5 + margin) * span, middle + (0.5 + margin) * span)
+        if not keep:
+            (ax.set_xlim if which == "x" else ax.set_ylim)(*want)
+            self._limits_moved = True
+
+    def show(self, *, full=False):
+        """Render (quickly when nothing but the live lines changed) and put the PNG in ``self.image``."""
+        canvas = self.canvas
+        if full or self._limits_moved or self._background is None:
+            for line in self.live_lines:
+                line.set_visible(False)
+            canvas.draw()
+            # the layout is solved on the first picture and then kept: solving it again on every
+            # slider move would cost more than the computation behind the picture
+            self.figure.set_layout_engine("none")
+            self._background = canvas.copy_from_bbox(self.figure.bbox)
+            # legends do not change either: their pixels are pasted back over the new lines
+            self._legends = [canvas.copy_from_bbox(legend.get_window_extent())
+                             for legend in (*(ax.get_legend() for ax in self.figure.axes), *self.figure.legends)
+                             if legend is not None]
+            for line in self.live_lines:
+                line.set_visible(True)
+            self._limits_moved = False
+        canvas.restore_region(self._background)
+        for line in self.live_lines:
+            line.axes.draw_artist(line)
+        for legend in self._legends:
+            canvas.restore_region(legend)
+        buffer = io.BytesIO()
+        PIL.Image.fromarray(np.asarray(canvas.buffer_rgba())).save(buffer, format="png", compress_level=1)
+        self.png = buffer.getvalue()
+        self.image.value = self.png
+        return self.png

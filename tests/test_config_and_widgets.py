@@ -1,6 +1,9 @@
-"""Run-time switches (config) and the slider helpers (widgets)."""
+"""Run-time switches (config), the slider helpers and the quickly redrawn figure (widgets)."""
 import importlib
+import io
 
+import numpy as np
+import PIL.Image
 import pytest
 
 from multirotor_lib import config, widgets
@@ -36,3 +39,44 @@ def test_sliders_fire_on_release_and_refuse_bad_ranges():
         widgets.log_slider(1.0, 0.0, 5.0, "ω_c")
     with pytest.raises(ValueError, match="step"):
         widgets.int_slider(2, 1, 10, "r", step=0)
+
+
+def _live_figure_with_one_line():
+    live = widgets.LiveFigure(figsize=(4, 3))
+    ax = live.figure.subplots()
+    line = live.plot(ax, [0.0, 1.0], [0.0, 1.0], label="live")
+    ax.plot([0.0, 1.0], [0.5, 0.5], "k--", label="static")
+    ax.legend(loc="upper left")
+    live.fit_limits(ax, "y", 0.0, 1.0)
+    live.show()
+    return live, ax, line
+
+
+def test_live_figure_keeps_its_limits_while_the_data_fit_and_refits_when_they_do_not():
+    live, ax, line = _live_figure_with_one_line()
+    first = ax.get_ylim()
+    assert first[0] < 0.0 and first[1] > 1.0, "data plus a margin"
+    live.fit_limits(ax, "y", 0.1, 0.9)
+    assert ax.get_ylim() == first and not live._limits_moved, "data inside: nothing to redraw but the line"
+    live.fit_limits(ax, "y", 0.0, 2.0)
+    assert ax.get_ylim()[1] > 2.0 and live._limits_moved
+    live.show()
+    live.fit_limits(ax, "y", 0.0, 0.01)
+    assert ax.get_ylim()[1] < 0.1, "data filling under a third of the axis: zoom in"
+    live.show()
+    live.fit_limits(ax, "y", -1e-7, 1e-7, min_span=0.5)
+    low, high = ax.get_ylim()
+    assert high - low >= 0.5 and low < 0 < high, "min_span: a near-zero signal does not zoom in on its noise"
+
+
+def test_live_figure_quick_picture_matches_a_full_draw():
+    live, ax, line = _live_figure_with_one_line()
+    before = live.png
+    line.set_data([0.0, 0.5, 1.0], [0.2, 0.8, 0.3])
+    live.fit_limits(ax, "y", 0.2, 0.8)
+    assert not live._limits_moved
+    assert live.show() != before and live.image.value == live.png
+    quick = np.asarray(PIL.Image.open(io.BytesIO(live.png))).astype(int)
+    live.canvas.draw()
+    full = np.asarray(live.canvas.buffer_rgba()).astype(int)
+    assert (np.abs(quick - full).max(axis=-1) > 40).mean() < 0.005

@@ -1,0 +1,146 @@
+"""The exercise 4 explorer: the wrench estimate of one flight for a chosen order, filter and realisation.
+
+:class:`EstimatorPanel` shows the six estimated channels against the wrench to estimate
+(:func:`~multirotor_lib.estimation.reference_wrench`, dashed) and the table of overshoot and
+1 % settling time per channel. The figure is a :class:`~multirotor_lib.widgets.LiveFigure`: a
+change of the order costs one estimate (milliseconds), the metrics, and a redraw of six lines.
+
+>>> from multirotor_lib import flightlog
+>>> panel = EstimatorPanel(flightlog.synthetic_flight(t_final=8.0), r=1)
+>>> panel.status.value.startswith("<b>Butterworth")
+True
+>>> panel.update(r=3, family="binomial").filt.label.startswith("binomial")
+True
+"""
+import html
+
+import ipywidgets
+import numpy as np
+
+from . import estimation, metrics
+from .widgets import LiveFigure, dropdown, int_slider, log_slider
+
+#: The gain families of the course, by the names the panel's menu shows.
+FAMILIES = {"Butterworth": estimation.butterworth, "binomial": estimation.binomial}
+#: The two realisations: the robust second-order sections and the class's Euler cascade.
+FORM_CHOICES = (("robust sections", "robust"), ("class cascade", "course"))
+#: A diverged cascade is drawn clipped to this band, so that the picture still shows the flight.
+DIVERGED_CLIP = 10.0
+
+
+def estimator_filter(r, family, cutoff):
+    """The :class:`~multirotor_lib.estimation.EstimatorFilter` of order ``r`` of ``family`` at ``cutoff`` [rad/s]."""
+    if family not in FAMILIES:
+        raise ValueError(f"family must be one of {list(FAMILIES)}, got {family!r}")
+    return FAMILIES[family](r, cutoff)
+
+
+class EstimatorPanel:
+    """Order, family, cut-off and realisation controls; a status line, the metrics table, the 2x3 figure.
+
+    ``panel.widget`` is what the notebook displays; ``panel.update(**settings)`` (names ``r``,
+    ``family``, ``cutoff``, ``form``) moves the controls, re-estimates, redraws and returns the
+    :class:`~multirotor_lib.estimation.WrenchEstimate` (``None`` when the cascade diverged);
+    the controls call it when released.
+    """
+
+    def __init__(self, log, target=None, *, r=2, family="Butterworth", cutoff=1.0, form="robust",
+                 max_points=3000, figsize=(12.0, 5.4), dpi=80):
+        self.log = log
+        self.target = estimation.reference_wrench(log) if target is None else np.asarray(target, dtype=float)
+        if self.target.shape != (log.n_samples, 6):
+            raise ValueError(f"target must have shape ({log.n_samples}, 6) like the flight, got {self.target.shape}")
+        self.terms = estimation.momentum_terms(log)
+        self.controls = {
+            "r": int_slider(r, 1, 100, "order r"),
+            "family": dropdown(list(FAMILIES), family, "family"),
+            "cutoff": log_slider(cutoff, 0.1, 20.0, "ωc or c0", "rad/s"),
+            "form": dropdown(list(FORM_CHOICES), form, "form"),
+        }
+        self.status = ipywidgets.HTML()
+        self.table = ipywidgets.HTML()
+        self._step = max(1, log.n_samples // int(max_points))
+        self.live = LiveFigure(figsize=figsize, dpi=dpi)
+        self._build_figure()
+        for control in self.controls.values():
+            control.observe(self._on_change, names="value")
+        self.widget = ipywidgets.VBox([
+            ipywidgets.HBox([ipywidgets.VBox([self.controls["r"], self.controls["cutoff"]]),
+                             ipywidgets.VBox([self.controls["family"], self.controls["form"]])]),
+            self.status, self.table, self.live.image])
+        self.estimate = None
+        self.update()
+
+    @property
+    def png(self):
+        """The picture currently shown (PNG bytes)."""
+        return self.live.png
+
+    def _build_figure(self):
+        live, t, step = self.live, self.log.t, self._step
+        self.axes = live.figure.subplots(2, 3, sharex=True).ravel()
+        self.lines = []
+        for j, ax in enumerate(self.axes):
+            self.lines.append(live.plot(ax, [], [], lw=1.2, color="tab:blue", label="estimate"))
+            ax.plot(t[::step], self.target[::step, j], "k--", lw=1.0, label="to estimate")
+            ax.set_title(estimation.CHANNELS[j])
+            ax.grid(True, alpha=0.3)
+            if j >= 3:
+                ax.set_xlabel("t [s]")
+        self.axes[0].set_xlim(t[0], t[-1])
+        self.axes[0].legend(fontsize="small", loc="lower right")
+        live.figure.suptitle(self.log.source, fontsize="medium")
+
+    def _on_change(self, change):
+        self.update()
+
+    def settings(self):
+        """The controls' current values: ``r``, ``family``, ``cutoff`` [rad/s], ``form``."""
+        return {name: control.value for name, control in self.controls.items()}
+
+    def update(self, **settings):
+        """Move the controls to ``settings`` (if given), re-estimate and redraw; returns the estimate."""
+        if settings:
+            unknown = set(settings) - set(self.controls)
+            if unknown:
+                raise TypeError(f"unknown settings {sorted(unknown)}; expected some of {list(self.controls)}")
+            for control in self.controls.values():
+                control.unobserve(self._on_change, names="value")
+            try:
+                for name, value in settings.items():
+                    self.controls[name].value = value
+            finally:
+                for control in self.controls.values():
+                    control.observe(self._on_change, names="value")
+        s = self.settings()
+        filt = estimator_filter(s["r"], s["family"], s["cutoff"])
+        try:
+            self.estimate = estimation.estimate_wrench(self.log, filt, form=s["form"], terms=self.terms)
+            wrench = self.estimate.wrench
+            self.status.value = f"<b>{html.escape(filt.label)}, {s['form']} form</b>"
+            rows = metrics.step_metrics_table(self.log.t, wrench, final_values=self.target[-1],
+                                              settling_threshold=0.01)
+            self.table.value = "<pre>" + html.escape(metrics.format_step_table(
+                [(f"r = {s['r']}", rows)], estimation.CHANNELS)) + "</pre>"
+        except estimation.EstimatorDivergedError as error:
+            self.estimate = None
+            wrench = np.clip(error.partial, -DIVERGED_CLIP, DIVERGED_CLIP)
+            self.status.value = (f"<b>{html.escape(filt.label)}, {s['form']} form: {html.escape(str(error))}</b> "
+                                 f"(drawn clipped to ±{DIVERGED_CLIP:g})")
+            self.table.value = "<pre>no metrics: the estimate diverged</pre>"
+        self._draw(wrench)
+        return self.estimate
+
+    def _draw(self, wrench):
+        t, step = self.log.t, self._step
+        # each axis spans at least a fifth of its group's largest wrench to estimate (forces,
+        # torques), and a wide margin leaves room for a higher order's overshoot: most moves
+        # then redraw only the lines
+        scale = np.abs(self.target).max(axis=0)
+        group_scale = np.repeat([scale[:3].max(), scale[3:].max()], 3)
+        for j, (ax, line) in enumerate(zip(self.axes, self.lines)):
+            values = wrench[::step, j]
+            line.set_data(t[::step], values)
+            shown = np.concatenate([values[np.isfinite(values)], self.target[::step, j]])
+            self.live.fit_limits(ax, "y", shown.min(), shown.max(), margin=0.3, min_span=0.2 * group_scale[j])
+        self.live.show()

@@ -1,0 +1,50 @@
+"""The exercise 4 explorer (multirotor_lib.estimator_panel): the library's numbers, honest failures."""
+import numpy as np
+import pytest
+
+from multirotor_lib import estimation, estimator_panel, flightlog
+
+
+@pytest.fixture(scope="module")
+def short_flight():
+    return flightlog.synthetic_flight(t_final=10.0)
+
+
+@pytest.fixture(scope="module")
+def panel(short_flight):
+    return estimator_panel.EstimatorPanel(short_flight)
+
+
+def test_panel_gives_the_estimators_numbers_and_follows_its_controls(panel, short_flight):
+    before = panel.png
+    estimate = panel.update(r=3, family="binomial", cutoff=2.0, form="course")
+    expected = estimation.estimate_wrench(short_flight, estimation.binomial(3, 2.0), form="course")
+    assert np.array_equal(estimate.wrench, expected.wrench)
+    assert panel.settings() == {"r": 3, "family": "binomial", "cutoff": 2.0, "form": "course"}
+    assert panel.png != before
+    assert "binomial" in panel.status.value and "f_x [N]" in panel.table.value and "r = 3" in panel.table.value
+
+
+def test_a_control_release_re_estimates(panel):
+    panel.update(r=2, family="Butterworth", cutoff=1.0, form="robust")
+    panel.controls["r"].value = 5                 # what releasing the slider does
+    assert panel.estimate.filt.order == 5 and "r=5" in panel.status.value
+
+
+def test_a_diverged_cascade_is_reported_and_still_drawn(panel):
+    assert panel.update(r=100, family="Butterworth", cutoff=20.0, form="course") is None
+    assert "diverged at step" in panel.status.value and "form=&#x27;robust&#x27;" in panel.status.value
+    assert "no metrics" in panel.table.value
+    drawn = np.concatenate([line.get_ydata() for line in panel.lines])
+    shown = drawn[np.isfinite(drawn)]          # up to the divergence; NaN (not drawn) after it
+    assert shown.size > drawn.size / 3 and np.all(np.abs(shown) <= estimator_panel.DIVERGED_CLIP)
+    assert panel.update(form="robust") is not None, "the robust realisation of the same filter does not diverge"
+
+
+def test_bad_settings_name_what_is_expected(panel, short_flight):
+    with pytest.raises(TypeError, match="unknown settings"):
+        panel.update(order=3)
+    with pytest.raises(ValueError, match="family must be one of"):
+        estimator_panel.estimator_filter(2, "chebyshev", 1.0)
+    with pytest.raises(ValueError, match="target must have shape"):
+        estimator_panel.EstimatorPanel(short_flight, target=np.zeros((10, 6)))
