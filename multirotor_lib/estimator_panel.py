@@ -18,7 +18,7 @@ import ipywidgets
 import numpy as np
 
 from . import estimation, metrics
-from .widgets import LiveFigure, dropdown, int_slider, log_slider
+from .widgets import LiveFigure, dropdown, int_slider, log_slider, set_controls
 
 #: The gain families of the course, by the names the panel's menu shows.
 FAMILIES = {"Butterworth": estimation.butterworth, "binomial": estimation.binomial}
@@ -100,18 +100,7 @@ class EstimatorPanel:
 
     def update(self, **settings):
         """Move the controls to ``settings`` (if given), re-estimate and redraw; returns the estimate."""
-        if settings:
-            unknown = set(settings) - set(self.controls)
-            if unknown:
-                raise TypeError(f"unknown settings {sorted(unknown)}; expected some of {list(self.controls)}")
-            for control in self.controls.values():
-                control.unobserve(self._on_change, names="value")
-            try:
-                for name, value in settings.items():
-                    self.controls[name].value = value
-            finally:
-                for control in self.controls.values():
-                    control.observe(self._on_change, names="value")
+        set_controls(self.controls, settings, self._on_change)
         s = self.settings()
         filt = estimator_filter(s["r"], s["family"], s["cutoff"])
         try:

@@ -17,7 +17,7 @@ from matplotlib import ticker
 
 from . import planning, simulation
 from .controllers.geometric import GeometricController
-from .widgets import LiveFigure, slider
+from .widgets import LiveFigure, set_controls, slider
 
 #: The seed report's gains, split into xy and z parts, and the template's trajectory.
 DEFAULTS = {"K_p_xy": 50.0, "K_p_z": 100.0, "K_v_xy": 5.0, "K_v_z": 5.0,
@@ -150,19 +150,7 @@ class TuningPanel:
 
     def update(self, **settings):
         """Move the sliders to ``settings`` (if given), re-simulate, redraw; returns the flight."""
-        if settings:
-            unknown = set(settings) - set(self.sliders)
-            if unknown:
-                raise TypeError(f"unknown tuning settings {sorted(unknown)}; expected some of {list(self.sliders)}")
-            with self.live.image.hold_trait_notifications():
-                for control in self.sliders.values():
-                    control.unobserve(self._on_release, names="value")
-                try:
-                    for name, value in settings.items():
-                        self.sliders[name].value = value
-                finally:
-                    for control in self.sliders.values():
-                        control.observe(self._on_release, names="value")
+        set_controls(self.sliders, settings, self._on_release, what="tuning settings")
         flight, status = template_flight(**self.settings())
         self.flight = flight
         self._draw(flight)

@@ -68,6 +68,22 @@ def dropdown(options, value, description):
                             style=_STYLE, layout=_LAYOUT)
 
 
+def set_controls(controls, settings, callback, *, what="settings"):
+    """Set several controls (name -> widget) to ``settings`` (name -> value) without firing
+    ``callback`` once per control: a panel then recomputes once, after all have moved."""
+    unknown = set(settings) - set(controls)
+    if unknown:
+        raise TypeError(f"unknown {what} {sorted(unknown)}; expected some of {list(controls)}")
+    for control in controls.values():
+        control.unobserve(callback, names="value")
+    try:
+        for name, value in settings.items():
+            controls[name].value = value
+    finally:
+        for control in controls.values():
+            control.observe(callback, names="value")
+
+
 class LiveFigure:
     """A figure drawn once and then only its changing lines again, shown as an ``ipywidgets.Image``.
 

@@ -1,0 +1,121 @@
+"""The exercise 2 explorer: one scenario flown by one controller with the tuning the sliders set.
+
+:class:`ComparisonPanel` flies :func:`~multirotor_lib.scenarios.scenario_flight` with
+:func:`~multirotor_lib.scenarios.run`, shows the run's row of the comparison table and four
+quantities of :data:`~multirotor_lib.scenarios.QUANTITIES` against time; a cross marks where a
+run stopped (singularity or divergence). The figure is a :class:`~multirotor_lib.widgets.LiveFigure`:
+a gain change costs one flight and a redraw of four lines.
+
+>>> panel = ComparisonPanel(number=3, kind="hierarchical")
+>>> panel.run.metrics.outcome
+'singularity'
+>>> panel.update(kind="geometric").metrics.outcome
+'completed'
+"""
+import dataclasses
+
+import ipywidgets
+import numpy as np
+
+from . import scenarios
+from .widgets import LiveFigure, dropdown, log_slider, set_controls, slider
+
+#: What the panel plots, one axis each.
+PANEL_QUANTITIES = ("|e_p| [m]", "attitude error [deg]", "u_T [N]", "tilt [deg]")
+#: The sliders' names that are fields of :class:`~multirotor_lib.scenarios.Tuning`.
+TUNING_FIELDS = ("omega_p", "omega_a", "sigma_ratio", "filter_frequency", "attitude_feedforward")
+
+
+class ComparisonPanel:
+    """Scenario and controller menus, the loop-design sliders, the metrics row and a 2x2 figure.
+
+    ``panel.widget`` is what the notebook displays; ``panel.update(**settings)`` (names ``number``,
+    ``kind`` and :data:`TUNING_FIELDS`) moves the controls, flies and redraws, and returns the
+    :class:`~multirotor_lib.scenarios.Run`; the controls call it when released.
+    """
+
+    def __init__(self, *, number=3, kind="geometric", tuning=None, max_points=2000,
+                 figsize=(11.0, 5.0), dpi=80):
+        start = scenarios.Tuning() if tuning is None else tuning
+        self.controls = {
+            "number": dropdown([(f"{n}. {title}", n) for n, title in scenarios.SCENARIO_TITLES.items()],
+                               number, "scenario"),
+            "kind": dropdown(list(scenarios.CONTROLLERS), kind, "controller"),
+            "omega_p": slider(start.omega_p, 1.0, 6.0, 0.25, "ω_p", "rad/s"),
+            "omega_a": slider(start.omega_a, 2.0, 40.0, 1.0, "ω_a", "rad/s"),
+            "sigma_ratio": slider(start.sigma_ratio, 0.1, 1.9, 0.1, "σ/ω"),
+            "filter_frequency": log_slider(start.filter_frequency, 10.0, 400.0, "ω_f", "rad/s"),
+            "attitude_feedforward": dropdown([("on", True), ("off", False)], start.attitude_feedforward,
+                                             "attitude feedforward"),
+        }
+        self.base_tuning = start
+        self.status = ipywidgets.HTML()
+        self.table = ipywidgets.HTML()
+        self.max_points = int(max_points)
+        self.live = LiveFigure(figsize=figsize, dpi=dpi)
+        self._build_figure()
+        for control in self.controls.values():
+            control.observe(self._on_change, names="value")
+        controls = list(self.controls.values())
+        self.widget = ipywidgets.VBox([
+            ipywidgets.HBox([ipywidgets.VBox(controls[:2] + controls[-1:]), ipywidgets.VBox(controls[2:-1])]),
+            self.status, self.table, self.live.image])
+        self.run = None
+        self.update()
+
+    @property
+    def png(self):
+        """The picture currently shown (PNG bytes)."""
+        return self.live.png
+
+    def _build_figure(self):
+        self.axes = self.live.figure.subplots(2, 2, sharex=True).ravel()
+        self.lines, self.stops = [], []
+        for ax, quantity in zip(self.axes, PANEL_QUANTITIES):
+            self.lines.append(self.live.plot(ax, [], [], color="tab:blue"))
+            self.stops.append(self.live.plot(ax, [], [], "x", color="tab:red", markersize=10, mew=2))
+            ax.set_ylabel(quantity)
+            ax.grid(True, alpha=0.3)
+        for ax in self.axes[2:]:
+            ax.set_xlabel("t [s]")
+
+    def _on_change(self, change):
+        self.update()
+
+    def settings(self):
+        """The controls' current values: ``number``, ``kind`` and the :data:`TUNING_FIELDS`."""
+        return {name: control.value for name, control in self.controls.items()}
+
+    def update(self, **settings):
+        """Move the controls to ``settings`` (if given), fly the scenario and redraw; returns the run."""
+        set_controls(self.controls, settings, self._on_change)
+        s = self.settings()
+        tuning = dataclasses.replace(self.base_tuning, **{name: s[name] for name in TUNING_FIELDS})
+        flight = scenarios.scenario_flight(s["number"])
+        self.run = scenarios.run(flight, s["kind"], tuning=tuning)
+        metrics = self.run.metrics
+        outcome = metrics.outcome if metrics.t_stop is None else f"{metrics.outcome} at t = {metrics.t_stop:.3f} s"
+        self.status.value = f"<b>scenario {s['number']}: {flight.name} — {s['kind']}: {outcome}</b>"
+        self.table.value = scenarios.MetricsTable([metrics])._repr_html_()
+        self._draw(flight, self.run)
+        return self.run
+
+    def _draw(self, flight, flown):
+        result = flown.result
+        t = result.t
+        step = max(1, len(t) // self.max_points)
+        self.live.fit_limits(self.axes[0], "x", 0.0, flight.t_final, exact=True)
+        for ax, line, stop, quantity in zip(self.axes, self.lines, self.stops, PANEL_QUANTITIES):
+            if len(t) == 0:
+                line.set_data([], [])
+                stop.set_data([], [])
+                continue
+            y = scenarios.QUANTITIES[quantity](result)
+            line.set_data(t[::step], y[::step])
+            stopped = flown.metrics.outcome != "completed"
+            stop.set_data([t[-1]] if stopped else [], [y[-1]] if stopped else [])
+            finite = y[np.isfinite(y)]
+            if finite.size:
+                self.live.fit_limits(ax, "y", finite.min(), finite.max(), margin=0.15,
+                                     min_span=1e-3 * max(1.0, np.abs(finite).max()))
+        self.live.show()
