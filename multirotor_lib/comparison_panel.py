@@ -18,7 +18,7 @@ import ipywidgets
 import numpy as np
 
 from . import scenarios
-from .widgets import LiveFigure, dropdown, log_slider, set_controls, slider
+from .widgets import LiveFigure, LivePanel, dropdown, log_slider, slider
 
 #: What the panel plots, one axis each.
 PANEL_QUANTITIES = ("|e_p| [m]", "attitude error [deg]", "u_T [N]", "tilt [deg]")
@@ -26,7 +26,7 @@ PANEL_QUANTITIES = ("|e_p| [m]", "attitude error [deg]", "u_T [N]", "tilt [deg]"
 TUNING_FIELDS = ("omega_p", "omega_a", "sigma_ratio", "filter_frequency", "attitude_feedforward")
 
 
-class ComparisonPanel:
+class ComparisonPanel(LivePanel):
     """Scenario and controller menus, the loop-design sliders, the metrics row and a 2x2 figure.
 
     ``panel.widget`` is what the notebook displays; ``panel.update(**settings)`` (names ``number``,
@@ -54,19 +54,13 @@ class ComparisonPanel:
         self.max_points = int(max_points)
         self.live = LiveFigure(figsize=figsize, dpi=dpi)
         self._build_figure()
-        for control in self.controls.values():
-            control.observe(self._on_change, names="value")
+        self._connect()
         controls = list(self.controls.values())
         self.widget = ipywidgets.VBox([
             ipywidgets.HBox([ipywidgets.VBox(controls[:2] + controls[-1:]), ipywidgets.VBox(controls[2:-1])]),
             self.status, self.table, self.live.image])
         self.run = None
         self.update()
-
-    @property
-    def png(self):
-        """The picture currently shown (PNG bytes)."""
-        return self.live.png
 
     def _build_figure(self):
         self.axes = self.live.figure.subplots(2, 2, sharex=True).ravel()
@@ -79,17 +73,8 @@ class ComparisonPanel:
         for ax in self.axes[2:]:
             ax.set_xlabel("t [s]")
 
-    def _on_change(self, change):
-        self.update()
-
-    def settings(self):
-        """The controls' current values: ``number``, ``kind`` and the :data:`TUNING_FIELDS`."""
-        return {name: control.value for name, control in self.controls.items()}
-
-    def update(self, **settings):
-        """Move the controls to ``settings`` (if given), fly the scenario and redraw; returns the run."""
-        set_controls(self.controls, settings, self._on_change)
-        s = self.settings()
+    def redraw(self, s):
+        """Fly scenario ``s["number"]`` with controller ``s["kind"]`` and the tuning in ``s``; returns the run."""
         tuning = dataclasses.replace(self.base_tuning, **{name: s[name] for name in TUNING_FIELDS})
         flight = scenarios.scenario_flight(s["number"])
         self.run = scenarios.run(flight, s["kind"], tuning=tuning)

@@ -18,7 +18,7 @@ import ipywidgets
 import numpy as np
 
 from . import estimation, metrics
-from .widgets import LiveFigure, dropdown, int_slider, log_slider, set_controls
+from .widgets import LiveFigure, LivePanel, dropdown, int_slider, log_slider
 
 #: The gain families of the course, by the names the panel's menu shows.
 FAMILIES = {"Butterworth": estimation.butterworth, "binomial": estimation.binomial}
@@ -35,7 +35,7 @@ def estimator_filter(r, family, cutoff):
     return FAMILIES[family](r, cutoff)
 
 
-class EstimatorPanel:
+class EstimatorPanel(LivePanel):
     """Order, family, cut-off and realisation controls; a status line, the metrics table, the 2x3 figure.
 
     ``panel.widget`` is what the notebook displays; ``panel.update(**settings)`` (names ``r``,
@@ -62,19 +62,13 @@ class EstimatorPanel:
         self._step = max(1, log.n_samples // int(max_points))
         self.live = LiveFigure(figsize=figsize, dpi=dpi)
         self._build_figure()
-        for control in self.controls.values():
-            control.observe(self._on_change, names="value")
+        self._connect()
         self.widget = ipywidgets.VBox([
             ipywidgets.HBox([ipywidgets.VBox([self.controls["r"], self.controls["cutoff"]]),
                              ipywidgets.VBox([self.controls["family"], self.controls["form"]])]),
             self.status, self.table, self.live.image])
         self.estimate = None
         self.update()
-
-    @property
-    def png(self):
-        """The picture currently shown (PNG bytes)."""
-        return self.live.png
 
     def _build_figure(self):
         live, t, step = self.live, self.log.t, self._step
@@ -91,17 +85,8 @@ class EstimatorPanel:
         self.axes[0].legend(fontsize="small", loc="lower right")
         live.figure.suptitle(self.log.source, fontsize="medium")
 
-    def _on_change(self, change):
-        self.update()
-
-    def settings(self):
-        """The controls' current values: ``r``, ``family``, ``cutoff`` [rad/s], ``form``."""
-        return {name: control.value for name, control in self.controls.items()}
-
-    def update(self, **settings):
-        """Move the controls to ``settings`` (if given), re-estimate and redraw; returns the estimate."""
-        set_controls(self.controls, settings, self._on_change)
-        s = self.settings()
+    def redraw(self, s):
+        """Estimate with the filter and form in ``s`` (``r``, ``family``, ``cutoff``, ``form``) and draw it."""
         filt = estimator_filter(s["r"], s["family"], s["cutoff"])
         try:
             self.estimate = estimation.estimate_wrench(self.log, filt, form=s["form"], terms=self.terms)

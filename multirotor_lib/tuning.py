@@ -17,7 +17,7 @@ from matplotlib import ticker
 
 from . import planning, simulation
 from .controllers.geometric import GeometricController
-from .widgets import LiveFigure, set_controls, slider
+from .widgets import LiveFigure, LivePanel, slider
 
 #: The seed report's gains, split into xy and z parts, and the template's trajectory.
 DEFAULTS = {"K_p_xy": 50.0, "K_p_z": 100.0, "K_v_xy": 5.0, "K_v_z": 5.0,
@@ -82,7 +82,7 @@ def _envelope(t, values, max_points):
     return t[:usable:step], windows.max(axis=1)
 
 
-class TuningPanel:
+class TuningPanel(LivePanel):
     """Sliders, a status line and a 2x2 figure (position, |e_p|, |e_R|, inputs) of the template flight.
 
     ``panel.widget`` is what the notebook displays; ``panel.update(**settings)`` re-simulates,
@@ -90,25 +90,21 @@ class TuningPanel:
     current picture.
     """
 
+    setting_kind = "tuning settings"
+
     def __init__(self, *, max_points=1500, dpi=80, figsize=(10.5, 5.2)):
         self.max_points = int(max_points)
-        self.sliders = sliders()
+        self.controls = self.sliders = sliders()
         self.status = ipywidgets.HTML()
         self.live = LiveFigure(figsize=figsize, dpi=dpi)
         self._build_figure()
-        for control in self.sliders.values():
-            control.observe(self._on_release, names="value")
+        self._connect()
         self.widget = ipywidgets.VBox([
             ipywidgets.HBox([ipywidgets.VBox(list(self.sliders.values())[:6]),
                              ipywidgets.VBox(list(self.sliders.values())[6:])]),
             self.status, self.live.image])
         self.flight = None
         self.update()
-
-    @property
-    def png(self):
-        """The picture currently shown (PNG bytes)."""
-        return self.live.png
 
     def _build_figure(self):
         live = self.live
@@ -141,17 +137,9 @@ class TuningPanel:
             ax.legend(fontsize="small", loc="upper right")
             ax.grid(alpha=0.3)
 
-    def _on_release(self, change):
-        self.update()
-
-    def settings(self):
-        """The sliders' current values, by the names of :data:`DEFAULTS`."""
-        return {name: control.value for name, control in self.sliders.items()}
-
-    def update(self, **settings):
-        """Move the sliders to ``settings`` (if given), re-simulate, redraw; returns the flight."""
-        set_controls(self.sliders, settings, self._on_release, what="tuning settings")
-        flight, status = template_flight(**self.settings())
+    def redraw(self, settings):
+        """Fly the template with ``settings`` (names of :data:`DEFAULTS`), draw it; returns the flight."""
+        flight, status = template_flight(**settings)
         self.flight = flight
         self._draw(flight)
         self.status.value = f"<b>{status}</b>"

@@ -159,3 +159,40 @@ class LiveFigure:
         self.png = buffer.getvalue()
         self.image.value = self.png
         return self.png
+
+
+class LivePanel:
+    """What the notebooks' live panels share: named ``controls`` that call :meth:`update` when
+    released, and a :class:`LiveFigure` ``live`` that :meth:`redraw` fills.
+
+    A subclass sets ``self.controls`` (name -> widget) and ``self.live``, builds its figure, then
+    calls :meth:`_connect`; it implements ``redraw(settings)``, which recomputes from the
+    controls' values, draws and returns what it computed.
+    """
+
+    #: How an unknown name passed to :meth:`update` is described in the error.
+    setting_kind = "settings"
+
+    def _connect(self):
+        for control in self.controls.values():
+            control.observe(self._on_change, names="value")
+
+    def _on_change(self, change):
+        self.update()
+
+    @property
+    def png(self):
+        """The picture currently shown (PNG bytes)."""
+        return self.live.png
+
+    def settings(self):
+        """The controls' current values, by name."""
+        return {name: control.value for name, control in self.controls.items()}
+
+    def update(self, **settings):
+        """Move the controls to ``settings`` (if given), recompute and redraw; returns what was computed."""
+        set_controls(self.controls, settings, self._on_change, what=self.setting_kind)
+        return self.redraw(self.settings())
+
+    def redraw(self, settings):
+        raise NotImplementedError
