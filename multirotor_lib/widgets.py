@@ -87,8 +87,9 @@ def set_controls(controls, settings, callback, *, what="settings"):
 class LiveFigure:
     """A figure drawn once and then only its changing lines again, shown as an ``ipywidgets.Image``.
 
-    Make the axes on ``live.figure``; plot the lines that change with ``live.plot(ax, ...)`` (the
-    rest, e.g. a reference drawn dashed, is static); after setting new data, widen or narrow the axes
+    Make the axes on ``live.figure``; plot the lines that change with ``live.plot(ax, ...)`` and
+    mark other changing artists with :meth:`track` (the rest, e.g. a reference drawn dashed, is
+    static); after setting new data, widen or narrow the axes
     with :meth:`fit_limits` and call :meth:`show`. When no limits moved, the saved background
     (axes, ticks, labels, legends: the slow part of a redraw) is pasted and only the live lines are
     drawn over it; otherwise the whole figure is drawn once more. ``live.png`` is the picture shown.
@@ -99,7 +100,7 @@ class LiveFigure:
         self.canvas = FigureCanvasAgg(self.figure)
         self.image = widgets.Image(format="png")
         self.png = None
-        self.live_lines = []
+        self.live_artists = []
         self._background = None
         self._legends = []
         self._limits_moved = False
@@ -107,8 +108,13 @@ class LiveFigure:
     def plot(self, ax, *args, **kwargs):
         """``ax.plot(...)`` for a line whose data will change; returns the line."""
         lines = ax.plot(*args, **kwargs)
-        self.live_lines.extend(lines)
+        self.live_artists.extend(lines)
         return lines[0] if len(lines) == 1 else lines
+
+    def track(self, *artists):
+        """Mark other artists (bars, a marker line) as changing: they are redrawn like the live lines."""
+        self.live_artists.extend(artists)
+        return artists
 
     def fit_limits(self, ax, which, low, high, *, exact=False, margin=0.08, min_span=0.0):
         """Fit an axis to data in [low, high]: keep its limits while the data fit inside and fill
@@ -135,8 +141,8 @@ class LiveFigure:
         """Render (quickly when nothing but the live lines changed) and put the PNG in ``self.image``."""
         canvas = self.canvas
         if full or self._limits_moved or self._background is None:
-            for line in self.live_lines:
-                line.set_visible(False)
+            for artist in self.live_artists:
+                artist.set_visible(False)
             canvas.draw()
             # the layout is solved on the first picture and then kept: solving it again on every
             # slider move would cost more than the computation behind the picture
@@ -146,12 +152,12 @@ class LiveFigure:
             self._legends = [canvas.copy_from_bbox(legend.get_window_extent())
                              for legend in (*(ax.get_legend() for ax in self.figure.axes), *self.figure.legends)
                              if legend is not None]
-            for line in self.live_lines:
-                line.set_visible(True)
+            for artist in self.live_artists:
+                artist.set_visible(True)
             self._limits_moved = False
         canvas.restore_region(self._background)
-        for line in self.live_lines:
-            line.axes.draw_artist(line)
+        for artist in self.live_artists:
+            artist.axes.draw_artist(artist)
         for legend in self._legends:
             canvas.restore_region(legend)
         buffer = io.BytesIO()

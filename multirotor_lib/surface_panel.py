@@ -1,0 +1,119 @@
+"""The exercise 3 explorer: ground and ceiling effect at a chosen distance, for a chosen rotor.
+
+:class:`SurfacePanel` draws the thrust gains against the distance to the surface (one rotor
+over the ground, the whole airframe over the ground, the ceiling), marks the chosen distance,
+and shows what the surface does to the hovering vehicle there: the extra lift and the roll
+moment of a 5° tilt (negative: restoring). The figure is a :class:`~multirotor_lib.widgets.LiveFigure`.
+
+>>> from multirotor_lib import airframe
+>>> panel = SurfacePanel(airframe.octocopter(0.4), mass=4.34)
+>>> forces = panel.update(height=0.2)
+>>> bool(forces["ground lift"] > 0 and forces["ground roll moment"] < 0 < forces["ceiling roll moment"])
+True
+"""
+import ipywidgets
+import numpy as np
+
+from . import aero
+from .dynamics import GRAVITY
+from .checks import positive_number
+from .widgets import LiveFigure, LivePanel, slider
+
+#: The tilt at which the surface's roll moment is shown [rad].
+TILT = np.radians(5.0)
+
+
+class SurfacePanel(LivePanel):
+    """Sliders for the distance, the rotor radius and the ceiling constants; a status line and two axes.
+
+    ``panel.update(**settings)`` (names ``height`` [m], ``rho`` [m], ``k1`` [-], ``k2`` [m]) moves
+    the sliders, recomputes and redraws; it returns the lifts [N] and roll moments [N m] at the
+    chosen distance, by name. The slider ranges keep every rotor out of the models' singular zones
+    (the ground's rho/4, the ceiling's rho/sqrt(k1) - k2), even with the 5° tilt.
+    """
+
+    def __init__(self, airframe, *, mass, height=0.3, rho=0.12, k1=aero.CEILING_K1_ILLUSTRATIVE,
+                 k2=aero.CEILING_K2_ILLUSTRATIVE, figsize=(11.0, 3.8), dpi=80):
+        self.airframe = airframe
+        self.mass = positive_number(mass, "mass", "kg")
+        self.controls = {
+            "height": slider(height, 0.15, 1.0, 0.01, "distance to the surface", "m"),
+            "rho": slider(rho, 0.05, 0.15, 0.005, "ρ (rotor radius)", "m"),
+            "k1": slider(k1, 2.5, 8.0, 0.1, "k1", "-"),
+            "k2": slider(k2, 0.0, 0.1, 0.005, "k2", "m"),
+        }
+        self.status = ipywidgets.HTML()
+        self.live = LiveFigure(figsize=figsize, dpi=dpi)
+        self._build_figure()
+        self._connect()
+        controls = list(self.controls.values())
+        self.widget = ipywidgets.VBox([ipywidgets.HBox([ipywidgets.VBox(controls[:2]), ipywidgets.VBox(controls[2:])]),
+                                       self.status, self.live.image])
+        self.update()
+
+    def _build_figure(self):
+        live = self.live
+        self.curves_axis, self.bars_axis = live.figure.subplots(1, 2)
+        ax = self.curves_axis
+        self.curves = {label: live.plot(ax, [], [], label=label)
+                       for label in ("ground, one rotor", f"ground, {self.airframe.n_rotors} rotors", "ceiling")}
+        self.marker = live.plot(ax, [], [], color="k", ls=":")
+        ax.set(xlabel="distance to the surface [m]", ylabel="thrust gain [%]", yscale="log")
+        ax.set_xlim(0.0, 1.0)
+        ax.legend(loc="upper right")
+        ax.grid(True, which="both", alpha=0.3)
+        x = np.arange(2)
+        lift = self.bars_axis.bar(x - 0.2, [0.0, 0.0], 0.4, label="extra lift in hover [N]")
+        moment = self.bars_axis.bar(x + 0.2, [0.0, 0.0], 0.4, label="τ_x at 5° roll [N m]")
+        self.bars = {"ground lift": lift[0], "ceiling lift": lift[1],
+                     "ground roll moment": moment[0], "ceiling roll moment": moment[1]}
+        live.track(*self.bars.values())
+        self.bars_axis.axhline(0.0, color="k", lw=0.5)
+        self.bars_axis.set_xticks(x, ["ground", "ceiling"])
+        self.bars_axis.legend(loc="upper left")
+        self.bars_axis.grid(True, axis="y", alpha=0.3)
+
+    def redraw(self, s):
+        """Curves for ``s["rho"]``, ``s["k1"]``, ``s["k2"]`` and the forces at ``s["height"]``; returns the forces."""
+        height, rho, k1, k2 = s["height"], s["rho"], s["k1"], s["k2"]
+        heights = np.linspace(max(0.3 * rho, rho / np.sqrt(k1) - k2) + 0.01, 1.0, 300)
+        ground = aero.ground_plane(rho)
+        gains = (aero.ground_effect_ratio(heights, rho), aero.level_thrust_ratio(self.airframe, ground, -heights),
+                 aero.ceiling_effect_ratio(heights, rho, k1=k1, k2=k2))
+        for line, ratio in zip(self.curves.values(), gains):
+            line.set_data(heights, 100.0 * (ratio - 1.0))
+        all_gains = 100.0 * (np.concatenate(gains) - 1.0)
+        self.live.fit_limits(self.curves_axis, "y", max(all_gains.min(), 1e-3), all_gains.max() * 3.0, exact=True)
+        low, high = self.curves_axis.get_ylim()
+        self.marker.set_data([height, height], [low, high])
+
+        forces = self.forces(height, rho, k1, k2)
+        for name, bar in self.bars.items():
+            bar.set_height(forces[name])
+        # the bar axis spans the forces at the closest distance the slider allows: moving the
+        # distance then only redraws the bars
+        closest = self.forces(self.controls["height"].min, rho, k1, k2)
+        values = [0.0, *closest.values(), *forces.values()]
+        low, high = min(values), max(values)
+        self.live.fit_limits(self.bars_axis, "y", low - 0.1 * (high - low), high + 0.1 * (high - low), exact=True)
+        self.live.show()
+        self.status.value = (f"<b>ρ = {rho:.3f} m, {height:.2f} m from the surface, {self.mass:g} kg:</b> "
+                             + ", ".join(f"{name} {value:+.3f} {'N' if 'lift' in name else 'N m'}"
+                                         for name, value in forces.items()))
+        return forces
+
+    def forces(self, height, rho, k1, k2):
+        """Extra lift [N] under the ground and the ceiling effect at ``height`` [m] for the hovering
+        vehicle, and the roll moment [N m] of the surface at a 5° tilt, by name."""
+        weight = self.mass * GRAVITY
+        per_rotor = weight / self.airframe.n_rotors
+        ground = aero.ground_plane(rho)
+        return {
+            "ground lift": weight * (aero.level_thrust_ratio(self.airframe, ground, -height) - 1.0),
+            "ceiling lift": weight * (aero.ceiling_effect_ratio(height, rho, k1=k1, k2=k2) - 1.0),
+            "ground roll moment": aero.tilt_moment(self.airframe, (TILT, 0.0, 0.0), height, rho=rho,
+                                                   thrust_per_rotor=per_rotor, neighbour_images=True).tau_b[0],
+            "ceiling roll moment": aero.tilt_moment(self.airframe, (TILT, 0.0, 0.0), height, rho=rho,
+                                                    surface="ceiling", thrust_per_rotor=per_rotor,
+                                                    k1=k1, k2=k2).tau_b[0],
+        }

@@ -1,0 +1,40 @@
+"""The exercise 3 explorer (multirotor_lib.surface_panel): the aero module's numbers, quick redraws."""
+import pytest
+
+from multirotor_lib import aero, airframe, surface_panel
+from multirotor_lib.dynamics import GRAVITY
+
+OCTO = airframe.octocopter(0.4)
+
+
+@pytest.fixture(scope="module")
+def panel():
+    return surface_panel.SurfacePanel(OCTO, mass=4.34)
+
+
+def test_forces_are_the_aero_modules(panel):
+    forces = panel.update(height=0.25, rho=0.1, k1=4.0, k2=0.01)
+    assert forces["ceiling lift"] == pytest.approx(4.34 * GRAVITY * (aero.ceiling_effect_ratio(0.25, 0.1, k1=4.0, k2=0.01) - 1))
+    ground = aero.ground_plane(0.1)
+    assert forces["ground lift"] == pytest.approx(4.34 * GRAVITY * (aero.level_thrust_ratio(OCTO, ground, -0.25) - 1))
+    assert forces["ground roll moment"] < 0 < forces["ceiling roll moment"]
+    assert "0.25 m from the surface" in panel.status.value
+
+
+def test_moving_the_distance_keeps_the_axes(panel):
+    panel.update(height=0.5, rho=0.12, k1=3.0, k2=0.0)
+    limits = (panel.curves_axis.get_ylim(), panel.bars_axis.get_ylim())
+    before = panel.png
+    panel.controls["height"].value = 0.15             # what releasing the slider does
+    assert panel.png != before
+    assert (panel.curves_axis.get_ylim(), panel.bars_axis.get_ylim()) == limits, \
+        "the axes already span the closest distance: only the marker and the bars move"
+    closest = max(panel.forces(0.15, 0.12, 3.0, 0.0).values())
+    assert panel.bars_axis.get_ylim()[1] > closest
+
+
+def test_bad_input_is_named():
+    with pytest.raises(ValueError, match="mass"):
+        surface_panel.SurfacePanel(OCTO, mass=0.0)
+    with pytest.raises(ValueError, match="outside"):
+        surface_panel.SurfacePanel(OCTO, mass=1.0, height=2.0)
