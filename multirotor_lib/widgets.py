@@ -98,7 +98,10 @@ class LiveFigure:
     def __init__(self, *, figsize, dpi=80):
         self.figure = Figure(figsize=figsize, dpi=dpi, layout="constrained")
         self.canvas = FigureCanvasAgg(self.figure)
-        self.image = widgets.Image(format="png")
+        # shown at its own pixel size (a VBox would stretch it to the cell's width), shrunk on a
+        # narrow screen
+        self.image = widgets.Image(format="png", layout=widgets.Layout(
+            width=f"{round(figsize[0] * dpi)}px", max_width="100%", height="auto"))
         self.png = None
         self.live_artists = []
         self._background = None
@@ -143,9 +146,10 @@ class LiveFigure:
         if full or self._limits_moved or self._background is None:
             for artist in self.live_artists:
                 artist.set_visible(False)
+            # the layout is solved again only on a full draw (new limits may bring wider tick
+            # labels or an offset text); quick redraws keep it
+            self.figure.set_layout_engine("constrained")
             canvas.draw()
-            # the layout is solved on the first picture and then kept: solving it again on every
-            # slider move would cost more than the computation behind the picture
             self.figure.set_layout_engine("none")
             self._background = canvas.copy_from_bbox(self.figure.bbox)
             # legends do not change either: their pixels are pasted back over the new lines

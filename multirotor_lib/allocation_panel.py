@@ -1,0 +1,109 @@
+"""The exercise 1 explorers: an airframe's top view and allocation matrix, and the inverse allocation.
+
+:class:`AirframePanel` draws the chosen preset (labelling, tilt) from above and shows its
+thrust-mode allocation matrix and the rank analysis; :class:`RotorSpeedPanel` turns a commanded
+thrust and torques into squared rotor speeds by the pseudo-inverse and says which the rotors
+cannot deliver. Both draw into a :class:`~multirotor_lib.widgets.LiveFigure`.
+
+>>> from multirotor_lib import airframe
+>>> panel = AirframePanel(arm_length=0.3, kappa=0.0167)
+>>> panel.update(name="tilted_hexarotor", tilt_deg=20.0).rank
+6
+>>> speeds = RotorSpeedPanel(airframe.octocopter(0.3), c_T=1.2e-5, c_Q=2e-7, mass=2.0)
+>>> bool(speeds.update(u_T=30.0).feasible)
+True
+"""
+import ipywidgets
+import numpy as np
+
+from . import airframe as airframes
+from . import allocation, drawing
+from .checks import positive_number
+from .dynamics import GRAVITY
+from .widgets import LiveFigure, LivePanel, dropdown, slider
+
+
+class AirframePanel(LivePanel):
+    """Airframe, labelling and tilt controls; the matrix (LaTeX), the analysis line and the top view.
+
+    ``panel.update(name=..., labelling=..., tilt_deg=...)`` returns the
+    :func:`~multirotor_lib.allocation.analyse` result of the airframe it draws.
+    """
+
+    def __init__(self, *, arm_length, kappa, name="octocopter", labelling="clockwise", tilt_deg=0.0,
+                 figsize=(5.2, 5.2), dpi=80):
+        self.arm_length = positive_number(arm_length, "arm_length", "m")
+        self.kappa = positive_number(kappa, "kappa", "m")
+        self.controls = {
+            "name": dropdown(list(airframes.PRESETS), name, "airframe"),
+            "labelling": dropdown(["clockwise", "counterclockwise"], labelling, "labelling"),
+            "tilt_deg": slider(tilt_deg, -60.0, 60.0, 1.0, "tilt β", "deg"),
+        }
+        self.matrix = ipywidgets.HTMLMath()
+        self.status = ipywidgets.HTML()
+        self.live = LiveFigure(figsize=figsize, dpi=dpi)
+        self.axes = self.live.figure.subplots()
+        self._connect()
+        self.widget = ipywidgets.VBox([*self.controls.values(), self.matrix, self.status, self.live.image])
+        self.update()
+
+    def redraw(self, s):
+        """Build preset ``s["name"]`` with ``s["labelling"]`` and tilt ``s["tilt_deg"]`` [deg]; draw and analyse it."""
+        frame = airframes.preset(s["name"], self.arm_length, labelling=s["labelling"], tilt=np.radians(s["tilt_deg"]))
+        self.airframe = frame
+        result = allocation.analyse(frame, 1.0, self.kappa)
+        self.matrix.value = r"$$A = " + allocation.matrix_latex(allocation.allocation_matrix(frame, 1.0, self.kappa)) + "$$"
+        self.status.value = f"<code>{result} | smallest singular value {result.singular_values[-1]:.3g}</code>"
+        # a new airframe changes every artist: the whole figure is drawn again
+        self.axes.clear()
+        drawing.draw_airframe(frame, ax=self.axes)
+        self.live.show(full=True)
+        return result
+
+
+class RotorSpeedPanel(LivePanel):
+    """Sliders for ``[u_T, tau_x, tau_y, tau_z]``; the squared rotor speeds as bars against hover.
+
+    ``panel.update(u_T=..., tau_x=..., tau_y=..., tau_z=...)`` [N, N m] returns the
+    :func:`~multirotor_lib.allocation.rotor_speeds_for` solution it draws.
+    """
+
+    def __init__(self, airframe, *, c_T, c_Q, mass, figsize=(7.0, 3.6), dpi=80):
+        self.airframe, self.c_T, self.c_Q = airframe, c_T, c_Q
+        self.hover_thrust = positive_number(mass, "mass", "kg") * GRAVITY
+        self.controls = {
+            "u_T": slider(self.hover_thrust, 1.0, 60.0, 0.5, "u_T", "N"),
+            "tau_x": slider(0.0, -2.0, 2.0, 0.05, "τ_x", "N m"),
+            "tau_y": slider(0.0, -2.0, 2.0, 0.05, "τ_y", "N m"),
+            "tau_z": slider(0.0, -0.5, 0.5, 0.01, "τ_z", "N m"),
+        }
+        self.status = ipywidgets.HTML()
+        self.live = LiveFigure(figsize=figsize, dpi=dpi)
+        ax = self.axes = self.live.figure.subplots()
+        numbers = np.arange(1, airframe.n_rotors + 1)
+        colours = [drawing.CLOCKWISE_COLOUR if spin == 1 else drawing.COUNTERCLOCKWISE_COLOUR
+                   for spin in airframe.spins]
+        self.bars = self.live.track(*ax.bar(numbers, np.zeros(airframe.n_rotors), color=colours))
+        self.hover_speed = self.hover_thrust / (airframe.n_rotors * c_T)
+        ax.axhline(self.hover_speed, color="0.4", ls="--", label="hover")
+        ax.axhline(0.0, color="k", lw=0.5)
+        ax.set_xticks(numbers)
+        ax.set(xlabel="rotor (red: clockwise, blue: counter-clockwise)", ylabel="ω² [rad²/s²]")
+        ax.legend(loc="upper right")
+        self._connect()
+        controls = list(self.controls.values())
+        self.widget = ipywidgets.VBox([ipywidgets.HBox([ipywidgets.VBox(controls[:2]), ipywidgets.VBox(controls[2:])]),
+                                       self.status, self.live.image])
+        self.update()
+
+    def redraw(self, s):
+        """Solve the inverse allocation for the command in ``s`` and draw the squared speeds."""
+        solution = allocation.rotor_speeds_for([s["u_T"], s["tau_x"], s["tau_y"], s["tau_z"]],
+                                               self.airframe, self.c_T, self.c_Q)
+        for bar, value in zip(self.bars, solution.squared_speeds):
+            bar.set_height(value)
+        values = [0.0, self.hover_speed, *solution.squared_speeds]
+        self.live.fit_limits(self.axes, "y", min(values), max(values), margin=0.15)
+        self.status.value = f"<b>{solution.message}</b>"
+        self.live.show()
+        return solution
