@@ -60,6 +60,8 @@ class EstimatorPanel(LivePanel):
         self.status = ipywidgets.HTML()
         self.table = ipywidgets.HTML()
         self._step = max(1, log.n_samples // int(max_points))
+        scale = np.abs(self.target).max(axis=0)       # per channel; an axis spans a fifth of its group's
+        self._min_spans = 0.2 * np.repeat([scale[:3].max(), scale[3:].max()], 3)
         self.live = LiveFigure(figsize=figsize, dpi=dpi)
         self._build_figure()
         self._connect()
@@ -110,11 +112,9 @@ class EstimatorPanel(LivePanel):
         # each axis spans at least a fifth of its group's largest wrench to estimate (forces,
         # torques), and a wide margin leaves room for a higher order's overshoot: most moves
         # then redraw only the lines
-        scale = np.abs(self.target).max(axis=0)
-        group_scale = np.repeat([scale[:3].max(), scale[3:].max()], 3)
         for j, (ax, line) in enumerate(zip(self.axes, self.lines)):
             values = wrench[::step, j]
             line.set_data(t[::step], values)
             shown = np.concatenate([values[np.isfinite(values)], self.target[::step, j]])
-            self.live.fit_limits(ax, "y", shown.min(), shown.max(), margin=0.3, min_span=0.2 * group_scale[j])
+            self.live.fit_limits(ax, "y", shown.min(), shown.max(), margin=0.3, min_span=self._min_spans[j])
         self.live.show()
