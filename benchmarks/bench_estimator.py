@@ -1,7 +1,8 @@
 """Timing of the exercise 4 wrench estimator on a 30001-sample flight (30 s at 1 ms), 6 channels.
 
 Run: ``python benchmarks/bench_estimator.py``. Uses the course workspace named by
-MULTIROTOR_WORKSPACE when there is one, else the project's synthetic flight.
+MULTIROTOR_WORKSPACE when there is one, else the project's synthetic flight (it says which,
+and why).
 Prints the median of repeated runs (after a warm-up that compiles the numba kernels); the
 machine's other load shows as a spread between runs, so compare figures from one run.
 """
@@ -27,6 +28,12 @@ def main():
     if path is not None:
         log = flightlog.load_workspace(path, edition=flightlog.guess_edition(path))
     else:
+        named = config.named_workspace()
+        if named is not None:
+            print(f"${config.WORKSPACE_VARIABLE} names {str(named)!r}, which is not a file: "
+                  "timing the synthetic flight instead")
+        else:
+            print(f"${config.WORKSPACE_VARIABLE} is not set: timing the synthetic flight")
         start = time.perf_counter()
         log = flightlog.synthetic_flight()
         print(f"synthetic flight (first call, includes compilation): {time.perf_counter() - start:.2f} s")

@@ -31,25 +31,24 @@ from pathlib import Path
 
 import numpy as np
 
+from . import config, course
 from .rotations import SINGULARITY_TOL
 from .dynamics import inertia_matrix
 from .checks import positive_number
 
-#: The model mass the course's controller and estimator use [kg].
-COURSE_MODEL_MASS = 1.5
+#: The model mass the course's controller and estimator use [kg] (:data:`~multirotor_lib.course.WORKSPACE_MODEL`).
+COURSE_MODEL_MASS = course.WORKSPACE_MODEL.mass
 #: The plant's true mass in the course's flight [kg] (the estimator should recover it).
-COURSE_TRUE_MASS = 1.25
+COURSE_TRUE_MASS = course.WORKSPACE_TRUE_MASS
 #: The course's inertia ``diag(1.2416, 1.2416, 2*1.2416)`` [kg m^2].
-COURSE_INERTIA = np.diag([1.2416, 1.2416, 2 * 1.2416])
+COURSE_INERTIA = course.WORKSPACE_MODEL.I_b
 #: Sampling period of the course's logs [s].
-COURSE_TS = 1e-3
+COURSE_TS = course.WORKSPACE_2024.Ts
 
-#: Disturbances applied from t = 0 in each edition of the homework (COURSE.md, checked on the files
-#: by the tests): constant world force ``f_e`` [N] and body torque ``tau_e`` [N m].
-COURSE_EDITIONS = {
-    2024: {"f_e": (0.5, 0.5, 0.0), "tau_e": (0.0, 0.0, 0.2), "true_mass": COURSE_TRUE_MASS},
-    2025: {"f_e": (1.0, 1.0, 0.0), "tau_e": (0.0, 0.0, -0.4), "true_mass": COURSE_TRUE_MASS},
-}
+#: Disturbances applied from t = 0 in each edition of the homework (:mod:`~multirotor_lib.course`,
+#: checked on the files by the tests): constant world force ``f_e`` [N] and body torque ``tau_e`` [N m].
+COURSE_EDITIONS = {year: {"f_e": course.workspace_flight(year).f_e, "tau_e": course.workspace_flight(year).tau_e,
+                          "true_mass": course.workspace_flight(year).true_mass} for year in course.EDITIONS}
 
 #: The workspace variables and the number of columns each must have.
 WORKSPACE_VARIABLES = {"attitude": 3, "attitude_vel": 3, "linear_vel": 3, "tau": 3, "thrust": 1}
@@ -508,23 +507,24 @@ def _workspace_log(workspace, path, edition, mass, I_b):
 
 
 #: The environment variable naming the course workspace notebook 04 analyses.
-WORKSPACE_VARIABLE = "MULTIROTOR_WORKSPACE"
+WORKSPACE_VARIABLE = config.WORKSPACE_VARIABLE
 
 
 def exercise_flight(workspace=None, *, max_bytes=MAX_WORKSPACE_BYTES):
     """The flight notebook 04 analyses: the course workspace if one is named, else the synthetic flight.
 
     The path comes from the environment variable ``MULTIROTOR_WORKSPACE`` when it is set
-    (and not blank), else from ``workspace`` (the notebook's parameter cell). Only when
-    neither names a path is the project's :func:`synthetic_flight` used. A named path is
-    read by :func:`load_workspace` (edition from the file name, :func:`guess_edition`):
-    a missing, unreadable or corrupt file raises its error, with the path's origin, and
-    never falls back to the synthetic flight; Jupyter shows it as one line.
+    (and not blank, :func:`~multirotor_lib.config.named_workspace`), else from ``workspace``
+    (the notebook's parameter cell). Only when neither names a path is the project's
+    :func:`synthetic_flight` used. A named path is read by :func:`load_workspace` (edition
+    from the file name, :func:`guess_edition`): a missing, unreadable or corrupt file raises
+    its error, with the path's origin, and never falls back to the synthetic flight; Jupyter
+    shows it as one line.
     """
     import os
 
-    from_environment = os.environ.get(WORKSPACE_VARIABLE, "").strip()
-    if from_environment:
+    from_environment = config.named_workspace()
+    if from_environment is not None:
         candidate, origin = from_environment, f"path from ${WORKSPACE_VARIABLE}; unset it for the synthetic flight"
     elif workspace is not None and str(workspace).strip():
         candidate, origin = workspace, "path from the workspace argument; None gives the synthetic flight"
@@ -568,7 +568,7 @@ def sinusoidal_wrench(*, mean, amplitude, frequency):
     return wrench
 
 
-def synthetic_flight(*, edition=2024, wrench=None, t_final=30.0, Ts=COURSE_TS,
+def synthetic_flight(*, edition=2024, wrench=None, t_final=None, Ts=COURSE_TS,
                      model_mass=COURSE_MODEL_MASS, true_mass=COURSE_TRUE_MASS, I_b=COURSE_INERTIA):
     """Exercise 4's flight flown by the project's simulator, as a :class:`FlightLog` with its truths.
 
@@ -583,12 +583,12 @@ def synthetic_flight(*, edition=2024, wrench=None, t_final=30.0, Ts=COURSE_TS,
     ``wrench``: None for the ``edition``'s constant disturbances from t = 0
     (2024: 0.5 N on world x and y, 0.2 N m about body yaw); a (6,) constant
     ``[f_e world N, tau_e body N m]``; or a function ``t (N,) -> (N, 6)`` such
-    as :func:`sinusoidal_wrench`. The course's own flight used a passivity-based
+    as :func:`sinusoidal_wrench`. ``t_final`` [s]: None for the edition's (30 s). The course's own flight used a passivity-based
     controller with the estimate fed back, so the transients differ; the
     steady state the estimator must reach does not depend on the controller.
     """
     from .controllers.geometric import GeometricController
-    from .planning import RestToRest
+    from .planning import course_trajectory
     from .simulation import simulate
 
     if edition not in COURSE_EDITIONS:
@@ -607,7 +607,9 @@ def synthetic_flight(*, edition=2024, wrench=None, t_final=30.0, Ts=COURSE_TS,
         if wrench.shape != (6,) or not np.all(np.isfinite(wrench)):
             raise ValueError(f"wrench must be None, a finite (6,) [f_e, tau_e] or a function of t, got shape {wrench.shape}")
         label = "a constant disturbance"
-    plan = RestToRest((0.0, 0.0, -1.0), (1.0, 1.0, -4.0), 20.0, order=7, psi_start=0.0, psi_end=0.0)
+    facts = course.workspace_flight(edition)
+    plan = course_trajectory(facts.trajectory)
+    t_final = facts.t_final if t_final is None else t_final
     controller = GeometricController.course_template(mode="template", mass=model_mass, inertia=I_b)
     result = simulate(controller, plan, t_final=t_final, Ts=Ts, mass=true_mass, inertia=I_b, wrench=wrench)
     if not result.completed:

@@ -28,15 +28,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import course
 from .planning import Reference
 
 #: The paper's vehicle: mass [kg], inertia [kg m^2], arm [m], drag-to-thrust ratio [m].
-MASS = 4.34
-INERTIA = np.diag([0.0820, 0.0845, 0.1377])
-ARM = 0.315
-C_TAU_F = 8.004e-4
+MASS = course.LEE_2010_VEHICLE.mass
+INERTIA = course.LEE_2010_VEHICLE.I_b
+ARM = course.LEE_2010_ARM
+C_TAU_F = course.LEE_2010_C_TAU_F
 #: The paper's gains: k_x [N/m], k_v [N s/m], k_R [N m], k_Omega [N m s].
-K_X, K_V, K_R, K_OMEGA = 16.0 * MASS, 5.6 * MASS, 8.81, 2.54
+K_X, K_V, K_R, K_OMEGA = course.LEE_2010_K_X, course.LEE_2010_K_V, course.LEE_2010_K_R, course.LEE_2010_K_OMEGA
 
 
 @dataclass(frozen=True)

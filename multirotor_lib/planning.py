@@ -26,6 +26,8 @@ from functools import cached_property
 import numpy as np
 from numpy.polynomial import Polynomial
 
+from . import course
+
 #: Polynomial orders with rest-to-rest boundary conditions (velocity / +acceleration / +jerk).
 ORDERS = (3, 5, 7)
 
@@ -252,10 +254,17 @@ def hover(p=(0.0, 0.0, -1.0), *, psi=0.0):
     return RestToRest(p, p, 1.0, 7, psi, psi)
 
 
-def course_trajectory(*, order=7, duration=20.0, p_start=(0.0, 0.0, -1.0), p_end=(1.0, 1.0, -4.0),
-                      psi_start=0.0, psi_end=np.radians(20.0)):
-    """The template's plan (exercise 5): order 7, (0, 0, -1) -> (1, 1, -4) m in 20 s, yaw 0 -> 20 deg.
+def course_trajectory(facts=None, *, order=None, duration=None, p_start=None, p_end=None, psi_start=None,
+                      psi_end=None):
+    """The plan of a course trajectory: ``facts`` (a :class:`~multirotor_lib.course.RestToRestFacts`;
+    None: the template's, exercise 5 of 2024 / 4 of 2025: order 7, (0, 0, -1) -> (1, 1, -4) m in 20 s,
+    yaw 0 -> 20 deg), with any of its fields replaced by the keyword of the same name.
 
     Simulated to 30 s it holds the end point for the last 10 s.
     """
-    return RestToRest(p_start, p_end, duration, order, psi_start, psi_end)
+    facts = course.TEMPLATE_TRAJECTORY if facts is None else facts
+    if not isinstance(facts, course.RestToRestFacts):
+        raise TypeError(f"facts must be None or a course.RestToRestFacts, got {type(facts).__name__}")
+    given = dict(order=order, duration=duration, p_start=p_start, p_end=p_end, psi_start=psi_start, psi_end=psi_end)
+    f = {name: getattr(facts, name) if value is None else value for name, value in given.items()}
+    return RestToRest(f["p_start"], f["p_end"], f["duration"], f["order"], f["psi_start"], f["psi_end"])

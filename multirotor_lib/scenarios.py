@@ -32,7 +32,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from . import config, estimation, planning
+from . import config, course, estimation, planning
 from .controllers.geometric import GeometricController
 from .controllers.hierarchical import HierarchicalController
 from .controllers.passivity import PassivityController
@@ -52,9 +52,10 @@ RUN_STYLES = {"hierarchical": dict(linestyle="-", linewidth=3.0, alpha=0.55),
 #: The three-way comparison.
 THREE = ("hierarchical", "passivity", "geometric")
 
-#: Exercise 5's vehicle: 1.2 kg, I_b = diag(1.2416, 1.2416, 2 * 1.2416) kg m^2.
-COURSE_MASS = 1.2
-COURSE_INERTIA = (1.2416, 1.2416, 2 * 1.2416)
+#: Exercise 5's vehicle (:data:`~multirotor_lib.course.TEMPLATE_QUADROTOR`): 1.2 kg,
+#: I_b = diag(1.2416, 1.2416, 2 * 1.2416) kg m^2.
+COURSE_MASS = course.TEMPLATE_QUADROTOR.mass
+COURSE_INERTIA = course.TEMPLATE_QUADROTOR.inertia
 
 
 # ---------------------------------------------------------------------------------------------
@@ -382,8 +383,10 @@ def minimum_duration(distance, a_max, *, order=7):
 # The seven scenarios
 # ---------------------------------------------------------------------------------------------
 
-#: Exercise 4's flight conditions: model 1.5 kg, true 1.25 kg, 0.5 N along world x and y, 0.2 N m about body z.
-EXERCISE_4_CONDITIONS = dict(controller_mass=1.5, plant_mass=1.25, wrench=(0.5, 0.5, 0.0, 0.0, 0.0, 0.2))
+#: Exercise 4's flight conditions (:data:`~multirotor_lib.course.EXERCISE_4_2024`): model 1.5 kg, true 1.25 kg,
+#: 0.5 N along world x and y, 0.2 N m about body z.
+EXERCISE_4_CONDITIONS = dict(controller_mass=course.EXERCISE_4_2024.model_mass,
+                             plant_mass=course.EXERCISE_4_2024.true_mass, wrench=course.EXERCISE_4_2024.wrench)
 #: Initial roll errors [deg] of scenario 4 (full and fast form).
 ATTITUDE_ERRORS = (30.0, 60.0, 90.0, 120.0, 150.0, 178.0)
 ATTITUDE_ERRORS_FAST = (30.0, 90.0, 150.0, 178.0)
