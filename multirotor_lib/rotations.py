@@ -173,3 +173,12 @@ def attitude_error_angle(R, R_d):
     """Angle [rad] of the rotation ``R_d^T R`` (0 when the attitudes agree, pi when opposite)."""
     c = (np.trace(np.asarray(R_d).T @ np.asarray(R)) - 1.0) / 2.0
     return float(np.arccos(np.clip(c, -1.0, 1.0)))
+
+
+def attitude_error_angles(R, R_d):
+    """Angle [rad] of ``R_d^T R`` per sample, ``R``, ``R_d`` of shape (N, 3, 3): ``arccos((tr(R_d^T R) - 1) / 2)``."""
+    R, R_d = np.asarray(R, dtype=float), np.asarray(R_d, dtype=float)
+    if R.ndim != 3 or R.shape[1:] != (3, 3) or R_d.shape != R.shape:
+        raise ValueError(f"R and R_d must be stacks of rotations of one shape (N, 3, 3), got {R.shape} and {R_d.shape}")
+    cosine = (np.einsum("nij,nij->n", R_d, R) - 1.0) / 2.0
+    return np.arccos(np.clip(cosine, -1.0, 1.0))
