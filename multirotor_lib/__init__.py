@@ -1,25 +1,33 @@
 """multirotor_lib — the library behind the multirotor course companion.
 
 One module per concept of the lecture; import what you need, e.g.
-``from multirotor_lib import rotations, airframe, allocation``.
-Sub-modules are imported lazily so that ``import multirotor_lib`` is instant.
+``from multirotor_lib import rotations, airframe, allocation``. The notebooks' interactive
+panels are in the sub-package :mod:`multirotor_lib.panels`
+(``from multirotor_lib.panels import surface_panel``).
+
+Every sub-module and sub-package is also an attribute, imported when first used
+(``multirotor_lib.panels.surface_panel``), so that ``import multirotor_lib`` stays instant.
 """
 import importlib
+import pkgutil
 
 __version__ = "0.1.0"
 
-_SUBMODULES = {
-    "config", "rotations", "airframe", "allocation", "drawing", "dynamics",
-    "planning", "simulation", "controllers", "estimation", "flightlog", "tuning", "checks",
-    "metrics", "aero", "plotting", "widgets", "scenarios",
-}
+
+def lazy_submodules(namespace):
+    """``(__getattr__, __dir__)`` for the package whose module globals are ``namespace``: its
+    sub-modules (those on its ``__path__``) are imported on first attribute access."""
+    package, names = namespace["__name__"], frozenset(info.name for info in pkgutil.iter_modules(namespace["__path__"]))
+
+    def __getattr__(name):
+        if name in names:
+            return importlib.import_module(f"{package}.{name}")
+        raise AttributeError(f"module {package!r} has no attribute {name!r}")
+
+    def __dir__():
+        return sorted(set(namespace) | names)
+
+    return __getattr__, __dir__
 
 
-def __getattr__(name):
-    if name in _SUBMODULES:
-        return importlib.import_module(f"{__name__}.{name}")
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-def __dir__():
-    return sorted(list(globals()) + list(_SUBMODULES))
+__getattr__, __dir__ = lazy_submodules(globals())

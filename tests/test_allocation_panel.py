@@ -1,8 +1,9 @@
-"""The exercise 1 explorers (multirotor_lib.allocation_panel): the allocation module's answers, drawn."""
+"""The exercise 1 explorers (multirotor_lib.panels.allocation_panel): the allocation module's answers, drawn."""
 import numpy as np
 import pytest
 
-from multirotor_lib import airframe, allocation, allocation_panel
+from multirotor_lib import airframe, allocation
+from multirotor_lib.panels import allocation_panel
 
 
 def test_airframe_panel_analyses_what_it_draws():

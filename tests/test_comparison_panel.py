@@ -1,10 +1,11 @@
-"""The exercise 2 explorer (multirotor_lib.comparison_panel): the harness's flights, shown honestly."""
+"""The exercise 2 explorer (multirotor_lib.panels.comparison_panel): the harness's flights, shown honestly."""
 import re
 
 import numpy as np
 import pytest
 
-from multirotor_lib import comparison_panel, scenarios
+from multirotor_lib import comparison, scenarios
+from multirotor_lib.panels import comparison_panel
 
 
 @pytest.fixture(scope="module")
@@ -14,8 +15,8 @@ def panel():
 
 def test_panel_flies_what_the_harness_flies(panel):
     flown = panel.update(number=6, kind="passivity", omega_p=2.5, sigma_ratio=0.8)
-    tuning = scenarios.Tuning(omega_p=2.5, sigma_ratio=0.8)
-    expected = scenarios.run(scenarios.scenario_flight(6), "passivity", tuning=tuning)
+    tuning = comparison.LoopDesign(omega_p=2.5, sigma_ratio=0.8)
+    expected = comparison.run(scenarios.scenario_flight(6), "passivity", tuning=tuning)
     assert np.array_equal(flown.result.p, expected.result.p)
     assert flown.metrics.peak_position_error == expected.metrics.peak_position_error
     assert panel.settings()["omega_p"] == 2.5 and "passivity" in panel.status.value

@@ -6,7 +6,8 @@ import numpy as np
 import PIL.Image
 import pytest
 
-from multirotor_lib import config, widgets
+from multirotor_lib import config
+from multirotor_lib.panels import widgets
 
 
 def test_workspace_path_prefers_the_environment_and_ignores_missing_files(tmp_path, monkeypatch):
@@ -80,3 +81,19 @@ def test_live_figure_quick_picture_matches_a_full_draw():
     live.canvas.draw()
     full = np.asarray(live.canvas.buffer_rgba()).astype(int)
     assert (np.abs(quick - full).max(axis=-1) > 40).mean() < 0.005
+
+
+def test_every_submodule_is_an_attribute_of_its_package():
+    """``multirotor_lib.X`` and ``multirotor_lib.panels.Y`` work for every module file (lazily)."""
+    import pathlib
+
+    import multirotor_lib
+    root = pathlib.Path(multirotor_lib.__file__).parent
+    for package, folder in ((multirotor_lib, root), (multirotor_lib.panels, root / "panels")):
+        files = {p.stem for p in folder.glob("*.py") if p.stem != "__init__"}
+        files |= {p.parent.name for p in folder.glob("*/__init__.py")}
+        assert files <= set(dir(package)), f"{package.__name__}: {sorted(files - set(dir(package)))} not listed"
+    assert multirotor_lib.panels.widgets is widgets
+    assert multirotor_lib.panels.surface_panel.SurfacePanel.__module__ == "multirotor_lib.panels.surface_panel"
+    with pytest.raises(AttributeError, match="no attribute 'surface_pannel'"):
+        multirotor_lib.panels.surface_pannel

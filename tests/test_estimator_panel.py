@@ -1,8 +1,9 @@
-"""The exercise 4 explorer (multirotor_lib.estimator_panel): the library's numbers, honest failures."""
+"""The exercise 4 explorer (multirotor_lib.panels.estimator_panel): the library's numbers, honest failures."""
 import numpy as np
 import pytest
 
-from multirotor_lib import estimation, estimator_panel, flightlog
+from multirotor_lib import estimation, flightlog
+from multirotor_lib.panels import estimator_panel
 
 
 @pytest.fixture(scope="module")

@@ -1,7 +1,8 @@
-"""The exercise 3 explorer (multirotor_lib.surface_panel): the aero module's numbers, quick redraws."""
+"""The exercise 3 explorer (multirotor_lib.panels.surface_panel): the aero module's numbers, quick redraws."""
 import pytest
 
-from multirotor_lib import aero, airframe, surface_panel
+from multirotor_lib import aero, airframe
+from multirotor_lib.panels import surface_panel
 from multirotor_lib.dynamics import GRAVITY
 
 OCTO = airframe.octocopter(0.4)

@@ -1,4 +1,4 @@
-"""The instructor's tuning panel (multirotor_lib.tuning): same flight as the library, honest thinning."""
+"""The tuning flights (multirotor_lib.tuning) and their panels (multirotor_lib.panels.tuning_panel): same flight as the library, honest thinning."""
 import io
 
 import numpy as np
@@ -6,6 +6,7 @@ import PIL.Image
 import pytest
 
 from multirotor_lib import planning, simulation, tuning
+from multirotor_lib.panels import tuning_panel
 from multirotor_lib.controllers.geometric import GeometricController
 
 
@@ -40,12 +41,12 @@ def test_envelope_keeps_every_window_peak():
     t = np.arange(10_000) * 1e-3
     values = np.zeros((10_000, 1))
     values[4321, 0] = -7.0          # a one-sample spike must survive the thinning
-    t_thin, thin = tuning._envelope(t, values, 100)
+    t_thin, thin = tuning_panel._envelope(t, values, 100)
     assert len(t_thin) == 100 and thin.max() == 7.0
 
 
 def test_panel_redraws_on_a_slider_release_and_follows_the_sliders():
-    panel = tuning.TuningPanel()
+    panel = tuning_panel.TuningPanel()
     before = panel.png
     panel.sliders["K_p_z"].value = 300.0          # what a slider release does
     assert panel.png != before
@@ -62,7 +63,7 @@ def test_quick_redraw_looks_like_a_full_draw_of_the_same_flight():
     Only the few pixels where a line passes under a legend may differ (the full draw shows it
     through the legend's translucent frame); stale lines or a stale axis would not pass.
     """
-    panel = tuning.TuningPanel()
+    panel = tuning_panel.TuningPanel()
     panel.update(K_p_xy=60.0, K_R_z=250.0, duration=12.0)
     quick = np.asarray(PIL.Image.open(io.BytesIO(panel.png))).astype(int)
     panel.live.canvas.draw()
@@ -117,7 +118,7 @@ def test_metrics_report_the_start_up_spike_apart_and_respond_to_the_gains():
 
 @pytest.fixture(scope="module")
 def instructor():
-    return tuning.InstructorPanel()
+    return tuning_panel.InstructorPanel()
 
 
 def test_each_scenario_changes_the_picture_and_the_metrics(instructor):

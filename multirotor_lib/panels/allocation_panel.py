@@ -3,7 +3,7 @@
 :class:`AirframePanel` draws the chosen preset (labelling, tilt) from above and shows its
 thrust-mode allocation matrix and the rank analysis; :class:`RotorSpeedPanel` turns a commanded
 thrust and torques into squared rotor speeds by the pseudo-inverse and says which the rotors
-cannot deliver. Both draw into a :class:`~multirotor_lib.widgets.LiveFigure`.
+cannot deliver. Both draw into a :class:`~multirotor_lib.panels.widgets.LiveFigure`.
 
 >>> from multirotor_lib import airframe
 >>> panel = AirframePanel(arm_length=0.3, kappa=0.0167)
@@ -16,11 +16,11 @@ True
 import ipywidgets
 import numpy as np
 
-from . import airframe as airframes
-from . import allocation, drawing
-from .checks import positive_number
-from .dynamics import GRAVITY
-from .widgets import LiveFigure, LivePanel, dropdown, slider
+from .. import airframe as airframes
+from .. import allocation, drawing
+from ..checks import positive_number
+from ..dynamics import GRAVITY
+from .widgets import LivePanel, dropdown, slider
 
 
 class AirframePanel(LivePanel):
@@ -34,18 +34,15 @@ class AirframePanel(LivePanel):
                  figsize=(5.2, 5.2), dpi=80):
         self.arm_length = positive_number(arm_length, "arm_length", "m")
         self.kappa = positive_number(kappa, "kappa", "m")
-        self.controls = {
+        self.matrix = ipywidgets.HTMLMath()
+        super().__init__({
             "name": dropdown(list(airframes.PRESETS), name, "airframe"),
             "labelling": dropdown(["clockwise", "counterclockwise"], labelling, "labelling"),
             "tilt_deg": slider(tilt_deg, -60.0, 60.0, 1.0, "tilt β", "deg"),
-        }
-        self.matrix = ipywidgets.HTMLMath()
-        self.status = ipywidgets.HTML()
-        self.live = LiveFigure(figsize=figsize, dpi=dpi)
+        }, figsize=figsize, dpi=dpi, texts=("matrix", "status"))
+
+    def _build_figure(self):
         self.axes = self.live.figure.subplots()
-        self._connect()
-        self.widget = ipywidgets.VBox([*self.controls.values(), self.matrix, self.status, self.live.image])
-        self.update()
 
     def redraw(self, s):
         """Build preset ``s["name"]`` with ``s["labelling"]`` and tilt ``s["tilt_deg"]`` [deg]; draw and analyse it."""
@@ -71,14 +68,15 @@ class RotorSpeedPanel(LivePanel):
     def __init__(self, airframe, *, c_T, c_Q, mass, figsize=(7.0, 3.6), dpi=80):
         self.airframe, self.c_T, self.c_Q = airframe, c_T, c_Q
         self.hover_thrust = positive_number(mass, "mass", "kg") * GRAVITY
-        self.controls = {
+        super().__init__({
             "u_T": slider(self.hover_thrust, 1.0, 60.0, 0.5, "u_T", "N"),
             "tau_x": slider(0.0, -2.0, 2.0, 0.05, "τ_x", "N m"),
             "tau_y": slider(0.0, -2.0, 2.0, 0.05, "τ_y", "N m"),
             "tau_z": slider(0.0, -0.5, 0.5, 0.01, "τ_z", "N m"),
-        }
-        self.status = ipywidgets.HTML()
-        self.live = LiveFigure(figsize=figsize, dpi=dpi)
+        }, figsize=figsize, dpi=dpi, columns=(("u_T", "tau_x"), ("tau_y", "tau_z")))
+
+    def _build_figure(self):
+        airframe, c_T = self.airframe, self.c_T
         ax = self.axes = self.live.figure.subplots()
         numbers = np.arange(1, airframe.n_rotors + 1)
         colours = [drawing.CLOCKWISE_COLOUR if spin == 1 else drawing.COUNTERCLOCKWISE_COLOUR
@@ -90,11 +88,6 @@ class RotorSpeedPanel(LivePanel):
         ax.set_xticks(numbers)
         ax.set(xlabel="rotor (red: clockwise, blue: counter-clockwise)", ylabel="ω² [rad²/s²]")
         ax.legend(loc="upper right")
-        self._connect()
-        controls = list(self.controls.values())
-        self.widget = ipywidgets.VBox([ipywidgets.HBox([ipywidgets.VBox(controls[:2]), ipywidgets.VBox(controls[2:])]),
-                                       self.status, self.live.image])
-        self.update()
 
     def redraw(self, s):
         """Solve the inverse allocation for the command in ``s`` and draw the squared speeds."""

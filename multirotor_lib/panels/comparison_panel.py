@@ -1,9 +1,9 @@
 """The exercise 2 explorer: one scenario flown by one controller with the tuning the sliders set.
 
 :class:`ComparisonPanel` flies :func:`~multirotor_lib.scenarios.scenario_flight` with
-:func:`~multirotor_lib.scenarios.run`, shows the run's row of the comparison table and four
+:func:`~multirotor_lib.comparison.run`, shows the run's row of the comparison table and four
 quantities of :data:`~multirotor_lib.scenarios.QUANTITIES` against time; a cross marks where a
-run stopped (singularity or divergence). The figure is a :class:`~multirotor_lib.widgets.LiveFigure`:
+run stopped (singularity or divergence). The figure is a :class:`~multirotor_lib.panels.widgets.LiveFigure`:
 a gain change costs one flight and a redraw of four lines.
 
 Controls that do nothing for the controller chosen are disabled, and a note under them says why
@@ -20,19 +20,18 @@ Controls that do nothing for the controller chosen are disabled, and a note unde
 """
 import dataclasses
 
-import ipywidgets
 import numpy as np
 
-from . import scenarios
-from .widgets import LiveFigure, LivePanel, dropdown, log_slider, slider
+from .. import comparison, scenarios
+from .widgets import LivePanel, dropdown, log_slider, slider
 
 #: What the panel plots, one axis each.
 PANEL_QUANTITIES = ("|e_p| [m]", "attitude error [deg]", "u_T [N]", "tilt [deg]")
-#: The sliders' names that are fields of :class:`~multirotor_lib.scenarios.Tuning`.
+#: The sliders' names that are fields of :class:`~multirotor_lib.comparison.LoopDesign`.
 TUNING_FIELDS = ("omega_p", "omega_a", "sigma_ratio", "filter_frequency", "attitude_feedforward")
 _RPY_BASED = ("hierarchical", "passivity", "passivity+estimator")
 #: The controllers each tuning control acts on (the loop frequencies act on all).
-APPLIES_TO = {"omega_p": scenarios.CONTROLLERS, "omega_a": scenarios.CONTROLLERS,
+APPLIES_TO = {"omega_p": comparison.CONTROLLERS, "omega_a": comparison.CONTROLLERS,
               "sigma_ratio": ("passivity", "passivity+estimator"),
               "filter_frequency": _RPY_BASED, "attitude_feedforward": _RPY_BASED}
 #: Why a control does nothing for a controller it does not apply to (the panel's note).
@@ -51,37 +50,27 @@ class ComparisonPanel(LivePanel):
 
     ``panel.widget`` is what the notebook displays; ``panel.update(**settings)`` (names ``number``,
     ``kind`` and :data:`TUNING_FIELDS`) moves the controls, flies and redraws, and returns the
-    :class:`~multirotor_lib.scenarios.Run`; the controls call it when released.
+    :class:`~multirotor_lib.comparison.Run`; the controls call it when released.
     """
 
     def __init__(self, *, number=3, kind="geometric", tuning=None, max_points=2000,
                  figsize=(11.0, 5.0), dpi=80):
-        start = scenarios.Tuning() if tuning is None else tuning
-        self.controls = {
+        start = comparison.LoopDesign() if tuning is None else tuning
+        self.base_tuning = start
+        self.max_points = int(max_points)
+        self.run = None
+        super().__init__({
             "number": dropdown([(f"{n}. {title}", n) for n, title in scenarios.SCENARIO_TITLES.items()],
                                number, "scenario"),
-            "kind": dropdown(list(scenarios.CONTROLLERS), kind, "controller"),
+            "kind": dropdown(list(comparison.CONTROLLERS), kind, "controller"),
             "omega_p": slider(start.omega_p, 1.0, 6.0, 0.25, "ω_p", "rad/s"),
             "omega_a": slider(start.omega_a, 2.0, 40.0, 1.0, "ω_a", "rad/s"),
             "sigma_ratio": slider(start.sigma_ratio, 0.1, 1.9, 0.1, "σ/ω"),
             "filter_frequency": log_slider(start.filter_frequency, 10.0, 400.0, "ω_f", "rad/s"),
             "attitude_feedforward": dropdown([("on", True), ("off", False)], start.attitude_feedforward,
                                              "attitude feedforward"),
-        }
-        self.base_tuning = start
-        self.status = ipywidgets.HTML()
-        self.note = ipywidgets.HTML()
-        self.table = ipywidgets.HTML()
-        self.max_points = int(max_points)
-        self.live = LiveFigure(figsize=figsize, dpi=dpi)
-        self._build_figure()
-        self._connect()
-        controls = list(self.controls.values())
-        self.widget = ipywidgets.VBox([
-            ipywidgets.HBox([ipywidgets.VBox(controls[:2] + controls[-1:]), ipywidgets.VBox(controls[2:-1])]),
-            self.note, self.status, self.table, self.live.image])
-        self.run = None
-        self.update()
+        }, figsize=figsize, dpi=dpi, texts=("note", "status", "table"),
+            columns=(("number", "kind", "attitude_feedforward"), ("omega_p", "omega_a", "sigma_ratio", "filter_frequency")))
 
     def _build_figure(self):
         self.axes = self.live.figure.subplots(2, 2, sharex=True).ravel()
@@ -99,11 +88,11 @@ class ComparisonPanel(LivePanel):
         self._enable_for(s["kind"])
         tuning = dataclasses.replace(self.base_tuning, **{name: s[name] for name in TUNING_FIELDS})
         flight = scenarios.scenario_flight(s["number"])
-        self.run = scenarios.run(flight, s["kind"], tuning=tuning)
+        self.run = comparison.run(flight, s["kind"], tuning=tuning)
         metrics = self.run.metrics
         outcome = metrics.outcome if metrics.t_stop is None else f"{metrics.outcome} at t = {metrics.t_stop:.3f} s"
         self.status.value = f"<b>scenario {s['number']}: {flight.name} — {s['kind']}: {outcome}</b>"
-        self.table.value = scenarios.MetricsTable([metrics])._repr_html_()
+        self.table.value = comparison.MetricsTable([metrics])._repr_html_()
         self._draw(flight, self.run)
         return self.run
 

@@ -3,7 +3,7 @@
 :class:`EstimatorPanel` shows the six estimated channels against the wrench to estimate
 (:func:`~multirotor_lib.estimation.reference_wrench`, dashed) and the table of overshoot and
 1 % settling time per channel. A realisation that is unstable at the flight's Ts shows the
-library's message and no curves; a barely stable one is drawn with its warning above it. The figure is a :class:`~multirotor_lib.widgets.LiveFigure`: a
+library's message and no curves; a barely stable one is drawn with its warning above it. The figure is a :class:`~multirotor_lib.panels.widgets.LiveFigure`: a
 change of the order costs one estimate (milliseconds), the metrics, and a redraw of six lines.
 
 >>> from multirotor_lib import flightlog
@@ -16,11 +16,10 @@ True
 import html
 import warnings
 
-import ipywidgets
 import numpy as np
 
-from . import estimation, metrics
-from .widgets import LiveFigure, LivePanel, dropdown, int_slider, log_slider
+from .. import estimation, metrics
+from .widgets import LivePanel, dropdown, int_slider, log_slider
 
 #: The gain families of the course, by the names the panel's menu shows.
 FAMILIES = {"Butterworth": estimation.butterworth, "binomial": estimation.binomial}
@@ -55,28 +54,18 @@ class EstimatorPanel(LivePanel):
         if self.target.shape != (log.n_samples, 6):
             raise ValueError(f"target must have shape ({log.n_samples}, 6) like the flight, got {self.target.shape}")
         self.terms = estimation.momentum_terms(log)
-        self.controls = {
+        self._step = max(1, log.n_samples // int(max_points))
+        scale = np.abs(self.target).max(axis=0)       # per channel; an axis spans a fifth of its group's
+        self._min_spans = 0.2 * np.repeat([scale[:3].max(), scale[3:].max()], 3)
+        self.estimate = None
+        super().__init__({
             "r": int_slider(r, 1, 100, "order r"),
             "family": dropdown(list(FAMILIES), family, "family"),
             "cutoff": log_slider(cutoff, 0.1, 20.0, "ωc or c0", "rad/s"),
             "form": dropdown(list(FORM_CHOICES), form, "form"),
             "discretization": dropdown(list(DISCRETIZATION_CHOICES), discretization, "discretization"),
-        }
-        self.status = ipywidgets.HTML()
-        self.table = ipywidgets.HTML()
-        self._step = max(1, log.n_samples // int(max_points))
-        scale = np.abs(self.target).max(axis=0)       # per channel; an axis spans a fifth of its group's
-        self._min_spans = 0.2 * np.repeat([scale[:3].max(), scale[3:].max()], 3)
-        self.live = LiveFigure(figsize=figsize, dpi=dpi)
-        self._build_figure()
-        self._connect()
-        self.widget = ipywidgets.VBox([
-            ipywidgets.HBox([ipywidgets.VBox([self.controls["r"], self.controls["cutoff"]]),
-                             ipywidgets.VBox([self.controls["family"], self.controls["form"],
-                                              self.controls["discretization"]])]),
-            self.status, self.table, self.live.image])
-        self.estimate = None
-        self.update()
+        }, figsize=figsize, dpi=dpi, texts=("status", "table"),
+            columns=(("r", "cutoff"), ("family", "form", "discretization")))
 
     def _build_figure(self):
         live, t, step = self.live, self.log.t, self._step

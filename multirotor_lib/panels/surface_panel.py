@@ -3,7 +3,7 @@
 :class:`SurfacePanel` draws the thrust gains against the distance to the surface (one rotor
 over the ground, the whole airframe over the ground, the ceiling), marks the chosen distance,
 and shows what the surface does to the hovering vehicle there: the extra lift and the roll
-moment of a 5° tilt (negative: restoring). The figure is a :class:`~multirotor_lib.widgets.LiveFigure`.
+moment of a 5° tilt (negative: restoring). The figure is a :class:`~multirotor_lib.panels.widgets.LiveFigure`.
 
 >>> from multirotor_lib import airframe
 >>> panel = SurfacePanel(airframe.octocopter(0.4), mass=4.34)
@@ -11,13 +11,12 @@ moment of a 5° tilt (negative: restoring). The figure is a :class:`~multirotor_
 >>> bool(forces["ground lift"] > 0 and forces["ground roll moment"] < 0 < forces["ceiling roll moment"])
 True
 """
-import ipywidgets
 import numpy as np
 
-from . import aero
-from .dynamics import GRAVITY
-from .checks import positive_number
-from .widgets import LiveFigure, LivePanel, slider
+from .. import aero
+from ..dynamics import GRAVITY
+from ..checks import positive_number
+from .widgets import LivePanel, slider
 
 #: The tilt at which the surface's roll moment is shown [rad].
 TILT = np.radians(5.0)
@@ -36,20 +35,12 @@ class SurfacePanel(LivePanel):
                  k2=aero.CEILING_K2_ILLUSTRATIVE, figsize=(11.0, 3.8), dpi=80):
         self.airframe = airframe
         self.mass = positive_number(mass, "mass", "kg")
-        self.controls = {
+        super().__init__({
             "height": slider(height, 0.15, 1.0, 0.01, "distance to the surface", "m"),
             "rho": slider(rho, 0.05, 0.15, 0.005, "ρ (rotor radius)", "m"),
             "k1": slider(k1, 2.5, 8.0, 0.1, "k1", "-"),
             "k2": slider(k2, 0.0, 0.1, 0.005, "k2", "m"),
-        }
-        self.status = ipywidgets.HTML()
-        self.live = LiveFigure(figsize=figsize, dpi=dpi)
-        self._build_figure()
-        self._connect()
-        controls = list(self.controls.values())
-        self.widget = ipywidgets.VBox([ipywidgets.HBox([ipywidgets.VBox(controls[:2]), ipywidgets.VBox(controls[2:])]),
-                                       self.status, self.live.image])
-        self.update()
+        }, figsize=figsize, dpi=dpi, columns=(("height", "rho"), ("k1", "k2")))
 
     def _build_figure(self):
         live = self.live

@@ -1,4 +1,4 @@
-"""Slider helpers and a quickly redrawn figure for the notebooks' interactive sections.
+"""Slider helpers, a quickly redrawn figure and the live panel the notebooks' interactive sections share.
 
 Every slider is created with ``continuous_update=False``: a simulation re-runs
 when the slider is released, not on every pixel. Labels use the course's
@@ -173,15 +173,43 @@ class LiveFigure:
 
 class LivePanel:
     """What the notebooks' live panels share: named ``controls`` that call :meth:`update` when
-    released, and a :class:`LiveFigure` ``live`` that :meth:`redraw` fills.
+    released, text lines, and a :class:`LiveFigure` ``live`` that :meth:`redraw` fills.
 
-    A subclass sets ``self.controls`` (name -> widget) and ``self.live``, builds its figure, then
-    calls :meth:`_connect`; it implements ``redraw(settings)``, which recomputes from the
-    controls' values, draws and returns what it computed.
+    A subclass sets what its :meth:`redraw` needs, then calls ``super().__init__(controls, ...)``,
+    which makes the text widgets named in ``texts`` (an ``ipywidgets.HTML`` each, unless the
+    subclass made that attribute already), the :class:`LiveFigure`, the figure
+    (``_build_figure()``), connects the controls (``_connect()``), lays out ``self.widget``
+    (``_layout()``: the controls in ``columns`` of names, the texts, the picture) and draws the
+    first picture with :meth:`update`. The subclass implements ``redraw(settings)``, which
+    recomputes from the controls' values, draws and returns what it computed.
     """
 
     #: How an unknown name passed to :meth:`update` is described in the error.
     setting_kind = "settings"
+
+    def __init__(self, controls, *, figsize, dpi=80, columns=None, texts=("status",)):
+        self.controls = controls
+        self.texts = tuple(texts)
+        for name in self.texts:
+            if not hasattr(self, name):
+                setattr(self, name, widgets.HTML())
+        self.columns = [list(controls)] if columns is None else [list(column) for column in columns]
+        placed = [name for column in self.columns for name in column]
+        if sorted(placed) != sorted(controls):
+            raise ValueError(f"columns must place each control once: got {placed} for {list(controls)}")
+        self.live = LiveFigure(figsize=figsize, dpi=dpi)
+        self._build_figure()
+        self._connect()
+        self.widget = self._layout()
+        self.update()
+
+    def _build_figure(self):
+        """Make the axes and the live artists on ``self.live.figure`` (a subclass's figure)."""
+
+    def _layout(self):
+        boxes = [widgets.VBox([self.controls[name] for name in column]) for column in self.columns]
+        controls = boxes[0] if len(boxes) == 1 else widgets.HBox(boxes)
+        return widgets.VBox([controls, *(getattr(self, name) for name in self.texts), self.live.image])
 
     def _connect(self):
         for control in self.controls.values():

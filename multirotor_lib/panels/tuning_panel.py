@@ -1,0 +1,409 @@
+"""Live tuning of the course's geometric controller (exercise 5) and the instructor's view of it.
+
+:class:`TuningPanel` draws :func:`~multirotor_lib.tuning.template_flight` in a figure made once
+and, when a slider is released, re-simulates and only updates the lines (a
+:class:`~multirotor_lib.panels.widgets.LiveFigure`), so a slider move costs one simulation
+(about 30 ms) and one redraw of the lines, not a new figure each time. :class:`InstructorPanel`
+is the same panel laid out for a projector, with the lecture's scenarios
+(:data:`~multirotor_lib.tuning.SCENARIOS`), metrics, a reset and a ghost.
+
+>>> panel = TuningPanel()
+>>> panel.update(K_p_z=300.0).completed
+True
+"""
+import ipywidgets
+import numpy as np
+from matplotlib import ticker
+
+from ..tuning import (DEFAULTS, SCENARIOS, STARTUP, attitude_error_deg, lecture_flight, lecture_metrics,
+                      template_flight)
+from .widgets import LivePanel, set_controls, slider
+
+
+def sliders():
+    """The panel's sliders (course notation, SI units), at :data:`DEFAULTS`; ranges keep gains > 0."""
+    d = DEFAULTS
+    return {
+        "K_p_xy": slider(d["K_p_xy"], 1, 300, 1, "K_p,xy", "N/m"),
+        "K_p_z": slider(d["K_p_z"], 1, 1000, 1, "K_p,z", "N/m"),
+        "K_v_xy": slider(d["K_v_xy"], 0.5, 60, 0.5, "K_v,xy", "N s/m"),
+        "K_v_z": slider(d["K_v_z"], 0.5, 60, 0.5, "K_v,z", "N s/m"),
+        "K_R_xy": slider(d["K_R_xy"], 1, 800, 1, "K_R,xy", "N m"),
+        "K_R_z": slider(d["K_R_z"], 1, 800, 1, "K_R,z", "N m"),
+        "K_w_xy": slider(d["K_w_xy"], 0.5, 100, 0.5, "K_ω,xy", "N m s"),
+        "K_w_z": slider(d["K_w_z"], 0.5, 100, 0.5, "K_ω,z", "N m s"),
+        "x_end": slider(d["x_end"], -5, 5, 0.1, "x_end", "m"),
+        "y_end": slider(d["y_end"], -5, 5, 0.1, "y_end", "m"),
+        "z_end": slider(d["z_end"], -10, -0.5, 0.1, "z_end (NED, up < 0)", "m"),
+        "duration": slider(d["duration"], 2.0, 40.0, 0.5, "T (motion)", "s"),
+    }
+
+
+def _envelope(t, values, max_points):
+    """Thin ``values`` (N, k) to about ``max_points`` samples, keeping each window's largest |value|.
+
+    Errors spanning many decades stay honest on a log axis: peaks are never thinned away.
+    """
+    n = len(t)
+    step = max(1, int(np.ceil(n / max_points)))
+    if step == 1:
+        return t, values
+    usable = (n // step) * step
+    windows = np.abs(values[:usable]).reshape(n // step, step, -1)
+    return t[:usable:step], windows.max(axis=1)
+
+
+class TuningPanel(LivePanel):
+    """Sliders, a status line and a 2x2 figure (position, |e_p|, |e_R|, inputs) of the template flight.
+
+    ``panel.widget`` is what the notebook displays; ``panel.update(**settings)`` re-simulates,
+    redraws and returns the flight (the sliders call it on release); ``panel.png`` holds the
+    current picture.
+    """
+
+    setting_kind = "tuning settings"
+
+    def __init__(self, *, max_points=1500, dpi=80, figsize=(10.5, 5.2)):
+        self.max_points = int(max_points)
+        self.sliders = sliders()
+        self.flight = None
+        names = list(self.sliders)
+        super().__init__(self.sliders, figsize=figsize, dpi=dpi, columns=(names[:6], names[6:]))
+
+    def _build_figure(self):
+        live = self.live
+        axes = live.figure.subplots(2, 2, sharex=True)
+        self.axes = axes
+        colors = ("tab:red", "tab:green", "tab:blue")
+        self.lines = {}
+        for i, axis in enumerate("xyz"):
+            c = colors[i]
+            # the reference as a wide pale band under the flight: it stays visible where they coincide
+            self.lines["p_d", i] = live.plot(axes[0, 0], [], [], color=c, lw=6, alpha=0.25, solid_capstyle="butt")
+            self.lines["p", i] = live.plot(axes[0, 0], [], [], color=c, lw=1.2, label=f"{axis}: p, e_p, e_R, τ")
+            self.lines["e_p", i] = live.plot(axes[0, 1], [], [], color=c)
+            self.lines["e_R", i] = live.plot(axes[1, 0], [], [], color=c)
+            self.lines["tau", i] = live.plot(axes[1, 1], [], [], color=c)
+        self.thrust_axis = axes[1, 1].twinx()
+        self.lines["u_T"] = live.plot(self.thrust_axis, [], [], color="k", lw=0.8, label="u_T")
+        axes[0, 0].set(ylabel="p [m] (pale band: p_d)")
+        axes[0, 1].set(ylabel="|e_p| [m]")
+        axes[1, 0].set(ylabel="|e_R| [-]", xlabel="t [s]")
+        axes[1, 1].set(ylabel="τ [N m]", xlabel="t [s]")
+        self.thrust_axis.set_ylabel("u_T [N] (black)")
+        for ax, (low, high) in ((axes[0, 1], (1e-14, 10.0)), (axes[1, 0], (1e-16, 10.0))):
+            # log axes with fixed decades and plain labels (mathtext tick labels are slow to draw)
+            ax.set_yscale("log")
+            ax.set_ylim(low, high)
+            ax.yaxis.set_major_locator(ticker.FixedLocator(10.0 ** np.arange(np.log10(low), 1.5, 4)))
+            ax.yaxis.set_major_formatter(ticker.FuncFormatter(lambda value, _: f"{value:.0e}"))
+            ax.yaxis.set_minor_locator(ticker.NullLocator())
+        for ax in axes.flat:
+            ax.grid(alpha=0.3)
+        # one legend for the figure, above the axes: the colours mean the same axis in every panel
+        self.pale = axes[0, 0].plot([], [], color="0.5", lw=6, alpha=0.25, label="reference p_d (pale band)")[0]
+        live.figure.legend(loc="outside upper center", ncol=5, frameon=False)
+
+    def redraw(self, settings):
+        """Fly the template with ``settings`` (names of :data:`DEFAULTS`), draw it; returns the flight."""
+        flight, status = template_flight(**settings)
+        self.flight = flight
+        self._draw(flight)
+        self.status.value = f"<b>{status}</b>"
+        return flight
+
+    def _draw(self, flight):
+        t, step = flight.t, max(1, len(flight.t) // self.max_points)
+        for i in range(3):
+            self.lines["p", i].set_data(t[::step], flight.p[::step, i])
+            self.lines["p_d", i].set_data(t[::step], flight.p_d[::step, i])
+            self.lines["tau", i].set_data(t[::step], flight.tau[::step, i])
+        t_env, e_p = _envelope(t, flight.e_p, self.max_points)
+        _, e_R = _envelope(t, flight.e_R, self.max_points)
+        for i in range(3):
+            self.lines["e_p", i].set_data(t_env, e_p[:, i] + 1e-18)
+            self.lines["e_R", i].set_data(t_env, e_R[:, i] + 1e-18)
+        self.lines["u_T"].set_data(t[::step], flight.u_T[::step])
+        self.live.fit_limits(self.axes[0, 0], "x", t[0], t[-1], exact=True)
+        for ax, data in ((self.axes[0, 0], (flight.p, flight.p_d)), (self.axes[1, 1], (flight.tau,)),
+                         (self.thrust_axis, (flight.u_T,))):
+            values = np.concatenate([np.ravel(d) for d in data])
+            self.live.fit_limits(ax, "y", values.min(), values.max())
+        self.live.show()
+
+
+#: The geometric controller takes no estimate: the panel says so where a scenario has a disturbance.
+NO_ESTIMATOR = ("Estimator in the loop: not available here. The geometric controller of exercise 5 "
+                "(controllers/geometric.py) has no input for an estimated wrench; the momentum-based "
+                "estimator compensates in the loop of exercise 2's passivity controller "
+                "(passivity + estimator).")
+
+#: How the panel's table heads each metric of :func:`lecture_metrics`: a short title and the unit.
+METRIC_HEADS = {"start-up peak |e_p| [m]": ("start-up |e_p|", "m"), "RMS |e_p| in motion [m]": ("RMS |e_p|, motion", "m"),
+                "peak |e_p| in motion [m]": ("peak |e_p|, motion", "m"), "final |e_p| [m]": ("final |e_p|", "m"),
+                "peak attitude error [deg]": ("peak att. error", "°"), "peak u_T [N]": ("peak u_T", "N"),
+                "peak |τ| [N m]": ("peak |τ|", "N m"), "time saturated [s]": ("saturated", "s")}
+
+
+def _metrics_html(current, ghost=None):
+    def cells(values):
+        return "".join(f"<td>{values[name]:.3g}&nbsp;{METRIC_HEADS[name][1]}</td>" for name in current)
+    head = "".join(f"<th title='{name}'>{METRIC_HEADS[name][0]}</th>" for name in current)
+    rows = f"<tr><th>now</th>{cells(current)}</tr>"
+    if ghost is not None:
+        rows += f"<tr class='mr-ghost'><th>ghost</th>{cells(ghost)}</tr>"
+    return f"<table class='mr-metrics'><thead><tr><th></th>{head}</tr></thead><tbody>{rows}</tbody></table>"
+
+
+_PROJECTOR_CSS = """<style>
+.mr-instructor { font-size: 16px; }
+.mr-instructor .widget-label, .mr-instructor .widget-readout, .mr-instructor .widget-dropdown select,
+.mr-instructor .widget-button, .mr-instructor .widget-toggle-button, .mr-instructor .widget-html-content
+  { font-size: 15px; }
+.mr-instructor .widget-readout { min-width: 3.5em; }
+.mr-metrics { border-collapse: collapse; font-size: 15px; white-space: nowrap; }
+.mr-metrics th, .mr-metrics td { padding: 1px 6px; text-align: right; border-bottom: 1px solid #ddd; }
+.mr-metrics thead th { font-weight: normal; font-size: 13px; color: #333; }
+.mr-metrics .mr-ghost td, .mr-metrics .mr-ghost th { color: #888; }
+</style>"""
+
+
+def _log_axis(ax, low, high, *, every=1, labelsize=None):
+    """A log axis with fixed decades and plain labels (mathtext tick labels are slow to draw)."""
+    ax.set_yscale("log")
+    ax.set_ylim(low, high)
+    ax.yaxis.set_major_locator(ticker.FixedLocator(10.0 ** np.arange(np.log10(low), np.log10(high) + 0.5, every)))
+    ax.yaxis.set_major_formatter(ticker.FuncFormatter(lambda value, _: f"{value:g}"))
+    ax.yaxis.set_minor_locator(ticker.NullLocator())
+
+
+class InstructorPanel(TuningPanel):
+    """The tuning panel laid out for a projector, with scenarios, metrics, a reset and a ghost.
+
+    Left column: the scenario menu and what it does, the gain and trajectory sliders, *reset
+    gains* (the seed's), *pin* (the current flight becomes the ghost) and the ghost menu (off, the
+    previous setting, the pinned one). Right: the status, the metrics of the flight and of the
+    ghost (:func:`lecture_metrics`) and a 2x2 figure that fills the column's width. The ghost is
+    drawn faintly under the current flight; like the current lines it is redrawn over the saved
+    background, so a slider release costs one flight and one quick redraw.
+
+    ``panel.update(scenario=..., **settings)`` moves the controls and redraws; it returns the flight.
+    """
+
+    def __init__(self, *, scenario="nominal", max_points=900, dpi=80, figsize=(11.0, 5.6), font=15):
+        self.max_points, self.font = int(max_points), font
+        self.sliders = sliders()
+        for control in self.sliders.values():
+            control.layout = ipywidgets.Layout(width="100%")
+            control.style.description_width = "115px"
+        self.sliders["z_end"].description = "z_end [m, NED]"
+        self.scenario = ipywidgets.Dropdown(options=[(sc.title, name) for name, sc in SCENARIOS.items()],
+                                            value=scenario, description="scenario",
+                                            style={"description_width": "115px"},
+                                            layout=ipywidgets.Layout(width="100%"))
+        self.note = ipywidgets.HTML()
+        self.estimator = ipywidgets.HTML()
+        self.reset_button = ipywidgets.Button(description="reset gains", tooltip="the seed's gains",
+                                              layout=ipywidgets.Layout(width="49%"))
+        self.pin_button = ipywidgets.Button(description="pin as ghost", tooltip="draw this flight faintly",
+                                            layout=ipywidgets.Layout(width="49%"))
+        self.ghost_mode = ipywidgets.Dropdown(options=[("off", "off"), ("the previous setting", "previous"),
+                                                       ("the pinned flight", "pinned")], value="previous",
+                                              description="ghost", style={"description_width": "115px"},
+                                              layout=ipywidgets.Layout(width="100%"))
+        self.flight = self.metrics = None
+        self.ghost = self.pinned = self._previous = None
+        self._describe(scenario)
+        LivePanel.__init__(self, {"scenario": self.scenario, **self.sliders}, figsize=figsize, dpi=dpi,
+                           texts=("status", "table"))
+
+    def _connect(self):
+        super()._connect()
+        self.reset_button.on_click(lambda _: self.reset())
+        self.pin_button.on_click(lambda _: self.pin())
+        self.ghost_mode.observe(lambda _: self._show_ghost(), names="value")
+        self.scenario.unobserve(self._on_change, names="value")
+        self.scenario.observe(self._on_scenario, names="value")
+
+    def _layout(self):
+        """Controls in a left column, the status, metrics and figure on the right, filling its width."""
+        self.live.image.layout = ipywidgets.Layout(width="100%", height="auto")
+        gains = [self.sliders[name] for name in DEFAULTS if name.startswith("K_")]
+        path = [self.sliders[name] for name in DEFAULTS if not name.startswith("K_")]
+        left = ipywidgets.VBox([self.scenario, self.note, *gains, *path,
+                                ipywidgets.HBox([self.reset_button, self.pin_button]), self.ghost_mode,
+                                self.estimator], layout=ipywidgets.Layout(width="360px", min_width="300px"))
+        right = ipywidgets.VBox([self.status, self.table, self.live.image],
+                                layout=ipywidgets.Layout(flex="1 1 auto", width="auto", margin="0 0 0 12px"))
+        widget = ipywidgets.VBox([ipywidgets.HTML(_PROJECTOR_CSS), ipywidgets.HBox([left, right])])
+        widget.add_class("mr-instructor")
+        return widget
+
+    # -- figure ------------------------------------------------------------------------------------
+    def _build_figure(self):
+        live, size = self.live, self.font
+        axes = live.figure.subplots(2, 2, sharex=True)
+        self.axes = axes
+        colors = ("tab:red", "tab:green", "tab:blue")
+        ghost = {"color": "0.55", "lw": 2.0, "alpha": 0.45}
+        self.lines, self.ghost_lines = {}, {}
+        ax_p, ax_e, ax_R, ax_u = axes[0, 0], axes[0, 1], axes[1, 0], axes[1, 1]
+        for i, axis in enumerate("xyz"):
+            self.ghost_lines["p", i] = live.plot(ax_p, [], [], **ghost)
+            # the reference as a wide pale band under the flight: visible even where they coincide
+            self.lines["p_d", i] = live.plot(ax_p, [], [], color=colors[i], lw=7, alpha=0.25, solid_capstyle="butt")
+            self.lines["p", i] = live.plot(ax_p, [], [], color=colors[i], lw=1.6, label=axis)
+        self.ghost_lines["e_p"] = live.plot(ax_e, [], [], **ghost)
+        self.lines["e_p"] = live.plot(ax_e, [], [], color="k", lw=1.4)
+        self.ghost_lines["att"] = live.plot(ax_R, [], [], **ghost)
+        self.lines["att"] = live.plot(ax_R, [], [], color="tab:purple", lw=1.4)
+        self.ghost_lines["u_T"] = live.plot(ax_u, [], [], **ghost)
+        self.lines["u_T"] = live.plot(ax_u, [], [], color="k", lw=1.4, label="u_T")
+        self.torque_axis = ax_u.twinx()
+        self.lines["tau"] = live.plot(self.torque_axis, [], [], color="tab:orange", lw=1.2, label="|τ|")
+        # saturated samples: a red bar along the top of the inputs' axis (x in data, y in axes units)
+        self.lines["saturated"] = live.plot(ax_u, [], [], color="tab:red", lw=6, solid_capstyle="butt",
+                                            transform=ax_u.get_xaxis_transform(), label="saturated")
+        for ax in (ax_e, ax_R, ax_u):
+            ax.axvspan(0.0, STARTUP, color="0.9", zorder=0)
+        ax_e.text(0.005, 0.9, "start-up", transform=ax_e.transAxes, fontsize=size - 2, color="0.4")
+        ax_p.set_ylabel("p [m]", fontsize=size)
+        ax_e.set_ylabel("|e_p| [m]", fontsize=size)
+        ax_R.set_ylabel("attitude error [deg]", fontsize=size)
+        ax_u.set_ylabel("u_T [N]", fontsize=size)
+        self.torque_axis.set_ylabel("|τ| [N m] (orange)", fontsize=size, color="tab:orange")
+        for ax in axes[1]:
+            ax.set_xlabel("t [s]", fontsize=size)
+        _log_axis(ax_e, 1e-7, 10.0, every=2)
+        _log_axis(ax_R, 1e-6, 100.0, every=2)
+        _log_axis(self.torque_axis, 1e-3, 1e4, every=1)
+        ax_p.set_title("position (wide pale: reference; grey: ghost)", fontsize=size - 1, loc="left")
+        ax_e.set_title("position error", fontsize=size - 1, loc="left")
+        ax_R.set_title("attitude error", fontsize=size - 1, loc="left")
+        ax_u.set_title("inputs (red bar: a rotor at its limit)", fontsize=size - 1, loc="left")
+        for ax in (*axes.flat, self.torque_axis):
+            ax.tick_params(labelsize=size - 1)
+        for ax in axes.flat:
+            ax.grid(alpha=0.3)
+        ax_p.legend(fontsize=size - 1, loc="upper left", bbox_to_anchor=(1.0, 1.0), borderaxespad=0.2,
+                    handlelength=1.2, frameon=False)
+
+    def _series(self, flight):
+        """What is drawn of a flight: thinned, in the figure's units."""
+        t, step = flight.t, max(1, len(flight.t) // self.max_points)
+        t_env, e_p = _envelope(t, np.linalg.norm(flight.e_p, axis=1)[:, None], self.max_points)
+        _, att = _envelope(t, attitude_error_deg(flight)[:, None], self.max_points)
+        _, tau = _envelope(t, np.linalg.norm(flight.tau, axis=1)[:, None], self.max_points)
+        saturated = np.where(_envelope(t, flight.saturated[:, None], self.max_points)[1][:, 0] > 0.5, 0.97, np.nan)
+        return {"t": t[::step], "p": flight.p[::step], "p_d": flight.p_d[::step], "u_T": flight.u_T[::step],
+                "t_env": t_env, "e_p": e_p[:, 0] + 1e-12, "att": att[:, 0] + 1e-12, "tau": tau[:, 0] + 1e-12,
+                "saturated": saturated}
+
+    def _draw(self, flight):
+        data = self._series(flight)
+        t, t_env = data["t"], data["t_env"]
+        for i in range(3):
+            self.lines["p", i].set_data(t, data["p"][:, i])
+            self.lines["p_d", i].set_data(t, data["p_d"][:, i])
+        self.lines["e_p"].set_data(t_env, data["e_p"])
+        self.lines["att"].set_data(t_env, data["att"])
+        self.lines["tau"].set_data(t_env, data["tau"])
+        self.lines["saturated"].set_data(t_env, data["saturated"])
+        self.lines["u_T"].set_data(t, data["u_T"])
+        self.drawn = data
+        self._set_ghost_lines()
+        self._fit(flight)
+        self.live.show()
+
+    def _fit(self, flight):
+        series = [self.drawn] + ([self.ghost] if self.ghost is not None else [])
+        t_end = max(s["t"][-1] for s in series if len(s["t"]))
+        self.live.fit_limits(self.axes[0, 0], "x", 0.0, t_end, exact=True)
+        for ax, key in ((self.axes[0, 0], ("p", "p_d")), (self.axes[1, 1], ("u_T",))):
+            values = np.concatenate([np.ravel(s[k]) for s in series for k in key])
+            values = values[np.isfinite(values)]
+            self.live.fit_limits(ax, "y", values.min(), values.max(), min_span=0.5)
+
+    def _set_ghost_lines(self):
+        g = self.ghost if self.ghost_mode.value != "off" else None
+        empty = ([], [])
+        for i in range(3):
+            self.ghost_lines["p", i].set_data(*((g["t"], g["p"][:, i]) if g else empty))
+        self.ghost_lines["e_p"].set_data(*((g["t_env"], g["e_p"]) if g else empty))
+        self.ghost_lines["att"].set_data(*((g["t_env"], g["att"]) if g else empty))
+        self.ghost_lines["u_T"].set_data(*((g["t"], g["u_T"]) if g else empty))
+
+    # -- behaviour ---------------------------------------------------------------------------------
+    def redraw(self, settings):
+        """Fly ``settings["scenario"]`` with the sliders' gains and trajectory; returns the flight."""
+        scenario = settings.pop("scenario")
+        if self.flight is not None:
+            self._previous = (self.drawn, self.metrics)
+        flight, status = lecture_flight(scenario, **settings)
+        self.flight = flight
+        self.metrics = lecture_metrics(flight, duration=settings["duration"])
+        self._choose_ghost()
+        self._draw(flight)
+        self.status.value = f"<b>{SCENARIOS[scenario].title}: {status}</b>"
+        self._write_table()
+        return flight
+
+    def _choose_ghost(self):
+        mode = self.ghost_mode.value
+        chosen = self._previous if mode == "previous" else self.pinned if mode == "pinned" else None
+        self.ghost, self.ghost_metrics = chosen if chosen is not None else (None, None)
+
+    def _write_table(self):
+        self.table.value = _metrics_html(self.metrics, self.ghost_metrics)
+
+    def _show_ghost(self):
+        if self.ghost_mode.value == "previous" and self._previous is None:
+            self._previous = (self.drawn, self.metrics)
+        self._choose_ghost()
+        self._set_ghost_lines()
+        self._fit(self.flight)
+        self.live.show()
+        self._write_table()
+
+    def pin(self):
+        """Keep the current flight as the ghost (the ghost menu switches to *pinned*)."""
+        self.pinned = (self.drawn, self.metrics)
+        if self.ghost_mode.value == "pinned":
+            self._show_ghost()
+        else:
+            self.ghost_mode.value = "pinned"
+
+    def reset(self):
+        """Back to the seed's gains (the trajectory and the scenario stay); returns the flight."""
+        return self.update(**{name: value for name, value in DEFAULTS.items() if name.startswith("K_")})
+
+    def _describe(self, scenario):
+        sc = SCENARIOS[scenario]
+        self.note.value = f"<div style='line-height:1.25'>{sc.note}</div>"
+        self.estimator.value = (f"<div style='font-size:13px;color:#555;line-height:1.2'>{NO_ESTIMATOR}</div>"
+                                if sc.disturbance else "")
+
+    def _on_scenario(self, change):
+        """A new scenario: say what it does, move the trajectory sliders to its own, fly once."""
+        sc = SCENARIOS[change["new"]]
+        self._describe(change["new"])
+        trajectory = {name: DEFAULTS[name] for name in ("x_end", "y_end", "z_end", "duration")}
+        trajectory.update(dict(sc.trajectory))
+        set_controls(self.sliders, trajectory, self._on_change, what=self.setting_kind)
+        self.update()
+
+    def update(self, **settings):
+        """Move the controls (``scenario`` and names of :data:`DEFAULTS`) and redraw; returns the flight."""
+        scenario = settings.pop("scenario", None)
+        if scenario is not None and scenario != self.scenario.value:
+            self.scenario.unobserve(self._on_scenario, names="value")
+            try:
+                self.scenario.value = scenario
+            finally:
+                self.scenario.observe(self._on_scenario, names="value")
+            self._describe(scenario)
+            trajectory = {name: DEFAULTS[name] for name in ("x_end", "y_end", "z_end", "duration")}
+            trajectory.update(dict(SCENARIOS[scenario].trajectory))
+            settings = {**trajectory, **settings}
+        set_controls(self.sliders, settings, self._on_change, what=self.setting_kind)
+        return self.redraw(self.settings())
