@@ -5,15 +5,15 @@ controller.  Goal: each scenario well under a second in fast mode (MULTIROTOR_FA
 """
 import time
 
-from multirotor_lib import planning, scenarios
+from multirotor_lib import comparison, planning, scenarios
 from multirotor_lib.simulation import simulate
 
 
 def main():
     scenarios.run_scenario(3, fast=True)           # load the compiled kernels once
     print("30 s template flight at Ts = 1 ms (30001 samples):")
-    for kind in scenarios.CONTROLLERS:
-        controller = scenarios.make_controller(kind)
+    for kind in comparison.CONTROLLERS:
+        controller = comparison.make_controller(kind)
         start = time.perf_counter()
         simulate(controller, planning.course_trajectory(), t_final=30.0)
         elapsed = time.perf_counter() - start

@@ -112,6 +112,27 @@ def polynomial_time_law(t, *, duration, order=7, t_start=0.0):
     return out
 
 
+def peak_time_law_acceleration(order=7):
+    """Largest ``|s''(tau)|`` of the rest-to-rest law of ``order`` over ``tau`` in [0, 1] (7.513 for order 7)."""
+    law = Polynomial(time_law_coefficients(order))
+    jerk_roots = law.deriv(3).roots()
+    candidates = [0.0, 1.0] + [float(r.real) for r in jerk_roots if abs(r.imag) < 1e-12 and 0 <= r.real <= 1]
+    return max(abs(float(law.deriv(2)(tau))) for tau in candidates)
+
+
+def minimum_duration(distance, a_max, *, order=7):
+    """Shortest rest-to-rest duration [s] over ``distance`` [m] whose peak acceleration stays at
+    ``a_max`` [m/s^2]: ``T = sqrt(distance s''_max / a_max)`` -- the planner limit behind ``mu_z < g``
+    when ``a_max`` is a fraction of g for a descent."""
+    distance = abs(float(distance))
+    a_max = float(a_max)
+    if not np.isfinite(a_max) or a_max <= 0.0:
+        raise ValueError(f"a_max must be a positive acceleration [m/s^2], got {a_max}")
+    if not np.isfinite(distance) or distance == 0.0:
+        raise ValueError(f"distance must be a non-zero finite length [m], got {distance}")
+    return float(np.sqrt(distance * peak_time_law_acceleration(order) / a_max))
+
+
 @dataclass(frozen=True)
 class Reference:
     """A reference sampled on a time grid (NED, SI units).

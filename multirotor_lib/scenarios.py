@@ -1,302 +1,39 @@
-"""Exercise 2: the hierarchical, passivity-based and geometric controllers compared in simulation.
+"""Exercise 2: the seven scenarios in which the hierarchical, passivity-based and geometric
+controllers are compared, and their figures.
 
-One harness flies the same :class:`Flight` (plan, vehicle, plant, disturbances, initial
-state) with each controller and returns a table of :class:`Metrics`.  The three
-controllers get the SAME linearised closed loops (:class:`Tuning`): position error
-``s^2 + 2 zeta_p omega_p s + omega_p^2`` and attitude error
-``s^2 + 2 zeta_a omega_a s + omega_a^2``, so what differs in a scenario is structure,
-not tuning:
+Each scenario shows one of the course's claims (COURSE.md, exercise 2) in simulation, flown by
+the harness of :mod:`~multirotor_lib.comparison` (the same :class:`~multirotor_lib.comparison.Flight`
+with each controller, the same closed loops :class:`~multirotor_lib.comparison.LoopDesign`).
+The scenarios are the functions ``scenario_1_nominal`` ... ``scenario_7_inertia_error``
+(:data:`SCENARIOS`, flights from :func:`scenario_flight`); each returns a :class:`ScenarioResult`
+(runs, metrics table and the figures its claim is checked on).  ``plot_*`` draw them.
 
-* hierarchical: ``K_p = omega_p^2``, ``K_v = 2 zeta_p omega_p`` (accelerations),
-  ``K_e = omega_a^2``, ``K_e_dot = 2 zeta_a omega_a``;
-* passivity: :func:`~multirotor_lib.controllers.passivity.passivity_gains` with
-  ``sigma = sigma_ratio * omega`` in each loop;
-* geometric: ``K_p = m omega_p^2``, ``K_v = 2 zeta_p omega_p m``, ``K_R = omega_a^2 I_b``,
-  ``K_w = 2 zeta_a omega_a I_b``; by default in its "ideal" mode (analytic feedforward, no
-  output delays); in "template" mode the delay's initial thrust is the model's ``m g``.
-
-The seven scenarios of the course's claims (COURSE.md, exercise 2) are the functions
-``scenario_1_nominal`` ... ``scenario_7_inertia_error`` (:data:`SCENARIOS`, flights from
-:func:`scenario_flight`); each returns a :class:`ScenarioResult` (runs, metrics table and the
-figures its claim is checked on).  ``plot_*`` draw them.
-
->>> flight = Flight(name="hover", plan=planning.hover((0.0, 0.0, -1.0)), t_final=1.0)
->>> row = run(flight, "hierarchical").metrics
->>> row.outcome, round(row.peak_thrust, 3)        # hover thrust m g = 1.2 * 9.81
-('completed', 11.772)
+>>> result = scenario_4_attitude_error(angles=(30.0,), fast=True)
+>>> [run.metrics.outcome for run in result.runs]
+['completed', 'completed', 'completed']
 """
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from . import config, course, estimation, planning
-from .controllers.geometric import GeometricController
-from .controllers.hierarchical import HierarchicalController
-from .controllers.passivity import PassivityController
+from . import config, course, planning
+from .comparison import THREE, Flight, LoopDesign, MetricsTable, compare, run
 from .dynamics import GRAVITY
-from .rotations import rpy_to_R
-from .simulation import SimulationDiverged, simulate
+from .rotations import attitude_error_angles
 
-#: Controllers the harness knows; "passivity+estimator" is the passivity-based controller with the
-#: exercise 4 estimator in the loop.
-CONTROLLERS = ("hierarchical", "passivity", "passivity+estimator", "geometric")
 #: line styles of :func:`plot_runs`: the hierarchical and passivity flights often coincide,
 #: so the wide pale solid line stays visible under the dashed one
 RUN_STYLES = {"hierarchical": dict(linestyle="-", linewidth=3.0, alpha=0.55),
               "passivity": dict(linestyle="--", linewidth=1.6),
               "passivity+estimator": dict(linestyle="-.", linewidth=1.6),
               "geometric": dict(linestyle=":", linewidth=2.2)}
-#: The three-way comparison.
-THREE = ("hierarchical", "passivity", "geometric")
-
-#: Exercise 5's vehicle (:data:`~multirotor_lib.course.TEMPLATE_QUADROTOR`): 1.2 kg,
-#: I_b = diag(1.2416, 1.2416, 2 * 1.2416) kg m^2.
-COURSE_MASS = course.TEMPLATE_QUADROTOR.mass
-COURSE_INERTIA = course.TEMPLATE_QUADROTOR.inertia
-
-
-# ---------------------------------------------------------------------------------------------
-# Tuning and controller construction
-# ---------------------------------------------------------------------------------------------
-
-@dataclass(frozen=True)
-class Tuning:
-    """Closed-loop design shared by the three controllers.
-
-    ``omega_p`` [rad/s], ``zeta_p``: position loop; ``omega_a`` [rad/s], ``zeta_a``: attitude
-    loop; ``sigma_ratio``: passivity coupling gain as a fraction of each loop's omega;
-    ``filter_frequency`` [rad/s], ``filter_damping``: roll/pitch differentiating filter of the
-    RPY-based controllers; ``estimator_order``, ``estimator_cutoff`` [rad/s]: the Butterworth
-    estimator run in the loop by "passivity+estimator"; ``geometric_mode``: "ideal" (analytic
-    feedforward, no delays: like the RPY-based controllers) or "template" (exercise 5's backward
-    differences and one-step delays); ``attitude_feedforward``: the RPY-based controllers' use of the
-    filtered roll/pitch rates and accelerations.
-    """
-    omega_p: float = 3.0
-    zeta_p: float = 1.0
-    omega_a: float = 15.0
-    zeta_a: float = 1.0
-    sigma_ratio: float = 0.5
-    filter_frequency: float = 50.0
-    filter_damping: float = 1.0
-    estimator_order: int = 2
-    estimator_cutoff: float = 5.0
-    geometric_mode: str = "ideal"
-    attitude_feedforward: bool = True
-
-
-def make_controller(kind, *, mass=COURSE_MASS, inertia=COURSE_INERTIA, tuning=None, **options):
-    """The controller ``kind`` (one of :data:`CONTROLLERS`) for a model of ``mass`` [kg] and
-    ``inertia`` [kg m^2], with the gains of ``tuning`` (:class:`Tuning`, default ``Tuning()``);
-    ``options`` go to an RPY-based controller's constructor (e.g. ``max_pitch`` [rad])."""
-    tuning = Tuning() if tuning is None else tuning
-    if not isinstance(tuning, Tuning):
-        raise TypeError(f"tuning must be a scenarios.Tuning, got {type(tuning).__name__}")
-    loops = dict(omega_p=tuning.omega_p, zeta_p=tuning.zeta_p, omega_a=tuning.omega_a,
-                 zeta_a=tuning.zeta_a)
-    rpy_filter = dict(filter_frequency=tuning.filter_frequency, filter_damping=tuning.filter_damping,
-                      attitude_feedforward=tuning.attitude_feedforward, **options)
-    if kind == "geometric" and options:
-        raise TypeError(f"the geometric controller takes no RPY options, got {sorted(options)}")
-    if kind == "hierarchical":
-        return HierarchicalController.tuned(mass=mass, inertia=inertia, **loops, **rpy_filter)
-    if kind in ("passivity", "passivity+estimator"):
-        estimator = None
-        if kind == "passivity+estimator":
-            estimator = estimation.butterworth(tuning.estimator_order, tuning.estimator_cutoff)
-        return PassivityController.tuned(mass=mass, inertia=inertia, **loops, sigma_ratio=tuning.sigma_ratio,
-                                         estimator=estimator, **rpy_filter)
-    if kind == "geometric":
-        I_b = np.diag(inertia) if np.ndim(inertia) == 1 else np.asarray(inertia, dtype=float)
-        return GeometricController(
-            mass=mass, inertia=I_b, K_p=mass * tuning.omega_p ** 2,
-            K_v=2.0 * tuning.zeta_p * tuning.omega_p * mass, K_R=tuning.omega_a ** 2 * I_b,
-            K_w=2.0 * tuning.zeta_a * tuning.omega_a * I_b, mode=tuning.geometric_mode,
-            initial_thrust=mass * GRAVITY)
-    raise ValueError(f"kind must be one of {CONTROLLERS}, got {kind!r}")
-
-
-# ---------------------------------------------------------------------------------------------
-# A flight and its metrics
-# ---------------------------------------------------------------------------------------------
-
-@dataclass(frozen=True)
-class Flight:
-    """What is flown: a plan for ``t_final`` [s] at ``Ts`` [s]; the controllers' model
-    (``controller_mass`` [kg], ``inertia`` [kg m^2]); the plant's mass ``plant_mass`` [kg] (None:
-    the model's) and inertia ``plant_inertia`` [kg m^2] (None: the model's); a constant external
-    ``wrench`` ``[f_e world N, tau_e body N m]`` (None: none); the initial attitude ``initial_rpy``
-    [rad] (None: level at the plan's yaw) and body rate ``initial_rate`` [rad/s]."""
-    name: str
-    plan: object
-    t_final: float
-    Ts: float = 1e-3
-    controller_mass: float = COURSE_MASS
-    inertia: tuple = COURSE_INERTIA
-    plant_mass: float | None = None
-    wrench: tuple | None = None
-    initial_rpy: tuple | None = None
-    initial_rate: tuple = (0.0, 0.0, 0.0)
-    plant_inertia: tuple | np.ndarray | None = None
-
-
-@dataclass(frozen=True)
-class Metrics:
-    """One row of a comparison table (SI units; angles in degrees).
-
-    ``outcome``: "completed", "singularity" (the controller stopped the run: its
-    status message is in ``reason``) or "diverged"; ``t_stop`` [s] when it stopped (None if
-    completed).  Errors and inputs are over the samples flown: RMS, peak and final position
-    error |p - p_d| [m]; peak attitude error [deg] = angle of ``R_d^T R``; peak, minimum and
-    total thrust (``integral u_T dt`` [N s]); peak torque ``|tau|`` [N m]; ``runtime`` [s] of
-    the simulation.
-    """
-    controller: str
-    variant: str
-    outcome: str
-    t_stop: float | None
-    reason: str
-    rms_position_error: float
-    peak_position_error: float
-    final_position_error: float
-    peak_attitude_error: float
-    peak_thrust: float
-    min_thrust: float
-    total_thrust: float
-    peak_torque: float
-    runtime: float
-
-
-@dataclass
-class Run:
-    """A flight of one controller: its :class:`Metrics` and the :class:`~multirotor_lib.simulation.SimulationResult`."""
-    kind: str
-    variant: str
-    flight: Flight
-    result: object
-    metrics: Metrics
-
-
-def attitude_error_angle(R, R_d):
-    """Angle [rad] of ``R_d^T R`` per sample, ``R``, ``R_d`` of shape (N, 3, 3)."""
-    cosine = (np.einsum("nij,nij->n", R_d, R) - 1.0) / 2.0
-    return np.arccos(np.clip(cosine, -1.0, 1.0))
 
 
 def tilt_angle(R):
     """Angle [rad] between the body z axis and the world's down axis e3, per sample (0 = level)."""
     return np.arccos(np.clip(R[:, 2, 2], -1.0, 1.0))
-
-
-def flight_metrics(result, *, kind, variant="", outcome=None, runtime=0.0):
-    """:class:`Metrics` of a :class:`~multirotor_lib.simulation.SimulationResult`."""
-    if outcome is None:
-        outcome = "completed" if result.completed else "singularity"
-    n = len(result.t)
-    t_stop = None if outcome == "completed" else n * result.Ts
-    if n == 0:
-        nan = float("nan")
-        return Metrics(kind, variant, outcome, t_stop, result.reason, nan, nan, nan, nan, nan, nan, 0.0,
-                       nan, runtime)
-    error = np.linalg.norm(result.e_p, axis=1)
-    attitude = attitude_error_angle(result.R, result.log["R_d"])
-    u_T = result.u_T
-    return Metrics(
-        controller=kind, variant=variant, outcome=outcome, t_stop=t_stop, reason=result.reason,
-        rms_position_error=float(np.sqrt(np.mean(error ** 2))), peak_position_error=float(error.max()),
-        final_position_error=float(error[-1]), peak_attitude_error=float(np.degrees(attitude.max())),
-        peak_thrust=float(u_T.max()), min_thrust=float(u_T.min()),
-        total_thrust=float(np.sum(u_T) * result.Ts),          # each command is held for Ts
-        peak_torque=float(np.linalg.norm(result.tau, axis=1).max()), runtime=float(runtime))
-
-
-def run(flight, kind, *, tuning=None, variant=""):
-    """Fly ``flight`` with the controller ``kind`` (:func:`make_controller`); returns a :class:`Run`.
-
-    A divergence is caught and recorded (``outcome = "diverged"``), as is a controller's stop.
-    """
-    if not isinstance(flight, Flight):
-        raise TypeError(f"flight must be a scenarios.Flight, got {type(flight).__name__}")
-    controller = make_controller(kind, mass=flight.controller_mass, inertia=flight.inertia, tuning=tuning)
-    R0 = None if flight.initial_rpy is None else rpy_to_R(flight.initial_rpy)
-    start = time.perf_counter()
-    try:
-        result = simulate(controller, flight.plan, t_final=flight.t_final, Ts=flight.Ts, R0=R0,
-                          w0=flight.initial_rate, mass=flight.plant_mass,
-                          inertia=flight.inertia if flight.plant_inertia is None else flight.plant_inertia,
-                          wrench=flight.wrench)
-        outcome = None
-    except SimulationDiverged as diverged:
-        result, outcome = diverged.result, "diverged"
-    runtime = time.perf_counter() - start
-    return Run(kind, variant, flight, result,
-               flight_metrics(result, kind=kind, variant=variant, outcome=outcome, runtime=runtime))
-
-
-def compare(flight, *, kinds=THREE, tuning=None, variant=""):
-    """The same ``flight`` with each controller in ``kinds``: a list of :class:`Run`."""
-    return [run(flight, kind, tuning=tuning, variant=variant) for kind in kinds]
-
-
-# ---------------------------------------------------------------------------------------------
-# Tables
-# ---------------------------------------------------------------------------------------------
-
-#: (header, attribute, format) of the comparison table's columns.
-COLUMNS = (
-    ("controller", "controller", "{}"), ("variant", "variant", "{}"), ("outcome", "outcome", "{}"),
-    ("t_stop [s]", "t_stop", "{:.3f}"), ("RMS e_p [m]", "rms_position_error", "{:.3g}"),
-    ("peak e_p [m]", "peak_position_error", "{:.3g}"), ("final e_p [m]", "final_position_error", "{:.3g}"),
-    ("peak e_R [deg]", "peak_attitude_error", "{:.3g}"), ("peak u_T [N]", "peak_thrust", "{:.4g}"),
-    ("min u_T [N]", "min_thrust", "{:.4g}"), ("∫u_T dt [N s]", "total_thrust", "{:.4g}"),
-    ("peak |tau| [N m]", "peak_torque", "{:.3g}"), ("runtime [s]", "runtime", "{:.3f}"),
-)
-
-
-def _cell(row, attribute, fmt):
-    value = getattr(row, attribute)
-    if value is None:
-        return "-"
-    return fmt.format(value)
-
-
-class MetricsTable:
-    """A list of :class:`Metrics` shown as a text table (``str``) or HTML (in a notebook)."""
-
-    def __init__(self, rows):
-        self.rows = list(rows)
-
-    def _columns(self):
-        return [c for c in COLUMNS if c[1] != "variant" or any(r.variant for r in self.rows)]
-
-    def __str__(self):
-        columns = self._columns()
-        cells = [[header for header, _, _ in columns]]
-        cells += [[_cell(r, a, f) for _, a, f in columns] for r in self.rows]
-        widths = [max(len(line[j]) for line in cells) for j in range(len(columns))]
-        lines = ["  ".join(text.rjust(w) for text, w in zip(line, widths)) for line in cells]
-        lines.insert(1, "  ".join("-" * w for w in widths))
-        return "\n".join(lines)
-
-    def _repr_html_(self):
-        """An HTML table: text columns left-aligned, numbers right-aligned, no cell wrapped (the
-        variant labels stay on one line); wider than the output area, it scrolls sideways."""
-        import html
-        columns = self._columns()
-        text = {"controller", "variant", "outcome"}
-        nowrap = "white-space:nowrap;padding:2px 8px;"
-        align = {a: "left" if a in text else "right" for _, a, _ in columns}
-        head = "".join(f"<th style='{nowrap}text-align:{align[a]}'>{html.escape(h)}</th>" for h, a, _ in columns)
-        body = "".join("<tr>" + "".join(f"<td style='{nowrap}text-align:{align[a]}'>{html.escape(_cell(r, a, f))}</td>"
-                                        for _, a, f in columns) + "</tr>" for r in self.rows)
-        return (f"<div style='overflow-x:auto;max-width:100%'><table style='border-collapse:collapse'>"
-                f"<thead><tr>{head}</tr></thead><tbody>{body}</tbody></table></div>")
-
-    def __len__(self):
-        return len(self.rows)
 
 
 @dataclass
@@ -314,7 +51,7 @@ class ScenarioResult:
         return MetricsTable(r.metrics for r in self.runs)
 
     def get(self, kind, variant=None):
-        """The :class:`Run` of controller ``kind`` (and ``variant``, if the scenario has several)."""
+        """The :class:`~multirotor_lib.comparison.Run` of controller ``kind`` (and ``variant``, if the scenario has several)."""
         for r in self.runs:
             if r.kind == kind and (variant is None or r.variant == variant):
                 return r
@@ -357,28 +94,6 @@ def _sample_plan(plan, t_final, Ts=1e-3):
     return t, plan.sample(t)
 
 
-def peak_time_law_acceleration(order=7):
-    """Largest ``|s''(tau)|`` of the rest-to-rest law of ``order`` over ``tau`` in [0, 1] (7.513 for order 7)."""
-    from numpy.polynomial import Polynomial
-    law = Polynomial(planning.time_law_coefficients(order))
-    jerk_roots = law.deriv(3).roots()
-    candidates = [0.0, 1.0] + [float(r.real) for r in jerk_roots if abs(r.imag) < 1e-12 and 0 <= r.real <= 1]
-    return max(abs(float(law.deriv(2)(tau))) for tau in candidates)
-
-
-def minimum_duration(distance, a_max, *, order=7):
-    """Shortest rest-to-rest duration [s] over ``distance`` [m] whose peak acceleration stays at
-    ``a_max`` [m/s^2]: ``T = sqrt(distance s''_max / a_max)`` -- the planner limit behind ``mu_z < g``
-    when ``a_max`` is a fraction of g for a descent."""
-    distance = abs(float(distance))
-    a_max = float(a_max)
-    if not np.isfinite(a_max) or a_max <= 0.0:
-        raise ValueError(f"a_max must be a positive acceleration [m/s^2], got {a_max}")
-    if not np.isfinite(distance) or distance == 0.0:
-        raise ValueError(f"distance must be a non-zero finite length [m], got {distance}")
-    return float(np.sqrt(distance * peak_time_law_acceleration(order) / a_max))
-
-
 # ---------------------------------------------------------------------------------------------
 # The seven scenarios
 # ---------------------------------------------------------------------------------------------
@@ -402,6 +117,10 @@ SINGULARITY_PITCHES = (30.0, 60.0, 75.0, 80.0, 84.0, 86.0, 87.0, 87.5)
 UNGUARDED_PITCH = 89.9
 
 
+#: The course quadrotor's principal moments [kg m^2] (the plant of every scenario).
+_INERTIA = course.TEMPLATE_QUADROTOR.inertia
+
+
 def products_of_inertia(inertia, fraction):
     """``inertia`` (3 principal moments [kg m^2]) with every product of inertia set to
     ``fraction * sqrt(I_ii I_jj)`` (a 3x3 matrix; positive definite for ``|fraction| < 0.5``)."""
@@ -412,31 +131,31 @@ def products_of_inertia(inertia, fraction):
 
 #: Scenario 7's controller models of the course vehicle: (label, inertia [kg m^2]).
 INERTIA_MODELS = (
-    ("exact model", COURSE_INERTIA),
-    ("model +30 %", tuple(1.3 * np.array(COURSE_INERTIA))),
-    ("model -30 %", tuple(0.7 * np.array(COURSE_INERTIA))),
-    ("model with products of inertia 0.3", tuple(map(tuple, products_of_inertia(COURSE_INERTIA, 0.3)))),
+    ("exact model", _INERTIA),
+    ("model +30 %", tuple(1.3 * np.array(_INERTIA))),
+    ("model -30 %", tuple(0.7 * np.array(_INERTIA))),
+    ("model with products of inertia 0.3", tuple(map(tuple, products_of_inertia(_INERTIA, 0.3)))),
 )
 
 
 def _descent(peak, t_final):
-    duration = minimum_duration(DESCENT_DISTANCE, peak * GRAVITY)
+    duration = planning.minimum_duration(DESCENT_DISTANCE, peak * GRAVITY)
     plan = planning.RestToRest((0.0, 0.0, -10.0), (0.0, 0.0, -10.0 + DESCENT_DISTANCE), duration)
     return Flight(name=f"descent, a_max = {peak:g} g in {duration:.2f} s", plan=plan, t_final=t_final)
 
 
 def scenario_flight(number, *, fast=None, roll_error=150.0, descent_peak=DESCENT_PEAKS[0],
                     model_inertia=INERTIA_MODELS[2][1]):
-    """The :class:`Flight` of scenario ``number`` (1..7); scenario 4 takes the initial ``roll_error``
-    [deg], scenario 5 the plan's peak downward acceleration ``descent_peak`` [g], scenario 7 the
-    controllers' ``model_inertia`` [kg m^2] (the plant keeps the course's)."""
+    """The :class:`~multirotor_lib.comparison.Flight` of scenario ``number`` (1..7); scenario 4 takes
+    the initial ``roll_error`` [deg], scenario 5 the plan's peak downward acceleration ``descent_peak``
+    [g], scenario 7 the controllers' ``model_inertia`` [kg m^2] (the plant keeps the course's)."""
     fast = _fast(fast)
     if number == 1:
         return Flight(name="template trajectory", plan=planning.course_trajectory(),
-                      t_final=22.0 if fast else 30.0)
+                      t_final=22.0 if fast else course.GEOMETRIC_TEMPLATE.t_final)
     if number == 2:
         return Flight(name="mass error and disturbances", plan=planning.course_trajectory(),
-                      t_final=22.0 if fast else 30.0, **EXERCISE_4_CONDITIONS)
+                      t_final=22.0 if fast else course.EXERCISE_4_2024.t_final, **EXERCISE_4_CONDITIONS)
     if number == 3:
         return Flight(name="dive", plan=planning.RestToRest((0.0, 0.0, -10.0), (3.0, 3.0, -2.0), 2.0),
                       t_final=4.0 if fast else 6.0)
@@ -452,7 +171,7 @@ def scenario_flight(number, *, fast=None, roll_error=150.0, descent_peak=DESCENT
         plan = planning.RestToRest((0.0, 0.0, -1.0), (2.0, 2.0, -2.0), 2.0, 7, 0.0, np.pi)
         return Flight(name="2 s move with a half turn of yaw", plan=plan, t_final=3.0 if fast else 4.0,
                       inertia=tuple(np.asarray(model_inertia, dtype=float).tolist()),
-                      plant_inertia=COURSE_INERTIA)
+                      plant_inertia=_INERTIA)
     raise ValueError(f"number must be one of {sorted(SCENARIOS)}, got {number!r}")
 
 
@@ -477,7 +196,7 @@ def scenario_2_model_errors(*, tuning=None, fast=None):
     geometric controller is flown in both of its modes (the "ideal" feedforward uses the model's
     acceleration, which the wrong mass biases).
     """
-    tuning = Tuning() if tuning is None else tuning
+    tuning = LoopDesign() if tuning is None else tuning
     flight = scenario_flight(2, fast=fast)
     runs = compare(flight, kinds=("hierarchical", "passivity", "passivity+estimator", "geometric"),
                    tuning=tuning)
@@ -512,7 +231,7 @@ def scenario_3_steep_manoeuvre(*, tuning=None, fast=None):
     :data:`UNGUARDED_PITCH`: it then stops with scenario 5's ``mu_z >= g`` report, a few samples
     later (``facts["unguarded_status"]``, ``facts["unguarded_t_stop"]`` [s]).
     """
-    tuning = Tuning() if tuning is None else tuning
+    tuning = LoopDesign() if tuning is None else tuning
     flight = scenario_flight(3, fast=fast)
     runs = compare(flight, tuning=tuning)
     t, ref = _sample_plan(flight.plan, flight.t_final)
@@ -556,7 +275,7 @@ def scenario_4_attitude_error(*, angles=None, tuning=None, fast=None):
 
 def scenario_5_fast_descent(*, tuning=None, fast=None):
     """Scenario 5: a vertical descent of :data:`DESCENT_DISTANCE` m planned with a peak downward
-    acceleration above g, then re-planned with :func:`minimum_duration` below g
+    acceleration above g, then re-planned with :func:`~multirotor_lib.planning.minimum_duration` below g
     (:data:`DESCENT_PEAKS`).  The RPY-based controllers stop at ``mu_z >= g`` on the first plan (the
     planner limit); the geometric one completes it only by commanding negative thrust
     (``min u_T < 0``: upside down, pushing down).  All three fly the re-planned descent.
@@ -584,7 +303,7 @@ def scenario_6_inner_loop_bandwidth(*, ratios=None, tuning=None, fast=None):
     loop clearly faster than the outer one; with it (and in the geometric controller, whose
     feedforward is analytic) a slow inner loop costs accuracy, not stability.
     """
-    tuning = Tuning() if tuning is None else tuning
+    tuning = LoopDesign() if tuning is None else tuning
     ratios = (BANDWIDTH_RATIOS_FAST if _fast(fast) else BANDWIDTH_RATIOS) if ratios is None else tuple(ratios)
     flight = scenario_flight(6, fast=fast)
     runs = []
@@ -602,10 +321,10 @@ def scenario_6_inner_loop_bandwidth(*, ratios=None, tuning=None, fast=None):
 
 
 def attitude_deviation(run, reference):
-    """Angle [deg] between the attitudes flown in ``run`` and in ``reference`` (two :class:`Run` of the
+    """Angle [deg] between the attitudes flown in ``run`` and in ``reference`` (two :class:`~multirotor_lib.comparison.Run` of the
     same plan), per sample over the samples both flew."""
     n = min(len(run.result.t), len(reference.result.t))
-    return np.degrees(attitude_error_angle(run.result.R[:n], reference.result.R[:n]))
+    return np.degrees(attitude_error_angles(run.result.R[:n], reference.result.R[:n]))
 
 
 def scenario_7_inertia_error(*, models=INERTIA_MODELS, tuning=None, fast=None):
@@ -691,7 +410,7 @@ def _norm(a):
 #: Quantities :func:`plot_runs` can draw: label -> function of a SimulationResult (N,).
 QUANTITIES = {
     "|e_p| [m]": lambda r: _norm(r.e_p),
-    "attitude error [deg]": lambda r: np.degrees(attitude_error_angle(r.R, r.log["R_d"])),
+    "attitude error [deg]": lambda r: np.degrees(attitude_error_angles(r.R, r.log["R_d"])),
     "u_T [N]": lambda r: r.u_T,
     "|tau| [N m]": lambda r: _norm(r.tau),
     "tilt [deg]": lambda r: np.degrees(tilt_angle(r.R)),

@@ -120,7 +120,7 @@ def test_the_tilting_vehicle_and_its_plan_are_the_course_s():
 
 
 def test_modules_read_the_facts_not_copies():
-    assert scenarios.COURSE_INERTIA == course.TEMPLATE_QUADROTOR.inertia
+    assert scenarios.INERTIA_MODELS[0][1] == course.TEMPLATE_QUADROTOR.inertia
     assert scenarios.EXERCISE_4_CONDITIONS == dict(controller_mass=1.5, plant_mass=1.25,
                                                    wrench=course.EXERCISE_4_2024.wrench)
     np.testing.assert_array_equal(flightlog.COURSE_INERTIA, course.WORKSPACE_MODEL.I_b)

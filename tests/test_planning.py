@@ -85,3 +85,15 @@ def test_sampled_reference_refuses_another_grid():
     assert ref.sample(np.linspace(0, 1, 11)) is ref
     with pytest.raises(ValueError, match="another time grid"):
         ref.sample(np.linspace(0, 2, 11))
+
+
+def test_planner_limit_duration():
+    # peak |s''| of the rest-to-rest laws: 6 (cubic, at the ends), 10/sqrt(3) (quintic), 7.513 (order 7)
+    assert planning.peak_time_law_acceleration(3) == pytest.approx(6.0)
+    assert planning.peak_time_law_acceleration(5) == pytest.approx(10 / np.sqrt(3))
+    T = planning.minimum_duration(8.0, 0.8 * 9.81)
+    t = np.linspace(0.0, T, 20001)
+    a = planning.RestToRest((0, 0, -10), (0, 0, -2), T).sample(t).a[:, 2]
+    assert a.max() == pytest.approx(0.8 * 9.81, rel=1e-6)
+    with pytest.raises(ValueError, match="a_max"):
+        planning.minimum_duration(8.0, 0.0)

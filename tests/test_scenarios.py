@@ -1,15 +1,14 @@
-"""Exercise 2's comparison harness and the claims of its seven scenarios (COURSE.md, exercise 2).
+"""The claims of exercise 2's seven scenarios (COURSE.md, exercise 2).
 
 The scenarios run in their fast form (as in CI); each test asserts the behaviour the notebook's
 claims table states."""
 import numpy as np
 import pytest
 
-from multirotor_lib import planning, scenarios
+from multirotor_lib import course, scenarios
+from multirotor_lib.comparison import THREE
 from multirotor_lib.controllers import hierarchical as h
 from multirotor_lib.dynamics import GRAVITY
-from multirotor_lib.scenarios import Flight, Tuning
-from multirotor_lib.simulation import simulate
 
 RPY_BASED = ("hierarchical", "passivity")
 
@@ -19,34 +18,9 @@ def results():
     return {n: scenarios.run_scenario(n, fast=True) for n in scenarios.SCENARIOS}
 
 
-def test_matched_tuning_gives_the_same_linear_position_loop():
-    # a 1 cm vertical step at hover (no tilt needed): the three controllers share the linearised
-    # position loop s^2 + 2 zeta_p omega_p s + omega_p^2, so all follow its step response
-    flight = Flight(name="step", plan=planning.hover((0.0, 0.0, -1.0)), t_final=3.0)
-    tuning = Tuning(omega_a=60.0, filter_frequency=200.0)
-    curves = []
-    for kind in scenarios.THREE:
-        ctrl = scenarios.make_controller(kind, tuning=tuning)
-        curves.append(simulate(ctrl, flight.plan, t_final=3.0, p0=(0.0, 0.0, -0.99)).e_p[:, 2])
-    t = np.arange(3001) * 1e-3
-    expected = 0.01 * (1 + 3.0 * t) * np.exp(-3.0 * t)      # critically damped, omega_p = 3 rad/s
-    for curve in curves:
-        np.testing.assert_allclose(curve, expected, atol=2e-5)
-
-
-def test_hover_metrics_are_exact():
-    flight = Flight(name="hover", plan=planning.hover((0.0, 0.0, -1.0)), t_final=2.0)
-    row = scenarios.run(flight, "passivity").metrics
-    mg = scenarios.COURSE_MASS * GRAVITY
-    assert row.outcome == "completed" and row.t_stop is None
-    assert row.peak_thrust == pytest.approx(mg) and row.min_thrust == pytest.approx(mg)
-    assert row.total_thrust == pytest.approx(mg * 2.001), "integral of the held command over 2001 samples"
-    assert row.rms_position_error == 0.0 and row.peak_torque == 0.0
-
-
 def test_scenario_1_all_three_track(results):
     result = results[1]
-    assert [r.kind for r in result.runs] == list(scenarios.THREE)
+    assert [r.kind for r in result.runs] == list(THREE)
     for r in result.runs:
         assert r.metrics.outcome == "completed"
         assert r.metrics.peak_position_error < 1e-4 and r.metrics.final_position_error < 1e-6
@@ -86,7 +60,7 @@ def test_singularity_sweep_shows_the_growth_near_90_deg():
     assert slope(np.linalg.norm(spinning["eta_dot"], axis=1)) == pytest.approx(1.0, abs=0.02)
     # hierarchical: the rate's share of the torque is I_b Q_dot eta_dot = (0, I_yy r^2 tan theta, 0) - K_w-like damping
     rate_part = spinning["hierarchical"] - still["hierarchical"]
-    np.testing.assert_allclose(rate_part[:, 1], scenarios.COURSE_INERTIA[1] * 4.0 * np.tan(theta), rtol=1e-6)
+    np.testing.assert_allclose(rate_part[:, 1], course.TEMPLATE_QUADROTOR.inertia[1] * 4.0 * np.tan(theta), rtol=1e-6)
     assert slope(np.linalg.norm(spinning["passivity"], axis=1)) == pytest.approx(2.0, abs=0.1), \
         "Q^-T times a damping term ~ 1/cos"
     geometric = np.linalg.norm(spinning["geometric"] - still["geometric"], axis=1)
@@ -96,7 +70,7 @@ def test_singularity_sweep_shows_the_growth_near_90_deg():
 def test_scenario_7_inertia_error(results):
     result = results[7]
     assert [r.metrics.outcome for r in result.runs] == ["completed"] * len(result.runs)
-    assert result.get("geometric", "model +30 %").flight.plant_inertia == scenarios.COURSE_INERTIA
+    assert result.get("geometric", "model +30 %").flight.plant_inertia == course.TEMPLATE_QUADROTOR.inertia
     assert result.get("geometric", "model +30 %").result.e_p.shape[0] == 3001
     for label in result.facts["labels"][1:]:
         hierarchical, passivity = result.facts["hierarchical"][label][0], result.facts["passivity"][label][0]
@@ -108,7 +82,7 @@ def test_scenario_7_inertia_error(results):
 
 
 def test_products_of_inertia_keep_the_matrix_valid():
-    J = scenarios.products_of_inertia(scenarios.COURSE_INERTIA, 0.3)
+    J = scenarios.products_of_inertia(course.TEMPLATE_QUADROTOR.inertia, 0.3)
     assert np.allclose(J, J.T) and np.all(np.linalg.eigvalsh(J) > 0)
     assert J[0, 1] == pytest.approx(0.3 * 1.2416) and J[0, 2] == pytest.approx(0.3 * np.sqrt(2) * 1.2416)
 
@@ -129,7 +103,7 @@ def test_scenario_3_rpy_singularity_versus_geometric(results):
 def test_scenario_4_thrust_versus_attitude_error(results):
     facts = results[4].facts
     angles = np.radians(facts["angles"])
-    mg = scenarios.COURSE_MASS * GRAVITY
+    mg = course.TEMPLATE_QUADROTOR.mass * GRAVITY
     for kind in RPY_BASED:
         np.testing.assert_allclose(facts[f"{kind}_first_thrust"], mg)
         assert np.all(np.diff(facts[f"{kind}_peak_thrust"]) > 0), "peak thrust grows with the error"
@@ -153,7 +127,7 @@ def test_scenario_5_planner_limit(results):
         assert r.result.status == h.STATUS_MU_Z_LIMIT and abs(r.metrics.t_stop - t_cross) < 0.02
     assert result.get("geometric", fast_label).metrics.min_thrust < 0.0, "only with negative thrust"
     assert result.facts[limited_label]["t_cross"] is None
-    for kind in scenarios.THREE:
+    for kind in THREE:
         m = result.get(kind, limited_label).metrics
         assert m.outcome == "completed" and m.peak_position_error < 1e-2 and m.min_thrust > 0.0
 
@@ -185,29 +159,6 @@ def test_tables_show_one_row_per_run(results):
     assert "variant" not in str(results[1].table), "no empty variant column"
 
 
-def test_planner_limit_duration():
-    # peak |s''| of the rest-to-rest laws: 6 (cubic, at the ends), 10/sqrt(3) (quintic), 7.513 (order 7)
-    assert scenarios.peak_time_law_acceleration(3) == pytest.approx(6.0)
-    assert scenarios.peak_time_law_acceleration(5) == pytest.approx(10 / np.sqrt(3))
-    T = scenarios.minimum_duration(8.0, 0.8 * GRAVITY)
-    t = np.linspace(0.0, T, 20001)
-    a = planning.RestToRest((0, 0, -10), (0, 0, -2), T).sample(t).a[:, 2]
-    assert a.max() == pytest.approx(0.8 * GRAVITY, rel=1e-6)
-    with pytest.raises(ValueError, match="a_max"):
-        scenarios.minimum_duration(8.0, 0.0)
-
-
-def test_bad_arguments_are_named():
-    with pytest.raises(ValueError, match="kind"):
-        scenarios.make_controller("lqr")
-    with pytest.raises(TypeError, match="tuning"):
-        scenarios.make_controller("geometric", tuning={"omega_p": 3})
-    with pytest.raises(TypeError, match="flight"):
-        scenarios.run("hover", "geometric")
-    with pytest.raises(ValueError, match="number"):
-        scenarios.run_scenario(8)
-
-
 def test_figures_draw_one_line_per_run_and_mark_the_stops(results):
     import matplotlib.pyplot as plt
     result = results[3]
@@ -229,6 +180,11 @@ def test_figures_draw_one_line_per_run_and_mark_the_stops(results):
     plt.close(fig)
     with pytest.raises(ValueError, match="quantities"):
         scenarios.plot_runs(result.runs, quantities=("speed",))
+
+
+def test_scenario_run_and_number_checks():
+    with pytest.raises(ValueError, match="number"):
+        scenarios.run_scenario(8)
 
 
 def test_scenario_flights_are_the_documented_ones():
