@@ -19,9 +19,10 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from . import config, course, planning
-from .comparison import THREE, Flight, LoopDesign, MetricsTable, compare, run
+from .comparison import THREE, Flight, LoopDesign, MetricsTable, compare, make_controller, run
 from .dynamics import GRAVITY
 from .rotations import attitude_error_angles
+from .simulation import simulate
 
 #: line styles of :func:`plot_runs`: the hierarchical and passivity flights often coincide,
 #: so the wide pale solid line stays visible under the dashed one
