@@ -631,8 +631,8 @@ def tilt_moment(airframe, eta, height, *, rho, surface="ground", thrust_per_roto
     raised left rotors gain more, ``tau_x > 0`` increases the tilt (destabilising).
 
     >>> from multirotor_lib import airframe
-    >>> tilt_moment(airframe.octocopter(0.3), (0.1, 0.0, 0.0), 0.3, rho=0.1).tau_b[0] < 0
-    np.True_
+    >>> bool(tilt_moment(airframe.octocopter(0.3), (0.1, 0.0, 0.0), 0.3, rho=0.1).tau_b[0] < 0)
+    True
     """
     height = positive_number(height, "height (distance from the vehicle centre to the surface)", "m")
     if surface == "ground":

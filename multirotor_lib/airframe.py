@@ -37,7 +37,20 @@ _LONGEST_ARM = 1e100
 #: The most rotors a regular layout accepts (its pairwise-distance check grows as n^2).
 MAX_ROTORS = 1000
 
-_LABELLINGS = {"clockwise": +1, "counterclockwise": -1}
+#: Directions in which rotors are numbered, seen from above, and their sign ``sigma`` in
+#: ``a_i = a_1 + sigma (i - 1) 2 pi / n``.
+LABELLINGS = {"clockwise": +1, "counterclockwise": -1}
+
+
+def labelling_sign(labelling):
+    """``sigma`` of the rotor numbering ``labelling`` (:data:`LABELLINGS`): +1 clockwise, -1 counter-clockwise.
+
+    >>> labelling_sign("counterclockwise")
+    -1
+    """
+    if not isinstance(labelling, str) or labelling not in LABELLINGS:
+        raise ValueError(f"labelling must be 'clockwise' or 'counterclockwise', got {labelling!r}")
+    return LABELLINGS[labelling]
 
 
 def _finite_vector3(value, name):
@@ -52,7 +65,8 @@ def _finite_vector3(value, name):
     return v
 
 
-def _check_spin(spin, name="spin"):
+def check_spin(spin, name="spin"):
+    """``spin`` as an int after checking it is +1 (clockwise seen from above) or -1."""
     if isinstance(spin, bool) or not isinstance(spin, Real) or spin not in (1, -1):
         raise ValueError(f"{name} must be +1 (clockwise seen from above) or -1 "
                          f"(counter-clockwise), got {spin!r}")
@@ -92,7 +106,7 @@ class Rotor:
             arr.flags.writeable = False
         object.__setattr__(self, "position", position)
         object.__setattr__(self, "axis", axis)
-        object.__setattr__(self, "spin", _check_spin(self.spin))
+        object.__setattr__(self, "spin", check_spin(self.spin))
 
     @property
     def turns_clockwise(self):
@@ -236,9 +250,7 @@ def rotor_angles(n_rotors, *, labelling="clockwise", first_rotor_angle=0.0):
         raise ValueError(f"n_rotors must be a positive integer, got {n_rotors!r}")
     if n_rotors > MAX_ROTORS:   # a layout checks every pair of rotors: n^2 distances
         raise ValueError(f"n_rotors must be at most {MAX_ROTORS} for a regular layout, got {n_rotors!r}")
-    if labelling not in _LABELLINGS:
-        raise ValueError(f"labelling must be 'clockwise' or 'counterclockwise', got {labelling!r}")
-    sigma = _LABELLINGS[labelling]
+    sigma = labelling_sign(labelling)
     a = first_rotor_angle + sigma * 2.0 * np.pi * np.arange(n_rotors) / n_rotors
     wrapped = np.pi - np.mod(np.pi - a, 2.0 * np.pi)
     wrapped[np.isclose(wrapped, -np.pi)] = np.pi
@@ -264,7 +276,7 @@ def regular_multirotor(n_rotors, arm_length, *, labelling="clockwise", first_rot
     arm_length = _check_positive_length(arm_length, "arm_length")
     if arm_length > _LONGEST_ARM:   # the layout rounds positions to 1e-15 m: 1e15 * length must stay finite
         raise ValueError(f"arm_length must be a positive finite length [m] up to {_LONGEST_ARM:g} m, got {arm_length!r}")
-    first_spin = _check_spin(first_spin, "first_spin")
+    first_spin = check_spin(first_spin, "first_spin")
     if isinstance(tilt, bool) or not isinstance(tilt, Real) or not np.isfinite(tilt) or abs(tilt) >= np.pi / 2:
         raise ValueError(f"tilt must be an angle [rad] with |tilt| < pi/2, got {tilt!r}")
     if isinstance(first_rotor_angle, bool) or not isinstance(first_rotor_angle, Real) \

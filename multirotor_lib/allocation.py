@@ -33,7 +33,7 @@ from numbers import Integral, Real
 import numpy as np
 import sympy as sp
 
-from multirotor_lib.airframe import Airframe, PRESETS, _LABELLINGS, _check_spin
+from multirotor_lib.airframe import PRESETS, Airframe, check_spin, labelling_sign
 
 
 # ---------------------------------------------------------------------------------------------
@@ -412,10 +412,8 @@ def _tidy(expr):
 def _rotor_geometry_from_count(n, labelling, first_rotor_angle, first_spin, tilt):
     if isinstance(n, bool) or not isinstance(n, Integral) or n < 1:
         raise ValueError(f"n_rotors must be a positive integer, got {n!r}")
-    if labelling not in _LABELLINGS:
-        raise ValueError(f"labelling must be 'clockwise' or 'counterclockwise', got {labelling!r}")
-    sigma = _LABELLINGS[labelling]
-    first_spin = _check_spin(first_spin, "first_spin")
+    sigma = labelling_sign(labelling)
+    first_spin = check_spin(first_spin, "first_spin")
     a1 = sp.sympify(first_rotor_angle)
     if a1.is_Float:
         a1 = sp.nsimplify(a1 / sp.pi, tolerance=1e-12, rational=True) * sp.pi

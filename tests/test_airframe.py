@@ -221,3 +221,13 @@ def test_preset_builder_keeps_or_overrides_the_tilt():
     assert ccw.positions[1, 1] < 0   # rotor 2 on the left when counting counter-clockwise
     with pytest.raises(ValueError, match="unknown preset"):
         af.preset("tricopter")
+
+
+def test_labelling_and_spin_checks_name_the_argument():
+    from multirotor_lib import airframe
+    assert airframe.labelling_sign("clockwise") == 1 and airframe.labelling_sign("counterclockwise") == -1
+    with pytest.raises(ValueError, match="labelling must be"):
+        airframe.labelling_sign(["clockwise"])
+    assert airframe.check_spin(-1) == -1
+    with pytest.raises(ValueError, match="first_spin must be"):
+        airframe.check_spin(True, "first_spin")

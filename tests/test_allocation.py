@@ -423,3 +423,14 @@ def test_analyse_with_a_sensible_tolerance_is_unchanged():
     default = al.analyse(af.octocopter(L), C_T, C_Q)
     assert al.analyse(af.octocopter(L), C_T, C_Q, tol=1e-12).rank == default.rank == 4
     assert al.analyse(af.tilted_hexarotor(L, np.radians(20)), C_T, C_Q, tol=1e-9).rank == 6
+
+
+def test_allocation_uses_only_airframe_s_public_names():
+    import ast
+    import inspect
+
+    from multirotor_lib import allocation
+    tree = ast.parse(inspect.getsource(allocation))
+    private = [alias.name for node in ast.walk(tree) if isinstance(node, ast.ImportFrom)
+               for alias in node.names if alias.name.startswith("_")]
+    assert not private, f"allocation imports private names: {private}"
