@@ -18,6 +18,7 @@ Both equal ``k theta_dot`` and ``k theta_ddot``: ``Rot(k, theta)`` leaves its ow
 >>> round(float(np.degrees(plan.attitude.angle)), 3)     # the rotation angle of R_0^T R_f [deg]
 163.158
 """
+from collections import OrderedDict
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -128,7 +129,7 @@ class FixedAxisAttitude:
         theta, theta_dot, theta_ddot = theta_f * law[:, 0], theta_f * law[:, 1], theta_f * law[:, 2]
         R_0 = np.array(self.R_start)
         R = R_0 @ rotation_about(k, theta)
-        k_body = np.einsum("nji,jk,k->ni", R, R_0, k)            # R_d^T R_0 k (= k)
+        k_body = np.einsum("nji,j->ni", R, R_0 @ k)               # R_d^T R_0 k (= k)
         return AttitudeReference(t=t, R=R, omega=k_body * theta_dot[:, None],
                                  omega_dot=k_body * theta_ddot[:, None],
                                  theta=theta, theta_dot=theta_dot, theta_ddot=theta_ddot)
@@ -162,7 +163,12 @@ class PoseReference:
         return np.column_stack([phi, theta, psi])
 
     def table(self):
-        """(N, 24) rows ``[p_d, v_d, a_d, R_d (row-major), w_d, w_d_dot]`` (see :data:`POSE_REFERENCE_COLUMNS`)."""
+        """(N, 24) rows ``[p_d, v_d, a_d, R_d (row-major), w_d, w_d_dot]`` (see :data:`POSE_REFERENCE_COLUMNS`);
+        read-only, made once per reference."""
+        return self._table
+
+    @cached_property
+    def _table(self):
         table = np.ascontiguousarray(np.column_stack([self.p, self.v, self.a, self.R.reshape(-1, 9),
                                                       self.omega, self.omega_dot]))
         table.flags.writeable = False
@@ -183,12 +189,35 @@ class PosePlan:
                             f"got {type(self.attitude).__name__}")
 
     def sample(self, t):
-        """The :class:`PoseReference` at times ``t`` (1-D array) [s]."""
+        """The :class:`PoseReference` at times ``t`` (1-D array) [s].
+
+        The last :data:`POSE_SAMPLE_CACHE_ENTRIES` samplings are kept (read-only arrays), so flying the
+        same plan again does not plan it again.
+        """
         t = np.asarray(t, dtype=float)
+        key = (self, t.tobytes(), t.shape)
+        if key in _POSE_SAMPLE_CACHE:
+            _POSE_SAMPLE_CACHE.move_to_end(key)
+            return _POSE_SAMPLE_CACHE[key]
+        reference = self._sample(t)
+        for name in ("t", "p", "v", "a", "R", "omega", "omega_dot"):
+            getattr(reference, name).flags.writeable = False
+        _POSE_SAMPLE_CACHE[key] = reference
+        while len(_POSE_SAMPLE_CACHE) > POSE_SAMPLE_CACHE_ENTRIES:
+            _POSE_SAMPLE_CACHE.popitem(last=False)
+        return reference
+
+    def _sample(self, t):
+        t = np.array(t, dtype=float)
         position = self.position.sample(t)
         attitude = self.attitude.sample(t)
         return PoseReference(t=t, p=position.p, v=position.v, a=position.a, R=attitude.R,
                              omega=attitude.omega, omega_dot=attitude.omega_dot)
+
+
+#: Samplings of :meth:`PosePlan.sample` kept (a 30 s flight at 1 kHz holds about 6 MB with its table).
+POSE_SAMPLE_CACHE_ENTRIES = 4
+_POSE_SAMPLE_CACHE = OrderedDict()     # (plan, t bytes, shape) -> PoseReference
 
 
 #: The template's final attitude: roll = pitch = 45 deg, yaw = 180 deg.
