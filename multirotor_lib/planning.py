@@ -27,17 +27,19 @@ import numpy as np
 from numpy.polynomial import Polynomial
 
 from . import course
+from .layout import Layout
 
 #: Polynomial orders with rest-to-rest boundary conditions (velocity / +acceleration / +jerk).
 ORDERS = (3, 5, 7)
 
-#: Columns of :meth:`Reference.table`, the row handed to a controller kernel at each sample.
-REFERENCE_COLUMNS = {
-    "p_d": slice(0, 3), "v_d": slice(3, 6), "a_d": slice(6, 9), "j_d": slice(9, 12),
-    "s_d": slice(12, 15), "psi_d": 15, "psi_d_dot": 16, "psi_d_ddot": 17,
-}
+#: One row of :meth:`Reference.table`, handed to a controller kernel at each sample (a kernel reads
+#: ``ref_row[REFERENCE_LAYOUT.offsets.psi_d]``).
+REFERENCE_LAYOUT = Layout(("p_d", (3,)), ("v_d", (3,)), ("a_d", (3,)), ("j_d", (3,)), ("s_d", (3,)),
+                          ("psi_d", ()), ("psi_d_dot", ()), ("psi_d_ddot", ()))
+#: Columns of :meth:`Reference.table` (a slice per vector, an int per scalar).
+REFERENCE_COLUMNS = REFERENCE_LAYOUT.columns
 #: Width of one reference row.
-REFERENCE_WIDTH = 18
+REFERENCE_WIDTH = REFERENCE_LAYOUT.size
 
 
 def _check_order(order):

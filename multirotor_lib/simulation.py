@@ -48,8 +48,9 @@ compiled (and cached) loop serves every controller: no recompilation per control
 Sizes are checked before the compiled loop starts, because numba checks no bounds
 (a kernel that writes past its log row or memory corrupts the interpreter's heap).  A
 kernel declares the sizes it reads and writes,
-``@controller_kernel(params=..., memory=..., log=...)``, each a layout (tuple of
-``(name, shape)`` pairs), an int, or a function ``params -> int`` for a size that
+``@controller_kernel(params=..., memory=..., log=...)``, each a layout
+(:class:`multirotor_lib.layout.Layout`, or any tuple of ``(name, shape)`` pairs; the kernel
+reads its slots at the layout's ``offsets``), an int, or a function ``params -> int`` for a size that
 depends on the parameters (e.g. on an estimator's order); :func:`simulate` refuses a
 controller whose ``params``, ``initial_memory()`` or ``log_layout`` disagree with them
 (:func:`check_controller`).  For a kernel that declares nothing, the constant

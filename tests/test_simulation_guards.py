@@ -259,7 +259,7 @@ def test_fast_descent_without_estimate_is_still_the_position_loop():
 def test_kernel_reports_an_exploding_or_non_finite_estimate(value):
     ctrl = PassivityController.tuned(mass=1.5, inertia=INERTIA, estimator=estimation.butterworth(2, 5.0))
     params, memory = ctrl.params, ctrl.initial_memory()
-    memory[passivity._EST] = 1.0                      # estimator running, with a blown-up state
+    memory[passivity.MEMORY_HEAD_LAYOUT.offsets.estimator_started] = 1.0   # running, with a blown-up state
     memory[passivity._GAMMA:] = value
     kernel = getattr(ctrl.kernel, "__func__", ctrl.kernel)
     ref = np.zeros(18)

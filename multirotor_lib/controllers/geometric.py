@@ -42,23 +42,29 @@ import numpy as np
 from numba import njit
 
 from ..dynamics import GRAVITY, inertia_matrix
+from ..layout import Layout
+from ..planning import REFERENCE_LAYOUT
 from ..simulation import controller_kernel
+from .kernel_math import matrix_at
 
 MODES = ("template", "ideal", "reference")
 
-#: The kernel's parameters: mode 0 template / 1 ideal / 2 reference; matrices row-major (offsets
-#: [4:13], [13:22], [22:31], [31:40], [40:49]).  Declared with the kernel: simulate checks the sizes.
-PARAMS_LAYOUT = (("mass", ()), ("gravity", ()), ("mode", ()), ("initial_thrust", ()), ("I_b", (3, 3)),
-                 ("K_p", (3, 3)), ("K_v", (3, 3)), ("K_R", (3, 3)), ("K_w", (3, 3)))
-PARAMS_SIZE = 49
+#: The kernel's parameters: mode 0 template / 1 ideal / 2 reference; matrices row-major.
+#: Declared with the kernel: simulate checks the sizes.
+PARAMS_LAYOUT = Layout(("mass", ()), ("gravity", ()), ("mode", ()), ("initial_thrust", ()), ("I_b", (3, 3)),
+                       ("K_p", (3, 3)), ("K_v", (3, 3)), ("K_R", (3, 3)), ("K_w", (3, 3)))
+PARAMS_SIZE = PARAMS_LAYOUT.size
 #: The kernel's memory: the template's delayed command, R_bd(k-1) row-major, w_d(k-1).
-MEMORY_LAYOUT = (("command", (4,)), ("R_d_prev", (3, 3)), ("w_d_prev", (3,)))
-MEMORY_SIZE = 16
+MEMORY_LAYOUT = Layout(("command", (4,)), ("R_d_prev", (3, 3)), ("w_d_prev", (3,)))
+MEMORY_SIZE = MEMORY_LAYOUT.size
 
 #: One log row: attitude and angular-velocity errors, desired attitude and rates, desired
 #: force A, the undelayed thrust and torque, and the attitude error function Psi.
-LOG_LAYOUT = (("e_R", (3,)), ("e_w", (3,)), ("R_d", (3, 3)), ("w_d", (3,)), ("w_d_dot", (3,)),
-              ("A", (3,)), ("u_T_now", ()), ("tau_now", (3,)), ("Psi", ()))
+LOG_LAYOUT = Layout(("e_R", (3,)), ("e_w", (3,)), ("R_d", (3, 3)), ("w_d", (3,)), ("w_d_dot", (3,)),
+                    ("A", (3,)), ("u_T_now", ()), ("tau_now", (3,)), ("Psi", ()))
+
+# offsets of the slots, frozen by numba as constants
+_P, _M, _L, _REF = PARAMS_LAYOUT.offsets, MEMORY_LAYOUT.offsets, LOG_LAYOUT.offsets, REFERENCE_LAYOUT.offsets
 
 STATUS_NO_THRUST_DIRECTION = 1
 STATUS_NO_HEADING = 2
@@ -76,6 +82,12 @@ _TINY = 1e-9
 def vec(a):
     """(3,) array -> tuple."""
     return (a[0], a[1], a[2])
+
+
+@njit(cache=True)
+def vec_at(a, offset):
+    """``a[offset:offset + 3]`` as a tuple."""
+    return (a[offset], a[offset + 1], a[offset + 2])
 
 
 @njit(cache=True)
@@ -161,12 +173,13 @@ def unit_with_derivatives(n, n_dot, n_ddot):
 @controller_kernel(params=PARAMS_LAYOUT, memory=MEMORY_LAYOUT, log=LOG_LAYOUT)
 def geometric_kernel(k, t, Ts, p, v, R, w, ref_row, u_prev, params, memory, out_cmd, out_log):
     """One sample of the geometric controller (calling convention of multirotor_lib.simulation)."""
-    m, g, analytic, reference_only = params[0], params[1], params[2] > 0.5, params[2] > 1.5
-    I_b = params[4:13].reshape((3, 3))
-    K_p, K_v = params[13:22].reshape((3, 3)), params[22:31].reshape((3, 3))
-    K_R, K_w = params[31:40].reshape((3, 3)), params[40:49].reshape((3, 3))
-    p_d, v_d, a_d = vec(ref_row[0:3]), vec(ref_row[3:6]), vec(ref_row[6:9])
-    psi_d, psi_d_dot, psi_d_ddot = ref_row[15], ref_row[16], ref_row[17]
+    m, g = params[_P.mass], params[_P.gravity]
+    analytic, reference_only = params[_P.mode] > 0.5, params[_P.mode] > 1.5
+    I_b = matrix_at(params, _P.I_b)
+    K_p, K_v = matrix_at(params, _P.K_p), matrix_at(params, _P.K_v)
+    K_R, K_w = matrix_at(params, _P.K_R), matrix_at(params, _P.K_w)
+    p_d, v_d, a_d = vec_at(ref_row, _REF.p_d), vec_at(ref_row, _REF.v_d), vec_at(ref_row, _REF.a_d)
+    psi_d, psi_d_dot, psi_d_ddot = ref_row[_REF.psi_d], ref_row[_REF.psi_d_dot], ref_row[_REF.psi_d_ddot]
     w = vec(w)
     g_e3 = (0.0, 0.0, g)
 
@@ -186,7 +199,7 @@ def geometric_kernel(k, t, Ts, p, v, R, w, ref_row, u_prev, params, memory, out_
     if norm(n) < _TINY * norm(A):
         return STATUS_NO_HEADING
     if analytic:
-        j_d, s_d = vec(ref_row[9:12]), vec(ref_row[12:15])
+        j_d, s_d = vec_at(ref_row, _REF.j_d), vec_at(ref_row, _REF.s_d)
         if reference_only:
             # derivatives of A's feedforward part m (p_ddot_d - g e3) only
             A_dot, A_ddot = scale(m, j_d), scale(m, s_d)
@@ -220,17 +233,16 @@ def geometric_kernel(k, t, Ts, p, v, R, w, ref_row, u_prev, params, memory, out_
         y_bd = scale(1.0 / norm(n), n)
         R_d = (cross(y_bd, z_bd), y_bd, z_bd)
         # backward differences through one-step delays (R_bd(-1) = I, w_d(-1) = 0)
-        R_d_prev = ((memory[4], memory[7], memory[10]), (memory[5], memory[8], memory[11]),
-                    (memory[6], memory[9], memory[12]))
+        R_d_prev = columns_of(matrix_at(memory, _M.R_d_prev))
         R_d_dot = (scale(1.0 / Ts, sub(R_d[0], R_d_prev[0])), scale(1.0 / Ts, sub(R_d[1], R_d_prev[1])),
                    scale(1.0 / Ts, sub(R_d[2], R_d_prev[2])))
         D = transpose_times(R_d, R_d_dot)                  # R_bd^T R_bd_dot
         w_d = (D[2][1], D[0][2], D[1][0])                  # its vee, as in the template
-        w_d_dot = scale(1.0 / Ts, sub(w_d, vec(memory[13:16])))
+        w_d_dot = scale(1.0 / Ts, sub(w_d, vec_at(memory, _M.w_d_prev)))
         for i in range(3):
             for j in range(3):
-                memory[4 + 3 * i + j] = R_d[j][i]          # store R_bd(k) row-major
-            memory[13 + i] = w_d[i]
+                memory[_M.R_d_prev + 3 * i + j] = R_d[j][i]   # store R_bd(k) row-major
+            memory[_M.w_d_prev + i] = w_d[i]
 
     # inner loop: e_R = 1/2 (R_d^T R - R^T R_d)^v, e_w = w - R^T R_d w_d
     RtRd = transpose_times(R_cols, R_d)
@@ -248,19 +260,19 @@ def geometric_kernel(k, t, Ts, p, v, R, w, ref_row, u_prev, params, memory, out_
             out_cmd[1 + i] = tau[i]
     else:                                   # one-step delays on u_T and tau
         for i in range(4):
-            out_cmd[i] = memory[i]
-        memory[0] = u_T
+            out_cmd[i] = memory[_M.command + i]
+        memory[_M.command] = u_T
         for i in range(3):
-            memory[1 + i] = tau[i]
+            memory[_M.command + 1 + i] = tau[i]
 
     for i in range(3):
-        out_log[i], out_log[3 + i] = e_R[i], e_w[i]
+        out_log[_L.e_R + i], out_log[_L.e_w + i] = e_R[i], e_w[i]
         for j in range(3):
-            out_log[6 + 3 * i + j] = R_d[j][i]          # R_d row-major
-        out_log[15 + i], out_log[18 + i], out_log[21 + i] = w_d[i], w_d_dot[i], A[i]
-        out_log[25 + i] = tau[i]
-    out_log[24] = u_T
-    out_log[28] = 0.5 * (3.0 - RtRd[0][0] - RtRd[1][1] - RtRd[2][2])   # Psi = 1/2 tr(I - R_d^T R)
+            out_log[_L.R_d + 3 * i + j] = R_d[j][i]          # R_d row-major
+        out_log[_L.w_d + i], out_log[_L.w_d_dot + i], out_log[_L.A + i] = w_d[i], w_d_dot[i], A[i]
+        out_log[_L.tau_now + i] = tau[i]
+    out_log[_L.u_T_now] = u_T
+    out_log[_L.Psi] = 0.5 * (3.0 - RtRd[0][0] - RtRd[1][1] - RtRd[2][2])   # Psi = 1/2 tr(I - R_d^T R)
     return 0
 
 
@@ -307,13 +319,14 @@ class GeometricController:
         self.K_p, self.K_v = gain_matrix(K_p, "K_p"), gain_matrix(K_v, "K_v")
         self.K_R, self.K_w = gain_matrix(K_R, "K_R"), gain_matrix(K_w, "K_w")
         self.name = f"geometric ({mode})"
-        self.params = np.concatenate([
-            [mass, self.gravity, float(MODES.index(mode)), initial_thrust],
-            self.inertia.ravel(), self.K_p.ravel(), self.K_v.ravel(), self.K_R.ravel(), self.K_w.ravel()])
+        self.params = PARAMS_LAYOUT.pack(
+            mass=mass, gravity=self.gravity, mode=float(MODES.index(mode)), initial_thrust=initial_thrust,
+            I_b=self.inertia, K_p=self.K_p, K_v=self.K_v, K_R=self.K_R, K_w=self.K_w)
 
     def initial_memory(self):
         """Template delays: command ``[initial_thrust, 0, 0, 0]``, ``R_bd(-1) = I``, ``w_d(-1) = 0``."""
-        return np.concatenate([[self.initial_thrust, 0.0, 0.0, 0.0], np.eye(3).ravel(), np.zeros(3)])
+        return MEMORY_LAYOUT.pack(command=[self.initial_thrust, 0.0, 0.0, 0.0], R_d_prev=np.eye(3),
+                                  w_d_prev=np.zeros(3))
 
     @classmethod
     def course_template(cls, *, mode="template", mass=1.2, inertia=(1.2416, 1.2416, 2 * 1.2416),

@@ -41,9 +41,12 @@ import numpy as np
 from numba import njit
 
 from ..dynamics import GRAVITY, inertia_matrix
+from ..layout import Layout
+from ..planning import REFERENCE_LAYOUT
 from ..simulation import controller_kernel
 from ..checks import positive_number
 from .geometric import gain_matrix
+from .kernel_math import matrix_at, store_at, vector_at
 
 # ---------------------------------------------------------------------------------------------
 # Status codes shared by the RPY-based controllers
@@ -241,25 +244,32 @@ def lowpass_differentiator_step(x, x_dot, u_prev, u, w_f, zeta_f, h):
     return x_new, x_dot_new, a * (u - x_new) - b * x_dot_new
 
 
+#: Memory of the differentiating filter (desired_roll_pitch_derivatives): state, input, started flag;
+#: the head of every RPY-based kernel's memory.
+FILTER_MEMORY_LAYOUT = Layout(("x", (2,)), ("x_dot", (2,)), ("u_prev", (2,)), ("started", ()))
+_F = FILTER_MEMORY_LAYOUT.offsets
+
+
 @njit(cache=True)
 def desired_roll_pitch_derivatives(phi_d, theta_d, w_f, zeta_f, Ts, memory):
-    """Filter ``[phi_d, theta_d]``; memory[0:7] = ``[x (2), x_dot (2), u_prev (2), started]``.
+    """Filter ``[phi_d, theta_d]``; ``memory`` starts with FILTER_MEMORY_LAYOUT ``[x (2), x_dot (2),
+    u_prev (2), started]``.
 
     Starts at rest on the first sample's angles.  Returns ``(eta_d_dot[0:2], eta_d_ddot[0:2])``.
     """
     rates, accelerations = np.zeros(2), np.zeros(2)
-    if memory[6] < 0.5:
-        memory[0], memory[1] = phi_d, theta_d
-        memory[2], memory[3] = 0.0, 0.0
-        memory[4], memory[5] = phi_d, theta_d
-        memory[6] = 1.0
+    if memory[_F.started] < 0.5:
+        memory[_F.x], memory[_F.x + 1] = phi_d, theta_d
+        memory[_F.x_dot], memory[_F.x_dot + 1] = 0.0, 0.0
+        memory[_F.u_prev], memory[_F.u_prev + 1] = phi_d, theta_d
+        memory[_F.started] = 1.0
         return rates, accelerations
     angles = np.array([phi_d, theta_d])
     for i in range(2):
         u = angles[i]
-        x, x_dot, x_ddot = lowpass_differentiator_step(memory[i], memory[2 + i], memory[4 + i], u,
-                                                       w_f, zeta_f, Ts)
-        memory[i], memory[2 + i], memory[4 + i] = x, x_dot, u
+        x, x_dot, x_ddot = lowpass_differentiator_step(memory[_F.x + i], memory[_F.x_dot + i],
+                                                       memory[_F.u_prev + i], u, w_f, zeta_f, Ts)
+        memory[_F.x + i], memory[_F.x_dot + i], memory[_F.u_prev + i] = x, x_dot, u
         rates[i], accelerations[i] = x_dot, x_ddot
     return rates, accelerations
 
@@ -268,33 +278,34 @@ def desired_roll_pitch_derivatives(phi_d, theta_d, w_f, zeta_f, Ts, memory):
 # The kernel
 # ---------------------------------------------------------------------------------------------
 
-#: The kernel's parameters (feedforward 0/1; matrices row-major at [6:15], [15:24], [24:33], [33:42],
-#: [42:51]).  Declared with the kernel: simulate checks the sizes.
-PARAMS_LAYOUT = (("mass", ()), ("gravity", ()), ("w_f", ()), ("zeta_f", ()), ("max_pitch", ()),
-                 ("feedforward", ()), ("I_b", (3, 3)), ("K_p", (3, 3)), ("K_v", (3, 3)), ("K_e", (3, 3)),
-                 ("K_e_dot", (3, 3)))
-PARAMS_SIZE = 51
-#: Memory of the differentiating filter (desired_roll_pitch_derivatives): state, input, started flag.
-FILTER_MEMORY_LAYOUT = (("x", (2,)), ("x_dot", (2,)), ("u_prev", (2,)), ("started", ()))
-MEMORY_SIZE = 7
+#: The kernel's parameters (feedforward 0/1; matrices row-major).  Declared with the kernel: simulate
+#: checks the sizes.
+PARAMS_LAYOUT = Layout(("mass", ()), ("gravity", ()), ("w_f", ()), ("zeta_f", ()), ("max_pitch", ()),
+                       ("feedforward", ()), ("I_b", (3, 3)), ("K_p", (3, 3)), ("K_v", (3, 3)), ("K_e", (3, 3)),
+                       ("K_e_dot", (3, 3)))
+PARAMS_SIZE = PARAMS_LAYOUT.size
+MEMORY_SIZE = FILTER_MEMORY_LAYOUT.size
 
+#: The attitude-tracking block that both RPY controllers log first (see log_attitude_tracking).
+ATTITUDE_LOG_LAYOUT = Layout(("eta", (3,)), ("eta_d", (3,)), ("eta_d_dot", (3,)), ("eta_d_ddot", (3,)),
+                             ("e_eta", (3,)), ("e_eta_dot", (3,)))
 #: One log row: RPY angles and their desired values, rates and accelerations, errors, the virtual
 #: acceleration mu, the desired attitude as a matrix, the thrust and torque just computed.
-# the attitude-tracking block that both RPY controllers log first (see log_attitude_tracking)
-ATTITUDE_LOG_LAYOUT = (("eta", (3,)), ("eta_d", (3,)), ("eta_d_dot", (3,)), ("eta_d_ddot", (3,)),
-                       ("e_eta", (3,)), ("e_eta_dot", (3,)))
-LOG_LAYOUT = ATTITUDE_LOG_LAYOUT + (("mu", (3,)), ("R_d", (3, 3)), ("u_T_now", ()), ("tau_now", (3,)))
+LOG_LAYOUT = ATTITUDE_LOG_LAYOUT + Layout(("mu", (3,)), ("R_d", (3, 3)), ("u_T_now", ()), ("tau_now", (3,)))
+
+# offsets of the slots, frozen by numba as constants
+_P, _L, _A, _REF = PARAMS_LAYOUT.offsets, LOG_LAYOUT.offsets, ATTITUDE_LOG_LAYOUT.offsets, REFERENCE_LAYOUT.offsets
 
 
 @njit(cache=True)
 def log_attitude_tracking(out_log, eta, eta_d, eta_d_dot, eta_d_ddot, e_eta, e_eta_dot):
-    """Write the ATTITUDE_LOG_LAYOUT block (measured, desired and error RPY) into ``out_log[0:18]``."""
-    out_log[0:3] = eta
-    out_log[3:6] = eta_d
-    out_log[6:9] = eta_d_dot
-    out_log[9:12] = eta_d_ddot
-    out_log[12:15] = e_eta
-    out_log[15:18] = e_eta_dot
+    """Write the ATTITUDE_LOG_LAYOUT block (measured, desired and error RPY) at the head of ``out_log``."""
+    store_at(out_log, _A.eta, eta)
+    store_at(out_log, _A.eta_d, eta_d)
+    store_at(out_log, _A.eta_d_dot, eta_d_dot)
+    store_at(out_log, _A.eta_d_ddot, eta_d_ddot)
+    store_at(out_log, _A.e_eta, e_eta)
+    store_at(out_log, _A.e_eta_dot, e_eta_dot)
 
 
 @njit(cache=True)
@@ -318,26 +329,26 @@ def attitude_reference(mu, ref_row, m, g, max_pitch, w_f, zeta_f, Ts, memory, fe
     eta_d, eta_d_dot, eta_d_ddot = np.zeros(3), np.zeros(3), np.zeros(3)
     if mu[2] - g >= -MU_Z_TOL * g:
         return STATUS_MU_Z_LIMIT, 0.0, eta_d, eta_d_dot, eta_d_ddot
-    u_T, phi_d, theta_d = thrust_and_attitude(mu, ref_row[15], m, g)
+    u_T, phi_d, theta_d = thrust_and_attitude(mu, ref_row[_REF.psi_d], m, g)
     if abs(theta_d) >= max_pitch:
         return STATUS_DESIRED_PITCH, u_T, eta_d, eta_d_dot, eta_d_ddot
     rates, accelerations = desired_roll_pitch_derivatives(phi_d, theta_d, w_f, zeta_f, Ts, memory)
-    eta_d[0], eta_d[1], eta_d[2] = phi_d, theta_d, ref_row[15]
+    eta_d[0], eta_d[1], eta_d[2] = phi_d, theta_d, ref_row[_REF.psi_d]
     if feedforward:
         eta_d_dot[0:2], eta_d_ddot[0:2] = rates, accelerations
-    eta_d_dot[2], eta_d_ddot[2] = ref_row[16], ref_row[17]
+    eta_d_dot[2], eta_d_ddot[2] = ref_row[_REF.psi_d_dot], ref_row[_REF.psi_d_ddot]
     return 0, u_T, eta_d, eta_d_dot, eta_d_ddot
 
 
 @controller_kernel(params=PARAMS_LAYOUT, memory=FILTER_MEMORY_LAYOUT, log=LOG_LAYOUT)
 def hierarchical_kernel(k, t, Ts, p, v, R, w, ref_row, u_prev, params, memory, out_cmd, out_log):
     """One sample of the hierarchical controller (calling convention of multirotor_lib.simulation)."""
-    m, g, w_f, zeta_f, max_pitch = params[0], params[1], params[2], params[3], params[4]
-    feedforward = params[5] > 0.5
-    I_b = params[6:15].reshape((3, 3))
-    K_p, K_v = params[15:24].reshape((3, 3)), params[24:33].reshape((3, 3))
-    K_e, K_e_dot = params[33:42].reshape((3, 3)), params[42:51].reshape((3, 3))
-    p_d, v_d, a_d = ref_row[0:3], ref_row[3:6], ref_row[6:9]
+    m, g, w_f, zeta_f = params[_P.mass], params[_P.gravity], params[_P.w_f], params[_P.zeta_f]
+    max_pitch, feedforward = params[_P.max_pitch], params[_P.feedforward] > 0.5
+    I_b = matrix_at(params, _P.I_b)
+    K_p, K_v = matrix_at(params, _P.K_p), matrix_at(params, _P.K_v)
+    K_e, K_e_dot = matrix_at(params, _P.K_e), matrix_at(params, _P.K_e_dot)
+    p_d, v_d, a_d = vector_at(ref_row, _REF.p_d), vector_at(ref_row, _REF.v_d), vector_at(ref_row, _REF.a_d)
 
     eta, eta_dot, ok = measured_rpy(R, w, max_pitch)
     if not ok:
@@ -363,10 +374,10 @@ def hierarchical_kernel(k, t, Ts, p, v, R, w, ref_row, u_prev, params, memory, o
     out_cmd[0] = u_T
     out_cmd[1:4] = tau
     log_attitude_tracking(out_log, eta, eta_d, eta_d_dot, eta_d_ddot, e_eta, e_eta_dot)
-    out_log[18:21] = mu
-    out_log[21:30] = R_from_rpy(eta_d).ravel()
-    out_log[30] = u_T
-    out_log[31:34] = tau
+    store_at(out_log, _L.mu, mu)
+    store_at(out_log, _L.R_d, R_from_rpy(eta_d).ravel())
+    out_log[_L.u_T_now] = u_T
+    store_at(out_log, _L.tau_now, tau)
     return 0
 
 
@@ -433,11 +444,10 @@ class HierarchicalController:
             filter_frequency, filter_damping, max_pitch)
         self.attitude_feedforward = check_flag(attitude_feedforward, "attitude_feedforward")
         self.name = "hierarchical"
-        self.params = np.concatenate([
-            [self.mass, self.gravity, self.filter_frequency, self.filter_damping, self.max_pitch,
-             1.0 if self.attitude_feedforward else 0.0],
-            self.inertia.ravel(), self.K_p.ravel(), self.K_v.ravel(), self.K_e.ravel(),
-            self.K_e_dot.ravel()])
+        self.params = PARAMS_LAYOUT.pack(
+            mass=self.mass, gravity=self.gravity, w_f=self.filter_frequency, zeta_f=self.filter_damping,
+            max_pitch=self.max_pitch, feedforward=1.0 if self.attitude_feedforward else 0.0, I_b=self.inertia,
+            K_p=self.K_p, K_v=self.K_v, K_e=self.K_e, K_e_dot=self.K_e_dot)
 
     def initial_memory(self):
         """Differentiating filter not started (it starts at rest on the first desired angles)."""

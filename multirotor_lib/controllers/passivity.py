@@ -51,8 +51,11 @@ from numba import njit
 from ..checks import positive_number
 from ..dynamics import GRAVITY, inertia_matrix
 from ..estimation import EstimatorFilter, euler_limits, observer_step
+from ..layout import Layout
+from ..planning import REFERENCE_LAYOUT
 from ..simulation import controller_kernel
 from .geometric import gain_matrix
+from .kernel_math import matrix_at, store_at, vector_at
 from .hierarchical import (ATTITUDE_LOG_LAYOUT, FILTER_MEMORY_LAYOUT, MU_Z_TOL, STATUS_MESSAGES,
                            STATUS_PITCH_SINGULAR, C_times, C_transpose_times, M_times, R_from_rpy,
                            attitude_reference, check_flag, filter_and_limits, log_attitude_tracking, measured_rpy,
@@ -61,22 +64,20 @@ from .hierarchical import (ATTITUDE_LOG_LAYOUT, FILTER_MEMORY_LAYOUT, MU_Z_TOL, 
 
 CORIOLIS_FORMS = ("skew", "course")
 
-#: The kernel's parameters, then the estimator gains K_1..K_r [55:55+r] (r = params[8], 0: none):
-#: [0] mass, [1] gravity, [2] w_f, [3] zeta_f, [4] max_pitch, [5] sigma_p, [6] sigma, [7] course
-#: Coriolis form (0/1), [8] r, [9] feedforward (0/1), row-major 3x3 I_b [10:19], K_p [19:28],
-#: D_p [28:37], K_0 [37:46], D_0 [46:55].
-PARAMS_HEAD_LAYOUT = (("mass", ()), ("gravity", ()), ("w_f", ()), ("zeta_f", ()), ("max_pitch", ()),
-                      ("sigma_p", ()), ("sigma", ()), ("course_form", ()), ("estimator_order", ()),
-                      ("feedforward", ()), ("I_b", (3, 3)), ("K_p", (3, 3)), ("D_p", (3, 3)),
-                      ("K_0", (3, 3)), ("D_0", (3, 3)))
-_HEAD = 55
-#: The kernel's memory, then gamma (r, 6) row-major [21:21+6r]: [0:7] differentiating filter,
-#: [7] estimator started, [8:14] q(k-1), [14:20] L(k-1), [20] the largest momentum residual so far.
-MEMORY_HEAD_LAYOUT = FILTER_MEMORY_LAYOUT + (("estimator_started", ()), ("q_prev", (6,)), ("L_prev", (6,)),
-                                             ("residual_peak", ()))
-_EST = 7
-_RESIDUAL = 20
-_GAMMA = 21
+#: The kernel's parameters (course_form and feedforward 0/1, r the estimator's order, 0: none; matrices
+#: row-major), then the estimator gains K_1..K_r.
+PARAMS_HEAD_LAYOUT = Layout(("mass", ()), ("gravity", ()), ("w_f", ()), ("zeta_f", ()), ("max_pitch", ()),
+                            ("sigma_p", ()), ("sigma", ()), ("course_form", ()), ("estimator_order", ()),
+                            ("feedforward", ()), ("I_b", (3, 3)), ("K_p", (3, 3)), ("D_p", (3, 3)),
+                            ("K_0", (3, 3)), ("D_0", (3, 3)))
+#: The kernel's memory: the differentiating filter, the estimator's started flag, q(k-1), L(k-1) and
+#: the largest momentum residual so far, then gamma (r, 6) row-major.
+MEMORY_HEAD_LAYOUT = FILTER_MEMORY_LAYOUT + Layout(("estimator_started", ()), ("q_prev", (6,)),
+                                                   ("L_prev", (6,)), ("residual_peak", ()))
+# offsets of the slots, frozen by numba as constants; the estimator gains and gamma follow the heads
+_P, _M, _REF = PARAMS_HEAD_LAYOUT.offsets, MEMORY_HEAD_LAYOUT.offsets, REFERENCE_LAYOUT.offsets
+_HEAD = PARAMS_HEAD_LAYOUT.size
+_GAMMA = MEMORY_HEAD_LAYOUT.size
 
 #: The in-loop estimator is declared diverged when |w_hat| passes this multiple of (the largest momentum
 #: residual + 1), the test of the offline cascade (estimation.cascade_estimate): a stable filter's
@@ -99,9 +100,10 @@ STATUS_MESSAGES = {
 
 def _estimator_order(params):
     """r from the parameters (-1 if they are too short or r is not a non-negative count)."""
-    if params.size <= 8 or not np.isfinite(params[8]) or params[8] < 0 or params[8] > 1e6:
+    r = params[_P.estimator_order] if params.size > _P.estimator_order else np.nan
+    if not np.isfinite(r) or r < 0 or r > 1e6:
         return -1
-    return int(params[8])
+    return int(r)
 
 
 def _params_size(params):
@@ -115,8 +117,9 @@ def _memory_size(params):
 
 #: One log row: as the hierarchical controller's, plus nu_eta, the estimate w_hat = [f_hat, tau_hat
 #: (eta space)], and the storage functions of the angular and linear closed loops.
-LOG_LAYOUT = ATTITUDE_LOG_LAYOUT + (("nu_eta", (3,)), ("mu", (3,)), ("R_d", (3, 3)), ("w_hat", (6,)),
-                                   ("V_angular", ()), ("V_linear", ()), ("u_T_now", ()), ("tau_now", (3,)))
+LOG_LAYOUT = ATTITUDE_LOG_LAYOUT + Layout(("nu_eta", (3,)), ("mu", (3,)), ("R_d", (3, 3)), ("w_hat", (6,)),
+                                         ("V_angular", ()), ("V_linear", ()), ("u_T_now", ()), ("tau_now", (3,)))
+_L = LOG_LAYOUT.offsets
 
 
 @njit(cache=True)
@@ -178,13 +181,14 @@ def _within_position_limits(mu, psi_d, m, g, max_pitch):
 @controller_kernel(params=_params_size, memory=_memory_size, log=LOG_LAYOUT)
 def passivity_kernel(k, t, Ts, p, v, R, w, ref_row, u_prev, params, memory, out_cmd, out_log):
     """One sample of the passivity-based controller (calling convention of multirotor_lib.simulation)."""
-    m, g, w_f, zeta_f, max_pitch = params[0], params[1], params[2], params[3], params[4]
-    sigma_p, sigma, course_form = params[5], params[6], params[7] > 0.5
-    r, feedforward = int(params[8]), params[9] > 0.5
-    I_b = params[10:19].reshape((3, 3))
-    K_p, D_p = params[19:28].reshape((3, 3)), params[28:37].reshape((3, 3))
-    K_0, D_0 = params[37:46].reshape((3, 3)), params[46:55].reshape((3, 3))
-    p_d, v_d, a_d = ref_row[0:3], ref_row[3:6], ref_row[6:9]
+    m, g, w_f, zeta_f = params[_P.mass], params[_P.gravity], params[_P.w_f], params[_P.zeta_f]
+    max_pitch, sigma_p, sigma = params[_P.max_pitch], params[_P.sigma_p], params[_P.sigma]
+    course_form, feedforward = params[_P.course_form] > 0.5, params[_P.feedforward] > 0.5
+    r = int(params[_P.estimator_order])
+    I_b = matrix_at(params, _P.I_b)
+    K_p, D_p = matrix_at(params, _P.K_p), matrix_at(params, _P.D_p)
+    K_0, D_0 = matrix_at(params, _P.K_0), matrix_at(params, _P.D_0)
+    p_d, v_d, a_d = vector_at(ref_row, _REF.p_d), vector_at(ref_row, _REF.v_d), vector_at(ref_row, _REF.a_d)
 
     eta, eta_dot, ok = measured_rpy(R, w, max_pitch)
     if not ok:
@@ -196,13 +200,14 @@ def passivity_kernel(k, t, Ts, p, v, R, w, ref_row, u_prev, params, memory, out_
     q = _momentum(m, I_b, v, Q, eta_dot)
     if r > 0:
         gamma = memory[_GAMMA:_GAMMA + 6 * r].reshape((r, 6))
-        if memory[_EST] > 0.5:
-            delta_q = q - memory[8:14]
-            gamma[:, :] = observer_step(gamma, params[_HEAD:_HEAD + r], Ts, delta_q, memory[14:20])
+        q_prev, L_prev = memory[_M.q_prev:_M.q_prev + 6], memory[_M.L_prev:_M.L_prev + 6]
+        if memory[_M.estimator_started] > 0.5:
+            delta_q = q - q_prev
+            gamma[:, :] = observer_step(gamma, params[_HEAD:_HEAD + r], Ts, delta_q, L_prev)
             for i in range(6):   # the momentum residual (q(k) - q(k-1))/Ts - L(k-1): the estimator's input
-                memory[_RESIDUAL] = max(memory[_RESIDUAL], abs(delta_q[i] / Ts - memory[14 + i]))
+                memory[_M.residual_peak] = max(memory[_M.residual_peak], abs(delta_q[i] / Ts - L_prev[i]))
         w_hat[:] = gamma[r - 1]
-        limit = ESTIMATE_DIVERGENCE_FACTOR * (memory[_RESIDUAL] + 1.0)
+        limit = ESTIMATE_DIVERGENCE_FACTOR * (memory[_M.residual_peak] + 1.0)
         for i in range(6):
             if not abs(w_hat[i]) <= limit:     # also catches NaN
                 return STATUS_ESTIMATOR_DIVERGED
@@ -215,7 +220,7 @@ def passivity_kernel(k, t, Ts, p, v, R, w, ref_row, u_prev, params, memory, out_
     status, u_T, eta_d, eta_d_dot, eta_d_ddot = attitude_reference(
         mu, ref_row, m, g, max_pitch, w_f, zeta_f, Ts, memory, feedforward)
     if status != 0:
-        if r > 0 and _within_position_limits(mu + f_hat / m, ref_row[15], m, g, max_pitch):
+        if r > 0 and _within_position_limits(mu + f_hat / m, ref_row[_REF.psi_d], m, g, max_pitch):
             return STATUS_ESTIMATE_PAST_LIMIT
         return status
 
@@ -225,21 +230,21 @@ def passivity_kernel(k, t, Ts, p, v, R, w, ref_row, u_prev, params, memory, out_
     tau = mtv(rpy_Q_inv(eta), tau_tilde - tau_hat)
 
     if r > 0:   # keep q(k) and L(k) (from the command just issued) for the next update
-        memory[8:14] = q
-        memory[14:20] = _model_term(m, g, I_b, R, Q, Q_dot, w, eta_dot, u_T, tau)
-        memory[_EST] = 1.0
+        store_at(memory, _M.q_prev, q)
+        store_at(memory, _M.L_prev, _model_term(m, g, I_b, R, Q, Q_dot, w, eta_dot, u_T, tau))
+        memory[_M.estimator_started] = 1.0
 
     out_cmd[0] = u_T
     out_cmd[1:4] = tau
     log_attitude_tracking(out_log, eta, eta_d, eta_d_dot, eta_d_ddot, e_eta, e_eta_dot)
-    out_log[18:21] = nu_eta
-    out_log[21:24] = mu
-    out_log[24:33] = R_from_rpy(eta_d).ravel()
-    out_log[33:39] = w_hat
-    out_log[39] = 0.5 * np.sum(nu_eta * M_times(Q, I_b, nu_eta)) + 0.5 * np.sum(e_eta * mv(K_0, e_eta))
-    out_log[40] = 0.5 * m * np.sum(nu_p * nu_p) + 0.5 * np.sum(e_p * mv(K_p, e_p))
-    out_log[41] = u_T
-    out_log[42:45] = tau
+    store_at(out_log, _L.nu_eta, nu_eta)
+    store_at(out_log, _L.mu, mu)
+    store_at(out_log, _L.R_d, R_from_rpy(eta_d).ravel())
+    store_at(out_log, _L.w_hat, w_hat)
+    out_log[_L.V_angular] = 0.5 * np.sum(nu_eta * M_times(Q, I_b, nu_eta)) + 0.5 * np.sum(e_eta * mv(K_0, e_eta))
+    out_log[_L.V_linear] = 0.5 * m * np.sum(nu_p * nu_p) + 0.5 * np.sum(e_p * mv(K_p, e_p))
+    out_log[_L.u_T_now] = u_T
+    store_at(out_log, _L.tau_now, tau)
     return 0
 
 
@@ -302,12 +307,12 @@ class PassivityController:
                 code: STATUS_MESSAGES[code].replace("the in-loop estimator",
                                                     f"the in-loop estimator ({estimator.label})", 1)
                 for code in (STATUS_ESTIMATOR_DIVERGED, STATUS_ESTIMATE_PAST_LIMIT)}}
-        self.params = np.concatenate([
-            [self.mass, self.gravity, self.filter_frequency, self.filter_damping, self.max_pitch,
-             self.sigma_p, self.sigma, 1.0 if coriolis_form == "course" else 0.0, float(gains.size),
-             1.0 if self.attitude_feedforward else 0.0],
-            self.inertia.ravel(), self.K_p.ravel(), self.D_p.ravel(), self.K_0.ravel(), self.D_0.ravel(),
-            gains])
+        self.params = np.concatenate([PARAMS_HEAD_LAYOUT.pack(
+            mass=self.mass, gravity=self.gravity, w_f=self.filter_frequency, zeta_f=self.filter_damping,
+            max_pitch=self.max_pitch, sigma_p=self.sigma_p, sigma=self.sigma,
+            course_form=1.0 if coriolis_form == "course" else 0.0, estimator_order=float(gains.size),
+            feedforward=1.0 if self.attitude_feedforward else 0.0, I_b=self.inertia, K_p=self.K_p,
+            D_p=self.D_p, K_0=self.K_0, D_0=self.D_0), gains])
 
     def initial_memory(self):
         """Filter not started, estimator not started, ``gamma = 0`` (the course's zero start)."""
