@@ -357,7 +357,7 @@ def momentum_terms(log):
         return _TERMS_CACHE[log]
     except (KeyError, TypeError):
         pass
-    m, I_b = log.mass, log.I_b
+    m, I_b = log.mass, log.inertia
     q = generalized_momentum(m, I_b, log.eta, log.p_dot, log.eta_dot)
     L_force = m * GRAVITY * np.array([0.0, 0.0, 1.0]) - log.u_T[:, None] * thrust_axis(log.eta)
     C = C_matrix(log.eta, log.eta_dot, I_b)
@@ -966,7 +966,7 @@ def predicted_noise_rms(log, filt, *, p_dot_std, eta_dot_std):
     last sample). The noise that reaches ``L`` through ``C^T eta_dot`` is second order and left out.
     """
     gain = noise_gain(filt, log.Ts)
-    M = (Q_matrix(log.eta[-1]).T @ log.I_b @ Q_matrix(log.eta[-1]))
+    M = (Q_matrix(log.eta[-1]).T @ log.inertia @ Q_matrix(log.eta[-1]))
     sigma_q = np.concatenate([np.full(3, log.mass * p_dot_std), np.linalg.norm(M, axis=1) * eta_dot_std])
     return gain * sigma_q
 

@@ -18,7 +18,7 @@ the file is executed. Every defect is reported with the name of the variable.
 >>> t = np.arange(5) * 1e-3
 >>> zeros = np.zeros((5, 3))
 >>> log = FlightLog(t=t, eta=zeros, eta_dot=zeros, p_dot=zeros, tau_b=zeros,
-...                 u_T=np.full(5, 14.715), mass=1.5, I_b=COURSE_INERTIA)
+...                 u_T=np.full(5, 14.715), mass=1.5, inertia=COURSE_INERTIA)
 >>> log.Ts, log.n_samples
 (0.001, 5)
 """
@@ -101,7 +101,8 @@ class FlightLog:
 
     Shapes: ``t`` (N,) [s]; ``eta``, ``eta_dot``, ``p_dot``, ``tau_b`` (N, 3) in
     [rad], [rad/s], [m/s] (world NED), [N m] (body FRD); ``u_T`` (N,) [N].
-    ``mass`` [kg] and ``I_b`` [kg m^2] are the model the estimator uses. Optional
+    ``mass`` [kg] and ``inertia`` (``I_b``, 3x3 or 3 moments) [kg m^2] are the model the estimator
+    uses (the keyword the controllers and the simulator take; ``log.I_b`` is a deprecated alias). Optional
     truths: ``f_e`` world force [N] and ``tau_e`` body torque [N m] really applied
     ((N, 3), or (3,) for a constant), ``true_mass`` of the plant [kg],
     ``p_ddot`` the plant's acceleration [m/s^2] when the simulator knows it.
@@ -114,7 +115,7 @@ class FlightLog:
     tau_b: np.ndarray
     u_T: np.ndarray
     mass: float
-    I_b: np.ndarray
+    inertia: np.ndarray
     f_e: np.ndarray | None = None
     tau_e: np.ndarray | None = None
     true_mass: float | None = None
@@ -130,7 +131,7 @@ class FlightLog:
             put(name, _signal(getattr(self, name), name, n, 3))
         put("u_T", _signal(self.u_T, "u_T", n, 1))
         put("mass", positive_number(self.mass, "mass", "kg"))
-        put("I_b", np.array(inertia_matrix(self.I_b)))
+        put("inertia", np.array(inertia_matrix(self.inertia)))
         for name in ("f_e", "tau_e", "p_ddot"):
             if getattr(self, name) is not None:
                 put(name, _signal(getattr(self, name), name, n, 3))
@@ -140,8 +141,15 @@ class FlightLog:
             k = int(np.flatnonzero(np.abs(np.cos(self.eta[:, 1])) < SINGULARITY_TOL)[0])
             raise ValueError(f"eta reaches the RPY singularity theta = +-pi/2 at t = {t[k]:.4g} s: "
                              "the RPY momentum model is not defined there")
-        for array in (self.t, self.eta, self.eta_dot, self.p_dot, self.tau_b, self.u_T, self.I_b):
+        for array in (self.t, self.eta, self.eta_dot, self.p_dot, self.tau_b, self.u_T, self.inertia):
             array.flags.writeable = False
+
+    @property
+    def I_b(self) -> np.ndarray:
+        """Deprecated alias of :attr:`inertia` (the name the controllers and the simulator use)."""
+        import warnings
+        warnings.warn("FlightLog.I_b is deprecated: use FlightLog.inertia", DeprecationWarning, stacklevel=2)
+        return self.inertia
 
     @property
     def Ts(self) -> float:
@@ -419,13 +427,13 @@ def _check_clock_in_seconds(time, name):
                          "(the course's period is 0.001 s)")
 
 
-def load_workspace(path, *, edition=None, mass=COURSE_MODEL_MASS, I_b=COURSE_INERTIA, max_bytes=MAX_WORKSPACE_BYTES):
+def load_workspace(path, *, edition=None, mass=COURSE_MODEL_MASS, inertia=COURSE_INERTIA, max_bytes=MAX_WORKSPACE_BYTES):
     """Read the course workspace (``ws_homework_3_2024.mat``) into a :class:`FlightLog`.
 
     Uses ``scipy.io.loadmat(path, squeeze_me=True, struct_as_record=False)``.
     ``edition`` (2024 or 2025, see :func:`guess_edition`) attaches that edition's
     applied disturbances and true mass from :data:`COURSE_EDITIONS`; None leaves
-    them unknown. ``mass`` and ``I_b`` are the estimator's model (the course's by
+    them unknown. ``mass`` and ``inertia`` are the estimator's model (the course's by
     default). ``max_bytes`` bounds the file's size and its data once decompressed
     (default :data:`MAX_WORKSPACE_BYTES`, 64 MiB): a larger file is refused before it is read.
 
@@ -470,14 +478,14 @@ def load_workspace(path, *, edition=None, mass=COURSE_MODEL_MASS, I_b=COURSE_INE
         raise WorkspaceError(f"{path.name} is not a readable MATLAB workspace: {reason}") from None
 
     try:
-        return _workspace_log(workspace, path, edition, mass, I_b)
+        return _workspace_log(workspace, path, edition, mass, inertia)
     except WorkspaceError:
         raise
     except ValueError as err:
         raise WorkspaceError(f"{path.name}: {err}") from None
 
 
-def _workspace_log(workspace, path, edition, mass, I_b):
+def _workspace_log(workspace, path, edition, mass, inertia):
     signals, reference = {}, None
     for name, columns in WORKSPACE_VARIABLES.items():
         time, values = _structure_with_time(workspace, name)
@@ -503,7 +511,7 @@ def _workspace_log(workspace, path, edition, mass, I_b):
         truths = {"f_e": np.asarray(conditions["f_e"]), "tau_e": np.asarray(conditions["tau_e"]),
                   "true_mass": conditions["true_mass"]}
     label = f"course workspace {path.name}" + (f" ({edition} edition)" if edition is not None else "")
-    return FlightLog(t=reference[1], mass=mass, I_b=I_b, source=label, **signals, **truths)
+    return FlightLog(t=reference[1], mass=mass, inertia=inertia, source=label, **signals, **truths)
 
 
 #: The environment variable naming the course workspace notebook 04 analyses.
@@ -569,7 +577,7 @@ def sinusoidal_wrench(*, mean, amplitude, frequency):
 
 
 def synthetic_flight(*, edition=2024, wrench=None, t_final=None, Ts=COURSE_TS,
-                     model_mass=COURSE_MODEL_MASS, true_mass=COURSE_TRUE_MASS, I_b=COURSE_INERTIA):
+                     model_mass=COURSE_MODEL_MASS, true_mass=COURSE_TRUE_MASS, inertia=COURSE_INERTIA):
     """Exercise 4's flight flown by the project's simulator, as a :class:`FlightLog` with its truths.
 
     The course's conditions (COURSE.md, exercise 4): the 7th-order rest-to-rest
@@ -595,7 +603,7 @@ def synthetic_flight(*, edition=2024, wrench=None, t_final=None, Ts=COURSE_TS,
         raise ValueError(f"edition must be one of {sorted(COURSE_EDITIONS)}, got {edition!r}")
     model_mass = positive_number(model_mass, "model_mass", "kg")
     true_mass = positive_number(true_mass, "true_mass", "kg")
-    I_b = inertia_matrix(I_b)
+    inertia = inertia_matrix(inertia)
     if wrench is None:
         conditions = COURSE_EDITIONS[edition]
         wrench = np.concatenate([conditions["f_e"], conditions["tau_e"]])
@@ -610,18 +618,18 @@ def synthetic_flight(*, edition=2024, wrench=None, t_final=None, Ts=COURSE_TS,
     facts = course.workspace_flight(edition)
     plan = course_trajectory(facts.trajectory)
     t_final = facts.t_final if t_final is None else t_final
-    controller = GeometricController.course_template(mode="template", mass=model_mass, inertia=I_b)
-    result = simulate(controller, plan, t_final=t_final, Ts=Ts, mass=true_mass, inertia=I_b, wrench=wrench)
+    controller = GeometricController.course_template(mode="template", mass=model_mass, inertia=inertia)
+    result = simulate(controller, plan, t_final=t_final, Ts=Ts, mass=true_mass, inertia=inertia, wrench=wrench)
     if not result.completed:
         raise RuntimeError(f"the synthetic flight stopped at t = {result.t[-1]:.3f} s: {result.reason}")
-    return from_simulation(result, mass=model_mass, I_b=I_b, with_truth=True,
+    return from_simulation(result, mass=model_mass, inertia=inertia, with_truth=True,
                            source=f"synthetic flight (project simulator, {label})")
 
 
-def from_simulation(result, *, mass=None, I_b=None, inputs="applied", with_truth=False, source="simulated flight"):
+def from_simulation(result, *, mass=None, inertia=None, inputs="applied", with_truth=False, source="simulated flight"):
     """The :class:`FlightLog` of a :class:`~multirotor_lib.simulation.SimulationResult`.
 
-    ``mass``, ``I_b``: the model the estimator assumes (default: the plant's). ``inputs``:
+    ``mass``, ``inertia``: the model the estimator assumes (default: the plant's). ``inputs``:
     ``"applied"`` logs the thrust and torques the plant received, ``"commanded"`` those the
     controller asked for (what an on-board estimator knows: then an aerodynamic effect of the
     rotors appears as an external wrench). ``with_truth`` also records the applied external
@@ -632,7 +640,7 @@ def from_simulation(result, *, mass=None, I_b=None, inputs="applied", with_truth
     u_T, tau_b = (result.u_T_applied, result.tau_applied) if inputs == "applied" else (result.u_T, result.tau)
     truths = dict(f_e=result.f_e, tau_e=result.tau_e, true_mass=result.mass, p_ddot=result.a) if with_truth else {}
     return FlightLog(t=result.t, eta=result.eta, eta_dot=result.eta_dot, p_dot=result.v, tau_b=tau_b, u_T=u_T,
-                     mass=result.mass if mass is None else mass, I_b=result.inertia if I_b is None else I_b,
+                     mass=result.mass if mass is None else mass, inertia=result.inertia if inertia is None else inertia,
                      source=source, **truths)
 
 
@@ -656,7 +664,7 @@ def with_measurement_noise(log, *, p_dot_std=VELOCITY_NOISE_STD, eta_dot_std=RAT
     >>> t = np.arange(1001) * 1e-3
     >>> zeros = np.zeros((1001, 3))
     >>> quiet = FlightLog(t=t, eta=zeros, eta_dot=zeros, p_dot=zeros, tau_b=zeros,
-    ...                   u_T=np.full(1001, 14.715), mass=1.5, I_b=COURSE_INERTIA)
+    ...                   u_T=np.full(1001, 14.715), mass=1.5, inertia=COURSE_INERTIA)
     >>> noisy = with_measurement_noise(quiet, p_dot_std=0.02, eta_dot_std=0.0, seed=1)
     >>> round(float(noisy.p_dot.std()), 3), float(np.abs(noisy.eta_dot).max())
     (0.02, 0.0)

@@ -355,7 +355,7 @@ def test_frequency_response_is_scipys_at_low_order():
 def test_reference_wrench_without_truths_is_the_residual(tmp_path):
     log = flightlog.synthetic_flight(t_final=5.0)
     blind = flightlog.FlightLog(t=log.t, eta=log.eta, eta_dot=log.eta_dot, p_dot=log.p_dot, tau_b=log.tau_b,
-                                u_T=log.u_T, mass=log.mass, I_b=log.I_b)
+                                u_T=log.u_T, mass=log.mass, inertia=log.inertia)
     with pytest.raises(ValueError, match="does not record the applied disturbances"):
         est.disturbance_wrench(blind)
     reference = est.reference_wrench(blind)
@@ -582,7 +582,7 @@ def test_noise_passed_matches_the_prediction_on_a_hover_log():
     t = np.arange(n) * 1e-3
     zeros = np.zeros((n, 3))
     hover = flightlog.FlightLog(t=t, eta=zeros, eta_dot=zeros, p_dot=zeros, tau_b=zeros, u_T=np.full(n, 1.5 * 9.81),
-                                mass=1.5, I_b=flightlog.COURSE_INERTIA)
+                                mass=1.5, inertia=flightlog.COURSE_INERTIA)
     noisy = flightlog.with_measurement_noise(hover, p_dot_std=0.02, eta_dot_std=0.005, seed=3)
     for filt in (est.butterworth(1, 1.0), est.butterworth(2, 5.0)):
         measured = est.noise_passed(hover, noisy, filt, last=30.0)

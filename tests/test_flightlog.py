@@ -51,7 +51,7 @@ def test_a_well_formed_workspace_round_trips(tmp_path):
     assert np.array_equal(log.eta, variables["attitude"]["signals"]["values"])
     assert np.array_equal(log.tau_b, variables["tau"]["signals"]["values"])
     assert np.array_equal(log.u_T, variables["thrust"]["signals"]["values"])
-    assert log.mass == flightlog.COURSE_MODEL_MASS and np.array_equal(log.I_b, flightlog.COURSE_INERTIA)
+    assert log.mass == flightlog.COURSE_MODEL_MASS and np.array_equal(log.inertia, flightlog.COURSE_INERTIA)
     assert not log.disturbances_known and log.f_e is None
 
 
@@ -159,13 +159,13 @@ def test_a_missing_file_and_a_bad_edition_are_reported(tmp_path):
 def _arrays(n=5):
     zeros = np.zeros((n, 3))
     return dict(t=np.arange(n) * TS, eta=zeros, eta_dot=zeros, p_dot=zeros, tau_b=zeros,
-                u_T=np.full(n, 14.715), mass=1.5, I_b=flightlog.COURSE_INERTIA)
+                u_T=np.full(n, 14.715), mass=1.5, inertia=flightlog.COURSE_INERTIA)
 
 
 @pytest.mark.parametrize("field, value, message", [
     ("mass", -1.0, "mass must be a positive"),
     ("mass", "1.5", "mass must be a positive finite number"),
-    ("I_b", np.diag([1.0, -1.0, 1.0]), "I_b must be a finite symmetric positive definite"),
+    ("inertia", np.diag([1.0, -1.0, 1.0]), "I_b must be a finite symmetric positive definite"),
     ("u_T", np.zeros(4), r"u_T must have shape \(5,\)"),
     ("p_dot", np.zeros((5, 2)), r"p_dot must have shape \(5, 3\)"),
     ("t", np.array([0.0, 1.0, 2.0, 2.5, 3.0]) * TS, "t must be uniformly sampled"),
@@ -232,7 +232,7 @@ def synthetic():
 def test_synthetic_flight_has_the_course_conditions(synthetic):
     log = synthetic
     assert log.n_samples == 30001 and log.Ts == pytest.approx(1e-3)
-    assert log.mass == 1.5 and log.true_mass == 1.25 and np.allclose(np.diag(log.I_b), [1.2416, 1.2416, 2.4832])
+    assert log.mass == 1.5 and log.true_mass == 1.25 and np.allclose(np.diag(log.inertia), [1.2416, 1.2416, 2.4832])
     assert np.allclose(log.f_e, [0.5, 0.5, 0.0]) and np.allclose(log.tau_e, [0.0, 0.0, 0.2])
     assert "synthetic" in log.source
     # It ends hovering, the thrust holding the true mass against the side forces.
@@ -268,7 +268,7 @@ def test_synthetic_flight_checks_its_arguments():
 def test_a_flightlog_does_not_freeze_the_callers_arrays():
     kwargs = _arrays()
     inertia = np.diag([1.0, 2.0, 3.0])
-    kwargs["I_b"] = inertia
+    kwargs["inertia"] = inertia
     FlightLog(**kwargs)
     inertia[0, 0] = 1.5  # still writable
     kwargs["t"][0] = 0.0
@@ -579,3 +579,12 @@ def test_measurement_noise_is_seeded_and_keeps_the_truths():
     assert np.array_equal(a.eta, log.eta) and np.array_equal(a.u_T, log.u_T) and a.true_mass == log.true_mass
     with pytest.raises(ValueError, match="p_dot_std"):
         flightlog.with_measurement_noise(log, p_dot_std=-1.0)
+
+
+def test_inertia_is_named_as_in_the_controllers_and_I_b_is_a_deprecated_alias():
+    log = FlightLog(**_arrays())
+    with pytest.warns(DeprecationWarning, match="use FlightLog.inertia"):
+        alias = log.I_b
+    assert alias is log.inertia
+    with pytest.raises(TypeError, match="I_b"):
+        FlightLog(**{**_arrays(), "I_b": flightlog.COURSE_INERTIA})
