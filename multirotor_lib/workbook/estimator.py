@@ -1,0 +1,199 @@
+"""Workbook exercise 4: the momentum-based estimator of order r, written by the student.
+
+Two plug-in points:
+
+* ``butterworth_gains(r, wc) -> K`` (r,): the cascade gains with ``prod_{i=j+1..r} K_i = c_j`` for the
+  Butterworth denominator ``s^r + c_{r-1} s^{r-1} + ... + c_0`` of cut-off ``wc`` [rad/s];
+  :func:`check_butterworth_gains` compares with ``estimation.butterworth(r, wc).K``, names a gain off
+  by a factor, reversed gains or the denominator returned instead, and plots both filters' step
+  responses on the same axes;
+* ``estimator_step(gamma, w_hat, q_k, q_k1, L_k, K, Ts) -> (gamma, w_hat)``: one step of the course's
+  discrete (Euler) cascade, ``gamma`` (r, 6), ``w_hat`` (6,);
+  :func:`check_estimator_step` probes it with inputs that isolate each term of the recursion, then
+  :func:`check_estimate` runs it over a whole flight (the project's synthetic flight of exercise 4)
+  and plots the student's estimate and the library's (``estimation.cascade_estimate``) together.
+"""
+import numpy as np
+
+from .. import estimation as _estimation
+from .feedback import CheckFailed, Report, as_array, call, compare_plot, show
+
+GAINS = "Butterworth gains"
+STEP = "estimator step"
+ESTIMATE = "wrench estimate"
+CHANNELS = ("f_x [N]", "f_y [N]", "f_z [N]", "tau_phi [N m]", "tau_theta [N m]", "tau_psi [N m]")
+
+
+def reference_gains(r, wc):
+    """The library's cascade gains K_1..K_r of the Butterworth filter of order r and cut-off wc."""
+    return _estimation.butterworth(r, wc).K
+
+
+def _gain_message(K, ref, r, wc):
+    ratio = K / ref
+    off = np.flatnonzero(~np.isclose(ratio, 1.0, rtol=1e-6))
+    den = _estimation.butterworth(r, wc).den
+    if np.allclose(K[::-1], ref, rtol=1e-6):
+        return "your gains are in reverse order: K_1 multiplies the momentum residual, K_r gives the estimate"
+    if np.allclose(np.sort(K), np.sort(den[1:]), rtol=1e-6) or np.allclose(K, den[1:], rtol=1e-6) \
+            or np.allclose(K, den[1:][::-1], rtol=1e-6):
+        return ("these are the denominator's coefficients c_j, not the gains: the gains satisfy "
+                "prod_{i=j+1..r} K_i = c_j, so K_r = c_{r-1} and K_j = c_{j-1} / c_j")
+    if off.size == 1:
+        i = int(off[0])
+        return (f"K_{i + 1} (K[{i}] in Python) is off by a factor {ratio[i]:.4g}: the others are right; check the "
+                f"quotient that gives it from the denominator's coefficients")
+    if np.allclose(ratio, ratio[0], rtol=1e-6):
+        return f"every gain is off by the same factor {ratio[0]:.4g}: check wc and the denominator's scaling"
+    return (f"{off.size} of the {r} gains differ (first: K_{off[0] + 1}); check prod_{{i=j+1..r}} K_i = c_j with "
+            f"the Butterworth denominator (scipy.signal.butter(r, wc, analog=True))")
+
+
+def check_butterworth_gains(butterworth_gains, *, cases=((2, 1.0), (3, 1.0)), plot=True):
+    """Check ``butterworth_gains(r, wc)`` for each (r, wc) of ``cases``; plot both filters' step responses."""
+    report = Report(GAINS)
+    for r, wc in cases:
+        K = as_array(call(butterworth_gains, r, wc, exercise=GAINS), (r,), what=f"your gains for r = {r}",
+                     exercise=GAINS, hint="one gain per stage, K_1..K_r")
+        ref = reference_gains(r, wc)
+        if np.allclose(K, ref, rtol=1e-6):
+            report.passed(f"r = {r}, wc = {wc:g} rad/s: the Butterworth cascade")
+            continue
+        report.failed(f"r = {r}, wc = {wc:g} rad/s: " + _gain_message(K, ref, r, wc))
+        if plot and np.all(K > 0) and np.all(np.isfinite(K)):
+            from scipy import signal
+            t = np.linspace(0.0, 15.0 / wc, 400)
+            mine = signal.step((np.prod(K), _estimation.denominator_from_gains(K)), T=t)[1]
+            theirs = signal.step((np.prod(ref), _estimation.denominator_from_gains(ref)), T=t)[1]
+            fig = compare_plot(t, [(mine, theirs)], xlabel="t [s]", ylabels=["step response of G(s)"],
+                               title=f"the estimator's filter with your gains, r = {r}")
+            show(fig, plot)
+        break
+    return report.conclude()
+
+
+def reference_step(gamma, K, Ts, q_k, q_k1, L_k):
+    """The library's step: ``gamma(k+1)`` (r, 6) and ``w_hat(k+1)``."""
+    out = _estimation.observer_step(np.ascontiguousarray(gamma, dtype=float), np.asarray(K, dtype=float), float(Ts),
+                                    np.asarray(q_k1, float) - np.asarray(q_k, float), np.asarray(L_k, dtype=float))
+    return out, out[-1].copy()
+
+
+def _student_step(estimator_step, gamma, w_hat, q_k, q_k1, L_k, K, Ts, exercise=STEP):
+    r = gamma.shape[0]
+    out = call(estimator_step, gamma.copy(), w_hat.copy(), q_k.copy(), q_k1.copy(), L_k.copy(), K.copy(), Ts,
+               exercise=exercise)
+    try:
+        new_gamma, new_w = out
+    except (TypeError, ValueError):
+        raise CheckFailed(f"{exercise}: return the pair (gamma, w_hat), got {type(out).__name__}") from None
+    new_gamma = as_array(new_gamma, (r, 6), what="your gamma", exercise=exercise,
+                         hint="one row per stage gamma_1..gamma_r, one column per wrench channel")
+    new_w = as_array(new_w, (6,), what="your w_hat", exercise=exercise)
+    return new_gamma, new_w
+
+
+def _probes(r, rng):
+    """(what the probe isolates, gamma, q_k, q_k1, L_k) with w_hat(k) = gamma_r(k)."""
+    zero, unit = np.zeros((r, 6)), np.eye(6)[0]
+    full = rng.normal(size=(r, 6))
+    return [
+        ("a momentum change alone (delta_q = e_1, everything else 0)", zero, np.zeros(6), unit, np.zeros(6)),
+        ("the model term alone (L(k) = e_1, everything else 0)", zero, np.zeros(6), np.zeros(6), unit),
+        ("a previous estimate alone (gamma(k) random, q and L zero)", full, np.zeros(6), np.zeros(6), np.zeros(6)),
+        ("everything at once", full, rng.normal(size=6), rng.normal(size=6), rng.normal(size=6)),
+    ]
+
+
+def _step_message(mine, ref, gamma, K, Ts, q_k, q_k1, L_k):
+    r = gamma.shape[0]
+    rows = [i for i in range(r) if not np.allclose(mine[i], ref[i], rtol=1e-7, atol=1e-12)]
+    i = rows[0]
+    if i == 0:
+        delta, L = q_k1 - q_k, L_k
+        base = gamma[0] + K[0] * delta
+        if np.allclose(mine[0], gamma[0] + K[0] * (delta + Ts * (gamma[-1] + L)), atol=1e-12):
+            return "gamma_1: the model term enters with a minus: K_1 [(q(k+1) - q(k)) - Ts (w_hat(k) + L(k))]"
+        if np.allclose(mine[0], gamma[0] + K[0] * (Ts * delta - Ts * (gamma[-1] + L)), atol=1e-12):
+            return ("gamma_1: the momentum change is not multiplied by Ts: the Euler step integrates "
+                    "q_dot - w_hat - L, and q_dot Ts is q(k+1) - q(k)")
+        if np.allclose(mine[0], base - K[0] * Ts * L, atol=1e-12):
+            return "gamma_1: the previous estimate w_hat(k) is missing from K_1 [... - Ts (w_hat(k) + L(k))]"
+        if np.allclose(mine[0], gamma[0] + delta - Ts * (gamma[-1] + L), atol=1e-12):
+            return "gamma_1: the gain K_1 is missing"
+        return "gamma_1 differs: gamma_1(k+1) = gamma_1(k) + K_1 [(q(k+1) - q(k)) - Ts (w_hat(k) + L(k))]"
+    updated = ref[i - 1]
+    if np.allclose(mine[i], gamma[i] + K[i] * Ts * (updated - gamma[-1]), atol=1e-12):
+        return (f"gamma_{i + 1} uses gamma_{i}(k+1), already updated; the course's discrete form uses gamma_{i}(k), "
+                f"the value from the previous step (update every stage from the old gammas)")
+    if np.allclose(mine[i], gamma[i] + K[i] * (gamma[i - 1] - gamma[-1]), atol=1e-12):
+        return f"gamma_{i + 1}: the Euler step Ts is missing from K_{i + 1} Ts (gamma_{i}(k) - w_hat(k))"
+    return f"gamma_{i + 1} differs: gamma_i(k+1) = gamma_i(k) + K_i Ts (gamma_(i-1)(k) - w_hat(k)), i = 2..r"
+
+
+def check_estimator_step(estimator_step, *, r=3, Ts=1e-3, seed=0):
+    """Probe ``estimator_step`` with inputs that isolate each term of the recursion."""
+    report = Report(f"{STEP} (r = {r}, Ts = {Ts:g} s)")
+    rng = np.random.default_rng(seed)
+    K = np.linspace(2.0, 1.0, r) * (1.0 + 0.1 * np.arange(r))
+    for what, gamma, q_k, q_k1, L_k in _probes(r, rng):
+        mine, w_mine = _student_step(estimator_step, gamma, gamma[-1].copy(), q_k, q_k1, L_k, K, Ts)
+        ref, w_ref = reference_step(gamma, K, Ts, q_k, q_k1, L_k)
+        if not np.allclose(mine, ref, rtol=1e-7, atol=1e-12):
+            report.failed(f"{what}: " + _step_message(mine, ref, gamma, K, Ts, q_k, q_k1, L_k))
+            break
+        if not np.allclose(w_mine, w_ref, rtol=1e-7, atol=1e-12):
+            report.failed(f"{what}: your gammas are right but w_hat(k+1) is not gamma_r(k+1), the last stage")
+            break
+        report.passed(what)
+    return report.conclude()
+
+
+def course_flight(t_final=None):
+    """The estimator's test flight: the project's synthetic exercise 4 flight (2024 disturbances), its q and L."""
+    from .. import flightlog
+    from ..config import FAST_MODE
+    t_final = (8.0 if FAST_MODE else 30.0) if t_final is None else t_final
+    log = flightlog.synthetic_flight(t_final=t_final)
+    q, L = _estimation.momentum_terms(log)
+    return log, np.array(q), np.array(L)
+
+
+def run_student_estimate(estimator_step, q, L, K, Ts):
+    """The student's step run over a whole log from a zero start: ``w_hat`` (N, 6)."""
+    r = len(K)
+    gamma, w_hat = np.zeros((r, 6)), np.zeros(6)
+    out = np.zeros((q.shape[0], 6))
+    for k in range(q.shape[0] - 1):
+        gamma, w_hat = _student_step(estimator_step, gamma, w_hat, q[k], q[k + 1], L[k], K, Ts, exercise=ESTIMATE)
+        out[k + 1] = w_hat
+        if not np.all(np.abs(w_hat) < 1e6):
+            raise CheckFailed(f"{ESTIMATE}: your estimate diverges at step {k + 1} (t = {(k + 1) * Ts:.3f} s): "
+                              f"|w_hat| = {np.abs(w_hat).max():.3g}")
+    return out
+
+
+def check_estimate(estimator_step, *, r=2, wc=1.0, flight=None, plot=True):
+    """Run ``estimator_step`` over the exercise 4 flight with Butterworth gains; compare and plot the estimate."""
+    log, q, L = course_flight() if flight is None else flight
+    K = reference_gains(r, wc)
+    report = Report(f"{ESTIMATE} (Butterworth r = {r}, wc = {wc:g} rad/s, {log.t[-1]:.0f} s of flight)")
+    mine = run_student_estimate(estimator_step, q, L, K, log.Ts)
+    theirs = _estimation.cascade_estimate(q, L, log.Ts, K)
+    error = np.abs(mine - theirs).max(axis=0)
+    scale = np.abs(theirs).max(axis=0) + 1e-3
+    bad = np.flatnonzero(error > 1e-6 * scale)
+    if bad.size:
+        k = int(np.argmax(np.abs(mine[:, bad[0]] - theirs[:, bad[0]]) > 1e-6 * scale[bad[0]]))
+        report.failed(f"your estimate of {CHANNELS[bad[0]]} departs from the course's cascade at t = {log.t[k]:.3f} s "
+                      f"(end value {mine[-1, bad[0]]:+.4f}); run check_estimator_step to find the term")
+    else:
+        report.passed(f"the whole estimate matches; at t = {log.t[-1]:.0f} s f_hat = "
+                      f"{np.round(mine[-1, :3], 3).tolist()} N, tau_hat_psi = {mine[-1, 5]:.4f} N m")
+    if plot:
+        shown = (0, 1, 2, 5)
+        fig = compare_plot(log.t, [(mine[:, i], theirs[:, i]) for i in shown], xlabel="t [s]",
+                           ylabels=[CHANNELS[i] for i in shown],
+                           title=f"estimated wrench on the exercise 4 flight, r = {r}")
+        show(fig, plot)
+    return report.conclude()

@@ -1,0 +1,64 @@
+"""Workbook exercise 3: the single-rotor ground-effect ratio (Cheeseman & Bennett), written by the student.
+
+The student writes ``ground_effect_ratio(z, rho)`` = ``T_IGE / T_OGE`` for a rotor of RADIUS ``rho``
+at height ``z`` (scalar or numpy array). :func:`check_ground_effect_ratio` compares it with
+``aero.ground_effect_ratio`` over heights from ``rho`` to ``5 rho``, names the usual slips (the
+diameter for the radius, the ratio upside down, a missing square, code that only takes scalars)
+and plots both curves on the same axes.
+"""
+import numpy as np
+
+from .. import aero as _aero
+from .feedback import CheckFailed, Report, as_array, call, compare_plot, relative_error, show
+
+EXERCISE = "ground-effect ratio"
+
+
+def _slip(z, rho, yours):
+    """Which known slip reproduces ``yours`` (a sentence), or None."""
+    x = rho / (4.0 * z)
+    candidates = {
+        "you used the diameter: rho in the formula is the rotor's RADIUS": 1.0 / (1.0 - (2.0 * x) ** 2),
+        "the ratio is upside down: T_IGE/T_OGE = 1 / (1 - (rho/4z)^2) is above 1 near the ground": 1.0 - x ** 2,
+        "the square is missing: the image's induced velocity goes with (rho / 4z)^2": 1.0 / (1.0 - x),
+        "z and rho are swapped in rho / (4 z)": 1.0 / (1.0 - (z / (4.0 * rho)) ** 2),
+        "the factor 4 is missing in rho / (4 z)": 1.0 / (1.0 - (rho / z) ** 2),
+    }
+    with np.errstate(all="ignore"):
+        for text, values in candidates.items():
+            if np.allclose(yours, values, rtol=1e-6, equal_nan=False):
+                return text
+    return None
+
+
+def check_ground_effect_ratio(ground_effect_ratio, *, rho=0.1, plot=True):
+    """Check ``ground_effect_ratio(z, rho)`` on an array of heights and on a scalar; plot both curves."""
+    report = Report(f"{EXERCISE} (rho = {rho:g} m)")
+    z = np.linspace(rho, 5.0 * rho, 41)   # from z = rho, where the model is trusted
+    reference = _aero.ground_effect_ratio(z, rho)
+    yours = call(ground_effect_ratio, z, rho, exercise=EXERCISE)
+    try:
+        yours = as_array(yours, z.shape, what=f"your ratio for {z.size} heights", exercise=EXERCISE,
+                         hint="it must work element-wise on a numpy array z: use numpy operations, not math.* or "
+                              "an if on z")
+    except CheckFailed:
+        raise
+    error = relative_error(yours, reference)
+    if error < 1e-9:
+        report.passed(f"matches Cheeseman & Bennett's ratio from z = rho to 5 rho "
+                      f"(at z = 2 rho, one diameter: {float(np.interp(2 * rho, z, yours)):.4f})")
+    else:
+        slip = _slip(z, rho, yours)
+        worst = int(np.argmax(np.abs(yours - reference)))
+        report.failed(slip or f"at z = {z[worst]:.3g} m (z/rho = {z[worst] / rho:.2f}) your ratio is "
+                              f"{yours[worst]:.5g}; check the formula T_IGE/T_OGE = 1/(1 - (rho/(4 z))^2)")
+    scalar = call(ground_effect_ratio, 2.0 * rho, rho, exercise=EXERCISE)
+    if np.ndim(scalar) != 0:
+        report.failed(f"a scalar height must give a scalar ratio, got shape {np.shape(scalar)}")
+    elif error < 1e-9:
+        report.passed("a scalar height gives a scalar")
+    if plot:
+        fig = compare_plot(z / rho, [(yours, reference)], xlabel="height z / rho", ylabels=["T_IGE / T_OGE"],
+                           title="ground effect: your ratio and the reference")
+        show(fig, plot)
+    return report.conclude()
