@@ -97,3 +97,34 @@ def test_every_submodule_is_an_attribute_of_its_package():
     assert multirotor_lib.panels.surface_panel.SurfacePanel.__module__ == "multirotor_lib.panels.surface_panel"
     with pytest.raises(AttributeError, match="no attribute 'surface_pannel'"):
         multirotor_lib.panels.surface_pannel
+
+
+def _numba_package(folder, name):
+    """A one-module package whose function numba compiles and caches at import."""
+    package = folder / name
+    package.mkdir()
+    (package / "__init__.py").write_text("")
+    (package / "kernel.py").write_text("from numba import njit\n\n\n@njit('f8(f8)', cache=True)\n"
+                                       "def add_one(x):\n    return x + 1.0\n")
+    return package / "kernel.py"
+
+
+def test_first_compile_notice_says_so_once_on_a_cold_cache_only(tmp_path, monkeypatch, capsys):
+    from multirotor_lib import first_compile
+    source = _numba_package(tmp_path, "coldpkg")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.setattr(first_compile.sys, "meta_path", list(first_compile.sys.meta_path))
+    assert first_compile.cache_is_cold(source)
+    first_compile.install("coldpkg")
+    import coldpkg.kernel
+    assert capsys.readouterr().out.count(first_compile.MESSAGE) == 1
+    assert coldpkg.kernel.add_one(1.0) == 2.0
+    assert not first_compile.cache_is_cold(source), "numba wrote its cache: the next import is quiet"
+    source.write_text(source.read_text().replace("x + 1.0", "x + 2.0"))
+    assert first_compile.cache_is_cold(source), "a changed source compiles again"
+    first_compile.uninstall()
+    monkeypatch.setenv("MULTIROTOR_COMPILE_NOTICE", "0")
+    first_compile.install("coldpkg")
+    assert not any(isinstance(f, first_compile._Notice) for f in first_compile.sys.meta_path)
+    for name in ("coldpkg.kernel", "coldpkg"):
+        first_compile.sys.modules.pop(name, None)

@@ -1,0 +1,99 @@
+"""The one-time wait for numba: say what is happening while the compiled functions are built.
+
+The simulator's loop, the controllers' kernels and a few numerical helpers are compiled by
+numba when their module is first imported, and cached on disk (``cache=True``). On a fresh
+clone, or after their source changed, that first import takes seconds; later ones load the
+cache. :func:`install` (run by ``import multirotor_lib``) watches the package's imports and,
+just before the first module whose cache is cold is imported, prints :data:`MESSAGE` once per
+process. A warm cache prints nothing. ``MULTIROTOR_COMPILE_NOTICE=0`` silences it (the book
+build sets it: a static page has nothing to wait for).
+
+The cache is cold for a module when no numba index file (``<module>.<function>-<line>.py<ver>.nbi``)
+in the directory numba uses for it records the module's current source hash and numba version:
+the test numba itself applies before it loads a cached function.
+
+>>> import pathlib, multirotor_lib
+>>> isinstance(cache_is_cold(pathlib.Path(multirotor_lib.__file__).with_name("rotations.py")), bool)
+True
+"""
+import hashlib
+import importlib.abc
+import importlib.machinery
+import os
+import pickle
+import re
+import sys
+from pathlib import Path
+
+#: What a student reads while numba compiles (16-28 s on an idle 2-core machine, a minute when busy).
+MESSAGE = ("Compiling the simulator for this machine (numba): about 20 s, up to a minute on a busy "
+           "machine, only the first time; later runs load it from the cache.")
+#: A module whose source holds one of these builds cached numba functions at import.
+COMPILES = re.compile(r"cache=True|@(?:simulation\.)?controller_kernel|@(?:simulation\.)?rotor_gain_function")
+
+
+def _cache_dirs(source):
+    """The directory numba caches ``source``'s functions in: under ``numba.config.CACHE_DIR``
+    (NUMBA_CACHE_DIR; when set, the only one numba uses), else the in-tree ``__pycache__``."""
+    from numba.core import config
+    cache_dir = config.CACHE_DIR
+    if cache_dir:
+        folder = Path(os.path.abspath(source)).parent        # as numba names it
+        return [Path(cache_dir) / f"{folder.name}_{hashlib.sha1(str(folder).encode()).hexdigest()}"]
+    return [source.parent / "__pycache__"]
+
+
+def cache_is_cold(source):
+    """True if numba would compile the functions of the module at ``source`` (a .py path) again:
+    no index file in its cache directories matches its source hash and numba's version."""
+    source = Path(source)
+    stamp = hashlib.sha256(source.read_bytes()).digest()
+    import numba
+    for folder in _cache_dirs(source):
+        for index in folder.glob(f"{source.stem}.*.nbi"):
+            try:
+                with open(index, "rb") as f:
+                    version = pickle.load(f)
+                    saved_stamp, _ = pickle.loads(f.read())
+            except Exception:           # an unreadable or foreign index: numba ignores it too
+                continue
+            if version == numba.__version__ and saved_stamp == stamp:
+                return False
+    return True
+
+
+class _Notice(importlib.abc.MetaPathFinder):
+    """Finds nothing; looks at each ``multirotor_lib`` module about to be imported and prints
+    :data:`MESSAGE` before the first one that will compile."""
+
+    def __init__(self, package):
+        self.package = package
+
+    def find_spec(self, name, path, target=None):
+        if not name.startswith(self.package + "."):
+            return None
+        spec = importlib.machinery.PathFinder.find_spec(name, path)
+        origin = getattr(spec, "origin", None)
+        if origin and origin.endswith(".py") and name not in sys.modules:
+            source = Path(origin)
+            try:
+                cold = COMPILES.search(source.read_text(encoding="utf-8")) is not None and cache_is_cold(source)
+            except OSError:
+                cold = False
+            if cold:
+                uninstall()
+                print(MESSAGE, flush=True)
+        return None
+
+
+def install(package="multirotor_lib"):
+    """Watch ``package``'s imports (once; nothing when ``MULTIROTOR_COMPILE_NOTICE=0``)."""
+    if os.environ.get("MULTIROTOR_COMPILE_NOTICE", "1") == "0":
+        return
+    if not any(isinstance(finder, _Notice) and finder.package == package for finder in sys.meta_path):
+        sys.meta_path.insert(0, _Notice(package))
+
+
+def uninstall():
+    """Stop watching (after the message was printed, or when asked): the message is said once."""
+    sys.meta_path[:] = [finder for finder in sys.meta_path if not isinstance(finder, _Notice)]
