@@ -202,3 +202,69 @@ def format_step_table(rows, channels, *, digits=1):
     for label, r in zip(labels, cells):
         lines.append(label.ljust(first) + " | " + " | ".join(c.rjust(w) for c, w in zip(r, widths)))
     return "\n".join(lines)
+
+
+class StepTable:
+    """Overshoot [%] and settling time [s] per row and channel, shown as an HTML table in a notebook
+    (``_repr_html_``: the two quantities as column groups with their units in the header, numbers
+    right-aligned, no cell wrapped) and as :func:`format_step_table`'s text by ``str``.
+
+    ``rows``: list of ``(label, [StepMetrics | Diverged | None, ...])`` as for :func:`format_step_table`;
+    ``channels``: one name per column (a trailing unit in brackets, e.g. ``"f_x [N]"``, is dropped
+    from the header: overshoot and settling time have their own units); ``settling`` names the
+    settling band in the header (``"1 %"``).
+
+    >>> t = np.arange(0.0, 10.0, 1e-3)                 # a first-order step settles to 1 % at ln(100) s
+    >>> rows = step_metrics_table(t, np.column_stack([1 - np.exp(-t), 0 * t]), final_values=[1.0, 0.0])
+    >>> html = StepTable([("r = 1", rows)], ["f_x [N]", "f_y [N]"])._repr_html_()
+    >>> "<th colspan='2'" in html and "1 % settling time [s]" in html and ">4.6</td>" in html
+    True
+    >>> print(StepTable([("r = 1", rows)], ["f_x [N]", "f_y [N]"]))
+          |       f_x [N] | f_y [N]
+    -------------------------------
+    r = 1 | 0.0 % / 4.6 s | no step
+    """
+
+    def __init__(self, rows, channels, *, digits=1, settling="1 %", title=None):
+        self.rows = [(str(label), list(metrics)) for label, metrics in rows]
+        self.channels = list(channels)
+        for label, metrics in self.rows:
+            if len(metrics) != len(self.channels):
+                raise ValueError(f"row {label!r} has {len(metrics)} entries for {len(self.channels)} channels")
+        self.digits, self.settling, self.title = int(digits), settling, title
+
+    def __str__(self):
+        return format_step_table(self.rows, self.channels, digits=self.digits)
+
+    def _cells(self, m):
+        """(overshoot cell, settling cell) as text."""
+        if m is None:
+            return "no step", "—"
+        if isinstance(m, Diverged):
+            return "diverged", f"at {m.time:.{max(self.digits, 3)}f} s"
+        return f"{m.overshoot:.{self.digits}f}", f"{m.settling_time:.{self.digits}f}" if m.settled else "> end"
+
+    def _repr_html_(self):
+        import html
+        import re
+        names = [html.escape(re.sub(r"\s*\[[^\]]*\]\s*$", "", c)) for c in self.channels]
+        n = len(names)
+        cell = "padding:2px 7px;white-space:nowrap;text-align:right;font-variant-numeric:tabular-nums;"
+        split = "border-left:1px solid #bbb;"
+        head1 = (f"<th style='{cell}'></th>"
+                 f"<th colspan='{n}' style='{cell}text-align:center;{split}'>overshoot [%]</th>"
+                 f"<th colspan='{n}' style='{cell}text-align:center;{split}'>{html.escape(self.settling)} "
+                 f"settling time [s]</th>")
+        head2 = f"<th style='{cell}'></th>" + "".join(
+            f"<th style='{cell}{split if j == 0 else ''}'>{name}</th>" for _ in range(2) for j, name in enumerate(names))
+        body = ""
+        for label, metrics in self.rows:
+            pairs = [self._cells(m) for m in metrics]
+            body += (f"<tr><th style='{cell}text-align:left'>{html.escape(label)}</th>"
+                     + "".join(f"<td style='{cell}{split if j == 0 else ''}'>{html.escape(pairs[j][k])}</td>"
+                               for k in range(2) for j in range(n)) + "</tr>")
+        caption = (f"<caption style='text-align:left;padding:2px 7px;font-weight:bold'>{html.escape(self.title)}"
+                   f"</caption>" if self.title else "")
+        return (f"<div style='overflow-x:auto;max-width:100%'><table class='mr-step-table' "
+                f"style='border-collapse:collapse'>{caption}<thead><tr>{head1}</tr>"
+                f"<tr style='border-bottom:1px solid #bbb'>{head2}</tr></thead><tbody>{body}</tbody></table></div>")

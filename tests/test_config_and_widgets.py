@@ -128,3 +128,10 @@ def test_first_compile_notice_says_so_once_on_a_cold_cache_only(tmp_path, monkey
     assert not any(isinstance(f, first_compile._Notice) for f in first_compile.sys.meta_path)
     for name in ("coldpkg.kernel", "coldpkg"):
         first_compile.sys.modules.pop(name, None)
+
+
+def test_choice_slider_offers_only_its_stops():
+    s = widgets.choice_slider(3, (1, 2, 3, 10), "order r")
+    assert s.value == 3 and not s.continuous_update and [label for label, _ in s.options] == ["1", "2", "3", "10"]
+    with pytest.raises(ValueError, match="'order r'.*not one of the options"):
+        widgets.choice_slider(4, (1, 2, 3, 10), "order r")

@@ -24,7 +24,8 @@ def test_panel_gives_the_estimators_numbers_and_follows_its_controls(panel, shor
     assert panel.settings() == {"r": 3, "family": "binomial", "cutoff": 2.0, "form": "course",
                                 "discretization": "euler"}
     assert panel.png != before
-    assert "binomial" in panel.status.value and "f_x [N]" in panel.table.value and "r = 3" in panel.table.value
+    assert "binomial" in panel.status.value and "<table" in panel.table.value and "r = 3" in panel.table.value
+    assert "f_x" in panel.table.value and "overshoot [%]" in panel.table.value
 
 
 def test_a_control_release_re_estimates(panel):
@@ -84,3 +85,12 @@ def test_the_fix_the_message_names_is_a_control(panel, short_flight):
                                                                     form="course").wrench)
     assert "Tustin" not in panel.status.value
     panel.update(form="robust", discretization="euler")
+
+
+def test_the_order_slider_has_steps_a_person_can_hit(panel):
+    """Every order up to 8, then a few up to 100: a step of the slider is one stop, never a jump of 20."""
+    values = [value for _, value in panel.controls["r"].options]
+    assert values[:8] == list(range(1, 9)) and values[-1] == 100 and len(values) <= 16
+    assert all(b > a for a, b in zip(values, values[1:]))
+    panel.controls["r"].index = values.index(12)      # what a key press or a drag to a stop does
+    assert panel.estimate.filt.order == 12

@@ -19,7 +19,7 @@ import warnings
 import numpy as np
 
 from .. import estimation, metrics
-from .widgets import LivePanel, dropdown, int_slider, log_slider
+from .widgets import LivePanel, choice_slider, dropdown, log_slider
 
 #: The gain families of the course, by the names the panel's menu shows.
 FAMILIES = {"Butterworth": estimation.butterworth, "binomial": estimation.binomial}
@@ -27,6 +27,8 @@ FAMILIES = {"Butterworth": estimation.butterworth, "binomial": estimation.binomi
 FORM_CHOICES = (("robust sections", "robust"), ("class cascade", "course"))
 #: The robust sections' discretizations (the class's cascade is forward Euler only).
 DISCRETIZATION_CHOICES = (("forward Euler", "euler"), ("Tustin", "tustin"))
+#: The order slider's stops: every order up to 8, then fewer up to 100 (each stop one step).
+ORDER_CHOICES = (1, 2, 3, 4, 5, 6, 7, 8, 10, 12, 15, 20, 30, 50, 100)
 #: A diverged cascade is drawn clipped to this band, so that the picture still shows the flight.
 DIVERGED_CLIP = 10.0
 
@@ -59,7 +61,7 @@ class EstimatorPanel(LivePanel):
         self._min_spans = 0.2 * np.repeat([scale[:3].max(), scale[3:].max()], 3)
         self.estimate = None
         super().__init__({
-            "r": int_slider(r, 1, 100, "order r"),
+            "r": choice_slider(r, ORDER_CHOICES, "order r"),
             "family": dropdown(list(FAMILIES), family, "family"),
             "cutoff": log_slider(cutoff, 0.1, 20.0, "ωc or c0", "rad/s"),
             "form": dropdown(list(FORM_CHOICES), form, "form"),
@@ -99,8 +101,7 @@ class EstimatorPanel(LivePanel):
                 if issubclass(w.category, estimation.MarginalStabilityWarning))
             rows = metrics.step_metrics_table(self.log.t, wrench, final_values=self.target[-1],
                                               settling_threshold=0.01)
-            self.table.value = "<pre>" + html.escape(metrics.format_step_table(
-                [(f"r = {s['r']}", rows)], estimation.CHANNELS)) + "</pre>"
+            self.table.value = metrics.StepTable([(f"r = {s['r']}", rows)], estimation.CHANNELS)._repr_html_()
         except estimation.EstimatorDivergedError as error:
             self.estimate = None
             wrench = np.clip(error.partial, -DIVERGED_CLIP, DIVERGED_CLIP)

@@ -62,6 +62,17 @@ def int_slider(value, min, max, description, unit="", *, step=1):
                              style=_STYLE, layout=_LAYOUT)
 
 
+def choice_slider(value, options, description, unit=""):
+    """A slider over a few chosen values (e.g. orders 1-8, then 10, 12, ..., 100) that fires on
+    release: each step is one option, so a person can hit each one."""
+    options = list(options)
+    if value not in options:
+        raise ValueError(f"slider {description!r}: value {value!r} is not one of the options {options}")
+    return widgets.SelectionSlider(options=[(f"{o:g}" if isinstance(o, float) else str(o), o) for o in options],
+                                   value=value, description=_label(description, unit), continuous_update=False,
+                                   style=_STYLE, layout=_LAYOUT)
+
+
 def dropdown(options, value, description):
     """A drop-down menu; ``options`` a list of labels or of (label, value) pairs."""
     return widgets.Dropdown(options=options, value=value, description=description,
