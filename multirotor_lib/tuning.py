@@ -14,15 +14,17 @@ import dataclasses
 
 import numpy as np
 
-from . import planning, simulation
+from . import course, planning, simulation
 from .controllers import geometric
 from .controllers.geometric import GeometricController
 from .simulation import controller_kernel
 
-#: The seed report's gains, split into xy and z parts, and the template's trajectory.
-DEFAULTS = {"K_p_xy": 50.0, "K_p_z": 100.0, "K_v_xy": 5.0, "K_v_z": 5.0,
-            "K_R_xy": 100.0, "K_R_z": 200.0, "K_w_xy": 30.0, "K_w_z": 5.0,
-            "x_end": 1.0, "y_end": 1.0, "z_end": -4.0, "duration": 20.0}
+#: The seed report's gains, split into xy and z parts, and the template's trajectory
+#: (:data:`~multirotor_lib.course.SEED_GAINS`, :data:`~multirotor_lib.course.TEMPLATE_TRAJECTORY`).
+_SEED, _PLAN = course.SEED_GAINS, course.TEMPLATE_TRAJECTORY
+DEFAULTS = {"K_p_xy": _SEED.K_p[0], "K_p_z": _SEED.K_p[2], "K_v_xy": _SEED.K_v[0], "K_v_z": _SEED.K_v[2],
+            "K_R_xy": _SEED.K_R[0], "K_R_z": _SEED.K_R[2], "K_w_xy": _SEED.K_w[0], "K_w_z": _SEED.K_w[2],
+            "x_end": _PLAN.p_end[0], "y_end": _PLAN.p_end[1], "z_end": _PLAN.p_end[2], "duration": _PLAN.duration}
 
 
 def template_flight(*, t_final=None, **settings):
@@ -56,7 +58,7 @@ def template_flight(*, t_final=None, **settings):
 #: The lecture quadrotor's rotors for the rotor-limit scenario: an X of arm 0.25 m, yaw moment
 #: ``kappa T`` per rotor with ``kappa = c_m / c_f`` of the 2024/25 template (2.1792e-7 / 1.65776e-5 m).
 QUAD_ARM = 0.25
-YAW_MOMENT_PER_THRUST = 2.1792e-7 / 1.65776e-5
+YAW_MOMENT_PER_THRUST = course.TILTING_QUADROTOR.yaw_moment_per_thrust
 #: Thrust limits per rotor [N] of the rotor-speed-limit scenario (hover needs 2.94 N per rotor).
 ROTOR_THRUST_LIMITS = (0.5, 4.0)
 #: Standard deviations of the measurement noise scenario: p [m], v [m/s], R [rad], w [rad/s].
