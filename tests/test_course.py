@@ -20,7 +20,7 @@ COURSE_NUMBERS = {1.2416, 2.4832, 1.32, 0.0154, 0.0263, 1.65776e-5, 2.1792e-7,
                   4.34, 0.0820, 0.0845, 0.1377, 0.315, 8.004e-4, 8.81, 2.54}
 #: Modules of other sessions that still type some of these numbers (they switch to course.py);
 #: remove a module's name here once it reads them from course.py.
-NOT_YET_SWITCHED = {"controllers/geometric.py", "tilting.py", "tuning.py"}
+NOT_YET_SWITCHED = {"controllers/geometric.py", "tilting.py"}
 
 
 def literal_course_numbers(path):
@@ -126,3 +126,8 @@ def test_modules_read_the_facts_not_copies():
     np.testing.assert_array_equal(flightlog.COURSE_INERTIA, course.WORKSPACE_MODEL.I_b)
     assert flightlog.COURSE_EDITIONS[2025]["tau_e"] == (0.0, 0.0, -0.4)
     assert lee2010.K_X == 16.0 * lee2010.MASS and lee2010.INERTIA[2, 2] == 0.1377
+    from multirotor_lib import tuning
+    gains = course.SEED_GAINS
+    assert (tuning.DEFAULTS["K_p_xy"], tuning.DEFAULTS["K_p_z"], tuning.DEFAULTS["K_w_z"]) == \
+        (gains.K_p[0], gains.K_p[2], gains.K_w[2]) == (50.0, 100.0, 5.0)
+    assert tuning.YAW_MOMENT_PER_THRUST == course.TILTING_QUADROTOR.c_m / course.TILTING_QUADROTOR.c_f
