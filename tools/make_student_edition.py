@@ -1,0 +1,29 @@
+"""Make the student edition of the workbook from the solution notebooks (nbgrader generate_assignment).
+
+    python tools/make_student_edition.py                 # writes student_edition/
+    python tools/make_student_edition.py --out DIR
+
+Each notebook of notebooks/ with workbook cells is copied into an nbgrader course (DIR/../.DIR-course),
+its solutions replaced by stubs, its hidden checks removed; the public checks stay. Hand out DIR.
+"""
+import argparse
+import sys
+from pathlib import Path
+
+from multirotor_lib.workbook import course
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", default=str(course.REPO / "student_edition"),
+                        help="folder for the student notebooks (default: student_edition/ in the clone)")
+    args = parser.parse_args(argv)
+    written = course.make_student_edition(Path(args.out))
+    for path in written:
+        print(path)
+    print(f"{len(written)} student notebooks in {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
