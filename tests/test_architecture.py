@@ -1,0 +1,140 @@
+"""The package's layers as docs/architecture.md states them: every module of multirotor_lib is in
+exactly one layer of the document's table, and imports only what its layer may import.
+
+The table between ``<!-- layers -->`` and ``<!-- /layers -->`` is the one source: a new module
+that the document does not place, or an import the document does not allow, fails here, so the
+document cannot go stale silently.
+"""
+import ast
+import sys
+import re
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+PACKAGE = REPO / "multirotor_lib"
+DOC = REPO / "docs" / "architecture.md"
+
+
+def module_names():
+    """Dotted names (relative to the package) of every module, ``""`` for the package itself."""
+    names = []
+    for path in sorted(PACKAGE.rglob("*.py")):
+        parts = path.relative_to(PACKAGE).with_suffix("").parts
+        if parts[-1] == "__init__":
+            parts = parts[:-1]
+        names.append(".".join(parts))
+    return names
+
+
+def _is_module(name):
+    if name == "":
+        return True
+    base = PACKAGE.joinpath(*name.split("."))
+    return base.with_suffix(".py").is_file() or (base / "__init__.py").is_file()
+
+
+def imports_of(name):
+    """``[(module, imported names or None)]`` of the package's modules that ``name`` imports (at any
+    depth of its code: a function's lazy import counts)."""
+    path = PACKAGE.joinpath(*name.split(".")) if name else PACKAGE
+    path = path / "__init__.py" if path.is_dir() else path.with_suffix(".py")
+    package = name.split(".") if path.name == "__init__.py" else name.split(".")[:-1]
+    package = [p for p in package if p]
+    found = []
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            for alias in node.names:
+                if alias.name == "multirotor_lib" or alias.name.startswith("multirotor_lib."):
+                    found.append((alias.name.removeprefix("multirotor_lib").lstrip("."), None))
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package[:len(package) - (node.level - 1)] if node.level > 1 else package
+                target = ".".join(base + (node.module.split(".") if node.module else []))
+            elif node.module == "multirotor_lib" or (node.module or "").startswith("multirotor_lib."):
+                target = node.module.removeprefix("multirotor_lib").lstrip(".")
+            else:
+                continue
+            for alias in node.names:
+                child = f"{target}.{alias.name}" if target else alias.name
+                if _is_module(child):
+                    found.append((child, None))
+                else:
+                    found.append((target, alias.name))
+    return [(module, names) for module, names in found if module != name]
+
+
+def read_layers():
+    """``{layer: (patterns, {allowed layer: allowed names or None})}`` from the document's table."""
+    text = DOC.read_text()
+    match = re.search(r"<!-- layers -->(.*?)<!-- /layers -->", text, re.S)
+    assert match, f"{DOC.name} has no table between <!-- layers --> and <!-- /layers -->"
+    layers = {}
+    for line in match.group(1).strip().splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if len(cells) != 3 or cells[0].lower() == "layer" or set(cells[0]) <= set("-: "):
+            continue
+        layer = cells[0].strip("*` ")
+        patterns = re.findall(r"`([^`]+)`", cells[1])
+        allowed = {}
+        for entry in re.finditer(r"(\w+)(?:\s*\(only ([^)]*)\))?", cells[2]):
+            names = None if entry.group(2) is None else set(re.findall(r"`?(\w+)`?", entry.group(2)))
+            allowed[entry.group(1)] = names
+        layers[layer] = (patterns, allowed)
+    return layers
+
+
+def layer_of(name, layers):
+    hits = [layer for layer, (patterns, _) in layers.items()
+            if any(name == p or (p.endswith(".*") and (name == p[:-2] or name.startswith(p[:-1])))
+                   or (p == "multirotor_lib" and name == "") for p in patterns)]
+    return hits
+
+
+LAYERS = read_layers() if DOC.is_file() else {}
+
+
+def test_the_document_has_the_four_layers_of_the_issue():
+    assert {"physics", "simulation", "controllers", "panels"} <= set(LAYERS), sorted(LAYERS)
+
+
+@pytest.mark.parametrize("name", module_names(), ids=lambda n: n or "multirotor_lib")
+def test_every_module_is_in_exactly_one_layer(name):
+    hits = layer_of(name, LAYERS)
+    assert len(hits) == 1, (f"multirotor_lib.{name} is in {hits or 'no'} layer(s) of {DOC.name}: "
+                            "put it in one row of the layers table")
+
+
+@pytest.mark.parametrize("name", module_names(), ids=lambda n: n or "multirotor_lib")
+def test_imports_follow_the_layers(name):
+    (layer,) = layer_of(name, LAYERS)
+    allowed = LAYERS[layer][1]
+    for module, imported in imports_of(name):
+        (target,) = layer_of(module, LAYERS)
+        assert target in allowed, (f"multirotor_lib.{name} ({layer}) imports multirotor_lib.{module} "
+                                   f"({target}); {DOC.name} lets {layer} import only {sorted(allowed)}")
+        only = allowed[target]
+        if only is not None:
+            assert imported is not None and imported in only, \
+                (f"multirotor_lib.{name} ({layer}) imports {imported or 'the module'} from "
+                 f"multirotor_lib.{module}; {DOC.name} allows only {sorted(only)} from {target}")
+
+
+def test_the_import_reader_sees_relative_absolute_and_lazy_imports(tmp_path, monkeypatch):
+    source = ("from . import course\nfrom .simulation import rotor_gain_function\n"
+              "from multirotor_lib.panels import widgets\n"
+              "def f():\n    from .controllers.geometric import GeometricController\n")
+    fake = tmp_path / "multirotor_lib"
+    fake.mkdir()
+    for name in ("course", "simulation", "probe"):
+        (fake / f"{name}.py").write_text(source if name == "probe" else "")
+    for package in ("panels", "controllers"):
+        (fake / package).mkdir()
+        (fake / package / "__init__.py").write_text("")
+    (fake / "panels" / "widgets.py").write_text("")
+    (fake / "controllers" / "geometric.py").write_text("")
+    monkeypatch.setattr(sys.modules[__name__], "PACKAGE", fake)
+    assert sorted(imports_of("probe"), key=str) == sorted(
+        [("course", None), ("simulation", "rotor_gain_function"), ("panels.widgets", None),
+         ("controllers.geometric", "GeometricController")], key=str)
