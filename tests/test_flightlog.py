@@ -588,3 +588,16 @@ def test_inertia_is_named_as_in_the_controllers_and_I_b_is_a_deprecated_alias():
     assert alias is log.inertia
     with pytest.raises(TypeError, match="I_b"):
         FlightLog(**{**_arrays(), "I_b": flightlog.COURSE_INERTIA})
+
+
+def test_the_workspace_variable_is_read_in_one_place(monkeypatch, tmp_path):
+    from multirotor_lib import config
+    assert flightlog.WORKSPACE_VARIABLE == config.WORKSPACE_VARIABLE == "MULTIROTOR_WORKSPACE"
+    monkeypatch.setenv("MULTIROTOR_WORKSPACE", "   ")
+    assert config.named_workspace() is None and config.workspace_path() is None
+    missing = tmp_path / "ws_homework_3_2024.mat"
+    monkeypatch.setenv("MULTIROTOR_WORKSPACE", str(missing))
+    assert config.named_workspace() == missing, "a named path is returned unchecked"
+    assert config.workspace_path() is None, "workspace_path names only an existing file"
+    with pytest.raises(FileNotFoundError, match=r"MULTIROTOR_WORKSPACE"):
+        flightlog.exercise_flight()
