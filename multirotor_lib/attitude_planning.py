@@ -25,17 +25,18 @@ from functools import cached_property
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from multirotor_lib.layout import Layout
 from multirotor_lib.planning import RestToRest, polynomial_time_law
 from multirotor_lib.rotations import Rx, Ry, Rz, check_rotation
 
-#: Columns of :meth:`PoseReference.table`: the row a full-pose controller kernel reads at each sample.
-POSE_REFERENCE_COLUMNS = {
-    "p_d": slice(0, 3), "v_d": slice(3, 6), "a_d": slice(6, 9),
-    "R_d": slice(9, 18),            # row-major: R_d[0, 0], R_d[0, 1], ..., R_d[2, 2]
-    "w_d": slice(18, 21), "w_d_dot": slice(21, 24),
-}
+#: The row of :meth:`PoseReference.table` a full-pose controller kernel reads at each sample
+#: (``R_d`` row-major: ``R_d[0, 0], R_d[0, 1], ..., R_d[2, 2]``).
+POSE_REFERENCE_LAYOUT = Layout(("p_d", (3,)), ("v_d", (3,)), ("a_d", (3,)), ("R_d", (3, 3)), ("w_d", (3,)),
+                               ("w_d_dot", (3,)))
+#: Columns of :meth:`PoseReference.table`, by name.
+POSE_REFERENCE_COLUMNS = POSE_REFERENCE_LAYOUT.columns
 #: Width of one pose reference row.
-POSE_REFERENCE_WIDTH = 24
+POSE_REFERENCE_WIDTH = POSE_REFERENCE_LAYOUT.size
 #: Below this angle [rad] ``R_0^T R_f`` counts as the identity (no attitude motion, axis undefined).
 IDENTITY_ANGLE = 1e-12
 

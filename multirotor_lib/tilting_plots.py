@@ -33,6 +33,34 @@ def rpy_degrees(R):
     return np.degrees(np.unwrap(zyx[:, ::-1], axis=0))
 
 
+#: Plots draw at most about this many points per line (a 30 s flight has 30001 samples).
+MAX_POINTS = 1500
+
+
+def _stride(flight, max_points=MAX_POINTS):
+    """Every k-th sample, so that a line has at most about ``max_points`` points (the last one kept)."""
+    n = len(flight.t)
+    index = np.arange(0, n, max(1, int(np.ceil(n / max_points))))
+    return index if n == 0 or index[-1] == n - 1 else np.append(index, n - 1)
+
+
+def envelope(t, values, max_points=MAX_POINTS):
+    """``|values|`` (N, k) thinned to about ``max_points`` windows, each window's LARGEST magnitude
+    (at the window's first time): on a log axis no peak is thinned away."""
+    values = np.abs(np.asarray(values))
+    n = len(t)
+    step = max(1, int(np.ceil(n / max_points)))
+    if step == 1:
+        return np.asarray(t), values
+    usable = (n // step) * step
+    windows = values[:usable].reshape(n // step, step, -1).max(axis=1)
+    t_out = np.asarray(t)[:usable:step]
+    if usable < n:
+        windows = np.vstack([windows, values[usable:].max(axis=0)])
+        t_out = np.append(t_out, t[usable])
+    return t_out, windows
+
+
 def _grid(rows, cols, title, figsize=None):
     fig, axes = plt.subplots(rows, cols, figsize=figsize or (4.3 * cols, 2.7 * rows), sharex=True,
                              squeeze=False, constrained_layout=True)
@@ -47,26 +75,29 @@ def _grid(rows, cols, title, figsize=None):
 def plot_pose(flight):
     """Position and roll-pitch-yaw against the reference (dashed)."""
     fig, axes = _grid(2, 3, f"Pose ({flight.label}; dashed: reference)")
-    rpy, rpy_d = rpy_degrees(flight.R), rpy_degrees(flight.R_d)
+    k = _stride(flight)
+    t, p, p_d = flight.t[k], flight.p[k], flight.p_d[k]
+    rpy, rpy_d = rpy_degrees(flight.R[k]), rpy_degrees(flight.R_d[k])
     # put the two yaw curves on the same branch (a 360 deg offset is the same attitude)
     rpy_d[:, 2] += 360.0 * np.round((rpy[0, 2] - rpy_d[0, 2]) / 360.0)
     for i, name in enumerate(("roll φ", "pitch θ", "yaw ψ")):
-        axes[0, i].plot(flight.t, flight.p[:, i], color=COLORS[i])
-        axes[0, i].plot(flight.t, flight.p_d[:, i], "k--", lw=1)
+        axes[0, i].plot(t, p[:, i], color=COLORS[i])
+        axes[0, i].plot(t, p_d[:, i], "k--", lw=1)
         axes[0, i].set_ylabel(f"{AXES[i]} [m] (NED)")
-        axes[1, i].plot(flight.t, rpy[:, i], color=COLORS[i])
-        axes[1, i].plot(flight.t, rpy_d[:, i], "k--", lw=1)
+        axes[1, i].plot(t, rpy[:, i], color=COLORS[i])
+        axes[1, i].plot(t, rpy_d[:, i], "k--", lw=1)
         axes[1, i].set_ylabel(f"{name} [deg]")
     return fig
 
 
 def plot_pose_errors(flight):
-    """|e_p| [m], |e_v| [m/s], |e_R|, |e_w| [rad/s] per component, on log axes (the template's errors)."""
+    """|e_p| [m], |e_v| [m/s], |e_R|, |e_w| [rad/s] per component, on log axes (the template's errors;
+    each plotted point is the largest magnitude of its window of samples, :func:`envelope`)."""
     fig, axes = _grid(2, 2, f"Errors ({flight.label})")
     for ax, name, unit in zip(axes.flat, ("e_p", "e_v", "e_R", "e_w"), ("m", "m/s", "-", "rad/s")):
-        values = np.abs(getattr(flight, name))
+        t, values = envelope(flight.t, getattr(flight, name))
         for i in range(3):
-            ax.semilogy(flight.t, values[:, i] + 1e-18, color=COLORS[i], label=f"{name},{AXES[i]}")
+            ax.semilogy(t, values[:, i] + 1e-18, color=COLORS[i], label=f"{name},{AXES[i]}")
         ax.set_ylabel(f"|{name}| [{unit}]")
         ax.set_ylim(1e-16, max(1.0, values.max() * 3))
         ax.legend(fontsize="small", ncol=3, loc="upper right")
@@ -76,9 +107,10 @@ def plot_pose_errors(flight):
 def plot_rotors(flight):
     """Applied rotor speeds ``sqrt(u_w)`` [rad/s] and tilts ``alpha`` [deg] (after the one-step delays)."""
     fig, axes = _grid(1, 2, f"Rotor commands ({flight.label})", figsize=(11, 3.2))
+    k = _stride(flight)
     for i in range(flight.u_w.shape[1]):
-        axes[0, 0].plot(flight.t, np.sqrt(flight.u_w[:, i]), color=ROTOR_COLORS[i], label=f"rotor {i + 1}")
-        axes[0, 1].plot(flight.t, np.degrees(flight.alpha[:, i]), color=ROTOR_COLORS[i], label=f"rotor {i + 1}")
+        axes[0, 0].plot(flight.t[k], np.sqrt(flight.u_w[k, i]), color=ROTOR_COLORS[i], label=f"rotor {i + 1}")
+        axes[0, 1].plot(flight.t[k], np.degrees(flight.alpha[k, i]), color=ROTOR_COLORS[i], label=f"rotor {i + 1}")
     axes[0, 0].axhline(flight.vehicle.hover_speed, color="0.5", ls=":", lw=1, label="level hover")
     axes[0, 0].set_ylabel("ω_i = sqrt(u_w,i) [rad/s]")
     axes[0, 1].set_ylabel("α_i [deg]")
@@ -113,7 +145,8 @@ def vehicle_lines(p, R, alpha, u_w, vehicle, *, size=1.0, disc_points=24):
 
 
 def _axes_3d(ax, flight):
-    path, ref = enu(flight.p), enu(flight.p_d)
+    k = _stride(flight)
+    path, ref = enu(flight.p[k]), enu(flight.p_d[k])
     ax.plot(*ref.T, color="k", ls="--", lw=1, label="reference")
     ax.plot(*path.T, color="tab:blue", lw=1.2, label="flight")
     ax.set_xlabel("east y [m]")
@@ -156,7 +189,7 @@ def plot_path_3d(flight, *, frames=5, size=1.0):
     return fig
 
 
-def animate(flight, *, frames=120, interval_ms=60, size=1.0):
+def animate(flight, *, frames=120, interval_ms=60, size=1.0, dpi=72):
     """A matplotlib animation of the vehicle, rotors tilted as commanded, along its path.
 
     In a notebook: ``HTML(animate(flight).to_jshtml())`` gives play/step/scrub controls.
@@ -164,7 +197,7 @@ def animate(flight, *, frames=120, interval_ms=60, size=1.0):
     if not isinstance(frames, (int, np.integer)) or frames < 2:
         raise ValueError(f"frames must be an integer >= 2, got {frames!r}")
     from matplotlib.animation import FuncAnimation
-    fig = plt.figure(figsize=(5.8, 5.0), constrained_layout=True)
+    fig = plt.figure(figsize=(5.8, 5.0), dpi=dpi, constrained_layout=True)
     ax = fig.add_subplot(projection="3d")
     _axes_3d(ax, flight)
     samples = np.linspace(0, len(flight.t) - 1, frames).astype(int)
@@ -176,7 +209,7 @@ def animate(flight, *, frames=120, interval_ms=60, size=1.0):
     def draw(frame):
         k = samples[frame]
         _draw_vehicle(ax, flight.p[k], flight.R[k], flight.alpha[k], flight.u_w[k], flight.vehicle, size, artists)
-        so_far = enu(flight.p[:k + 1])
+        so_far = enu(np.vstack([flight.p[:k + 1:max(1, k // 300)], flight.p[k]]))
         trail.set_data(so_far[:, 0], so_far[:, 1])
         trail.set_3d_properties(so_far[:, 2])
         roll, pitch, yaw = rpy_degrees(flight.R[k:k + 1])[0]

@@ -263,3 +263,27 @@ def test_maps_reject_bad_tilts():
         tl.wrench_map(np.zeros(4), "quadrotor")
     with pytest.raises(ValueError, match="u_w must be finite squared rotor speeds"):
         tl.body_wrench(np.zeros(3), np.zeros(4), V)
+
+
+def test_actuation_rank_with_stopped_rotors():
+    """J = A blockdiag(P_i), det P_i = c_f^2 u_w,i: rank 6 while every rotor spins; a stopped rotor's tilt does
+    nothing. One stopped: still 6; two opposite stopped: 6 at generic tilts, 5 at alpha = 0 (with 1 and 3 stopped
+    only their lateral forces made f_y); three: 5; all four: the frozen map's 4."""
+    hover = np.full(4, V.hover_squared_speed)
+    tilts = RNG.uniform(-np.pi, np.pi, size=(30, 4))
+    expected = {(): (6, 6), (0,): (6, 6), (0, 1): (6, 6), (0, 2): (6, 5), (1, 3): (6, 5), (0, 1, 2): (5, 5),
+                (0, 1, 2, 3): (4, 4)}
+    for stopped, (generic, untilted) in expected.items():
+        u = hover.copy()
+        u[list(stopped)] = 0.0
+        assert {tl.actuation_rank(a, u, V) for a in tilts} == {generic}, stopped
+        assert tl.actuation_rank(np.zeros(4), u, V) == untilted, stopped
+    # the factorisation itself
+    alpha, u = RANDOM_TILTS[3], RNG.uniform(1e5, 2e5, 4)
+    from multirotor_lib import voliro as vo
+    P = np.zeros((8, 8))
+    for i in range(4):
+        c, s = np.cos(alpha[i]), np.sin(alpha[i])
+        P[[i, 4 + i], i] = V.c_f * np.array([c, s])                       # d(F_v, F_l)/d u_w,i
+        P[[i, 4 + i], 4 + i] = V.c_f * u[i] * np.array([-s, c])           # d(F_v, F_l)/d alpha_i
+    assert np.allclose(vo.component_matrix(V) @ P, tl.actuation_jacobian(alpha, u, V), rtol=1e-10, atol=1e-15)
