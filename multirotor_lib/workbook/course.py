@@ -304,23 +304,36 @@ def _grade_one(arguments):
         return result
 
 
-def grade(submissions, out_dir, *, jobs=None, source=SOLUTION_NOTEBOOKS, **options):
+def grade(submissions, out_dir, *, jobs=None, source=SOLUTION_NOTEBOOKS, course_dir=None, warm=True, **options):
     """Grade every student folder of ``submissions`` into ``out_dir``; returns the list of SubmissionResult.
 
     Writes ``out_dir/grades.csv`` (one row per student: total, then each exercise) ,
     ``out_dir/checks.csv`` (one row per student and check) and ``out_dir/reports/<student>.txt``.
-    ``options``: time_limit, memory_limit, whole_notebooks, fast (see :func:`grade_submission`).
+    ``course_dir``: the course :func:`make_student_edition` made (default: generate the assignment again from
+    ``source``). ``warm``: run the checks once first, so that numba's cache is filled before the kernels start.
+    ``options``: time_limit, cell_time_limit, memory_limit, whole_notebooks, fast (see :func:`grade_submission`).
     """
     from concurrent.futures import ThreadPoolExecutor
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     template = out_dir / "course"
-    set_up_course(template, source=source, cell_timeout=options.pop("cell_time_limit", CELL_TIME_LIMIT))
-    done = _nbgrader(["generate_assignment", ASSIGNMENT, "--force", "--create"], template, timeout=600)
-    if done.returncode != 0:
-        raise RuntimeError(f"nbgrader generate_assignment failed:\n{done.stdout[-4000:]}")
+    cell_timeout = options.pop("cell_time_limit", CELL_TIME_LIMIT)
+    if course_dir is None:
+        set_up_course(template, source=source, cell_timeout=cell_timeout)
+        done = _nbgrader(["generate_assignment", ASSIGNMENT, "--force", "--create"], template, timeout=600)
+        if done.returncode != 0:
+            raise RuntimeError(f"nbgrader generate_assignment failed:\n{done.stdout[-4000:]}")
+    else:   # the course make_student_edition left: its release and gradebook are the edition handed out
+        if not (Path(course_dir) / "release" / ASSIGNMENT).is_dir():
+            raise ValueError(f"course_dir must be a course made by make_student_edition (with release/{ASSIGNMENT}/), "
+                             f"got {course_dir}")
+        if template.exists():
+            shutil.rmtree(template)
+        shutil.copytree(course_dir, template, ignore=shutil.ignore_patterns("submitted", "autograded", "feedback"))
+        (template / "nbgrader_config.py").write_text(_config_text(cell_timeout), encoding="utf-8")
     students = collect_submissions(submissions)
-    warm_up()
+    if warm:
+        warm_up()
     protected = [Path(source).resolve(), Path(submissions).resolve(), template.resolve(), (out_dir / "work").resolve(),
                  (out_dir / "reports").resolve()]
     jobs = jobs or max(1, os.cpu_count() or 1)

@@ -17,14 +17,14 @@ EXERCISE = "ground-effect ratio"
 def _slip(z, rho, yours):
     """Which known slip reproduces ``yours`` (a sentence), or None."""
     x = rho / (4.0 * z)
-    candidates = {
-        "you used the diameter: rho in the formula is the rotor's RADIUS": 1.0 / (1.0 - (2.0 * x) ** 2),
-        "the ratio is upside down: T_IGE/T_OGE = 1 / (1 - (rho/4z)^2) is above 1 near the ground": 1.0 - x ** 2,
-        "the square is missing: the image's induced velocity goes with (rho / 4z)^2": 1.0 / (1.0 - x),
-        "z and rho are swapped in rho / (4 z)": 1.0 / (1.0 - (z / (4.0 * rho)) ** 2),
-        "the factor 4 is missing in rho / (4 z)": 1.0 / (1.0 - (rho / z) ** 2),
-    }
     with np.errstate(all="ignore"):
+        candidates = {
+            "you used the diameter: rho in the formula is the rotor's RADIUS": 1.0 / (1.0 - (2.0 * x) ** 2),
+            "the ratio is upside down: T_IGE/T_OGE = 1 / (1 - (rho/4z)^2) is above 1 near the ground": 1.0 - x ** 2,
+            "the square is missing: the image's induced velocity goes with (rho / 4z)^2": 1.0 / (1.0 - x),
+            "z and rho are swapped in rho / (4 z)": 1.0 / (1.0 - (z / (4.0 * rho)) ** 2),
+            "the factor 4 is missing in rho / (4 z)": 1.0 / (1.0 - (rho / z) ** 2),
+        }
         for text, values in candidates.items():
             if np.allclose(yours, values, rtol=1e-6, equal_nan=False):
                 return text

@@ -1,0 +1,280 @@
+"""The workbook's checks, in process: the library's own answers pass, each planted mistake gets its own message.
+
+The planted answers are written the way a student would write them (plain numpy), each with one mistake
+(issue 16): a wrong sign in the allocation, the course's non-skew C, a Butterworth gain off by 2, ...
+"""
+import os
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+from scipy import signal
+
+from multirotor_lib import dynamics
+from multirotor_lib.workbook import (CheckFailed, allocation, coriolis, dof, estimator, ground_effect, outer_loop,
+                                     selftest, voliro)
+from multirotor_lib.workbook.feedback import as_array, call
+
+
+def message(check, function, **kwargs):
+    with pytest.raises(CheckFailed) as caught:
+        check(function, **kwargs)
+    return str(caught.value)
+
+
+# ------------------------------------------------------------------ planted student answers (numpy)
+
+def allocation_wrong_tau_y_sign(l, c_T, c_Q):
+    a = np.radians(45.0) * np.arange(8)
+    spins = np.array([1, -1] * 4)
+    return np.vstack([c_T * np.ones(8), -l * c_T * np.sin(a), -l * c_T * np.cos(a), -c_Q * spins])
+
+
+def allocation_right(l, c_T, c_Q):
+    a = np.radians(45.0) * np.arange(8)
+    spins = np.array([1, -1] * 4)
+    return np.vstack([c_T * np.ones(8), -l * c_T * np.sin(a), l * c_T * np.cos(a), -c_Q * spins])
+
+
+def _Q(eta, eta_dot):
+    phi, theta, _ = eta
+    dphi, dtheta, _ = eta_dot
+    sp, cp, st, ct = np.sin(phi), np.cos(phi), np.sin(theta), np.cos(theta)
+    Q = np.array([[1, 0, -st], [0, cp, ct * sp], [0, -sp, ct * cp]])
+    Q_dot = np.array([[0, 0, -ct * dtheta],
+                      [0, -sp * dphi, -st * dtheta * sp + ct * cp * dphi],
+                      [0, -cp * dphi, -st * dtheta * cp - ct * sp * dphi]])
+    return Q, Q_dot
+
+
+def _S(v):
+    return np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
+
+
+def coriolis_course_form(eta, eta_dot, I_b):
+    Q, Q_dot = _Q(eta, eta_dot)
+    return Q.T @ _S(Q @ eta_dot) @ I_b @ Q + Q.T @ I_b @ Q_dot
+
+
+def coriolis_skew_form(eta, eta_dot, I_b):
+    Q, Q_dot = _Q(eta, eta_dot)
+    return Q.T @ I_b @ Q_dot - Q.T @ _S(I_b @ Q @ eta_dot) @ Q
+
+
+def butterworth_gains_first_doubled(r, wc):
+    _, a = signal.butter(r, wc, analog=True)
+    c = a[1:][::-1]
+    K = np.empty(r)
+    K[-1] = c[-1]
+    K[:-1] = c[:-1] / c[1:]
+    K[0] *= 2.0
+    return K
+
+
+def inversion_roll_sign(mu, psi_d, m, g):
+    c, s = np.cos(psi_d), np.sin(psi_d)
+    u_T = m * np.sqrt(mu[0] ** 2 + mu[1] ** 2 + (mu[2] - g) ** 2)
+    return u_T, np.arcsin(m * (mu[0] * s - mu[1] * c) / u_T), np.arctan((mu[0] * c + mu[1] * s) / (mu[2] - g))
+
+
+def ground_effect_with_diameter(z, rho):
+    return 1.0 / (1.0 - (2 * rho / (4.0 * z)) ** 2)
+
+
+def step_gauss_seidel(gamma, w_hat, q_k, q_k1, L_k, K, Ts):
+    gamma[0] = gamma[0] + K[0] * ((q_k1 - q_k) - Ts * (w_hat + L_k))
+    for i in range(1, len(K)):
+        gamma[i] = gamma[i] + K[i] * Ts * (gamma[i - 1] - w_hat)
+    return gamma, gamma[-1]
+
+
+def step_right(gamma, w_hat, q_k, q_k1, L_k, K, Ts):
+    new = gamma.copy()
+    new[0] = gamma[0] + K[0] * ((q_k1 - q_k) - Ts * (w_hat + L_k))
+    for i in range(1, len(K)):
+        new[i] = gamma[i] + K[i] * Ts * (gamma[i - 1] - w_hat)
+    return new, new[-1]
+
+
+# ------------------------------------------------------------------ tests
+
+def test_the_library_answers_every_exercise():
+    selftest.run_reference_checks(plot=False, flight=False)
+
+
+def test_a_numpy_answer_in_the_other_labelling_passes_and_is_recognised(capsys):
+    allocation.check_allocation_matrix(allocation_right, plot=False)
+    assert "clockwise labelling" in capsys.readouterr().out
+
+
+def test_allocation_wrong_sign_names_entry_row_and_rotor():
+    text = message(allocation.check_allocation_matrix, allocation_wrong_tau_y_sign, plot=False)
+    assert "entry (3, 1)" in text and "sign" in text and "tau_y for rotor 1 is -l c_T" in text, text
+    assert "check the rotor's position" in text and "A[2, 0]" in text, text
+
+
+def test_allocation_single_entry_sign_is_the_issue_example():
+    def one_wrong(l, c_T, c_Q):
+        A = allocation_right(l, c_T, c_Q)
+        A[2, 1] *= -1
+        return A
+    text = message(allocation.check_allocation_matrix, one_wrong, plot=False)
+    assert "entry (3, 2)" in text and "sign: your tau_y for rotor 2 is -0.707 l c_T" in text, text
+    assert "more entr" not in text, "one wrong entry, no others reported"
+
+
+def test_allocation_transposed_and_notebook_constants():
+    assert "transpose" in message(allocation.check_allocation_matrix,
+                                  lambda l, c_T, c_Q: allocation_right(l, c_T, c_Q).T, plot=False)
+    frozen = lambda l, c_T, c_Q: allocation_right(0.3, 1.2e-5, 2.0e-7)   # ignores its arguments
+    allocation.check_allocation_matrix(frozen, plot=False)                # right at the notebook's values...
+    assert "built from its arguments" in message(allocation.check_scaling, frozen)   # ...not elsewhere
+
+
+def test_coriolis_course_form_is_reported_non_skew_and_right_vector():
+    text = message(coriolis.check_coriolis_matrix, coriolis_course_form, plot=False)
+    assert "makes Mdot - 2C non-skew" in text and "C eta_dot is right" in text, text
+    coriolis.check_coriolis_matrix(coriolis_skew_form, plot=False)
+    # the library agrees that the course's form is the one the check refuses
+    eta, eta_dot = np.array([0.2, -0.3, 0.1]), np.array([0.5, 1.0, -0.7])
+    assert np.allclose(coriolis_course_form(eta, eta_dot, coriolis.INERTIA),
+                       dynamics.C_matrix(eta, eta_dot, coriolis.INERTIA, form="course"))
+
+
+def test_coriolis_wrong_vector_is_caught_first():
+    wrong = lambda eta, eta_dot, I_b: coriolis_skew_form(eta, eta_dot, I_b) * 1.1
+    assert "Lagrange" in message(coriolis.check_coriolis_matrix, wrong, plot=False)
+
+
+def test_butterworth_gain_off_by_two():
+    text = message(estimator.check_butterworth_gains, butterworth_gains_first_doubled, plot=False)
+    assert "K_1 (K[0] in Python) is off by a factor 2" in text, text
+
+
+def test_butterworth_gains_reversed_or_denominator():
+    right = lambda r, wc: estimator.reference_gains(r, wc)
+    estimator.check_butterworth_gains(right, plot=False)
+    assert "reverse order" in message(estimator.check_butterworth_gains, lambda r, wc: right(r, wc)[::-1],
+                                      cases=((3, 1.0),), plot=False)
+    denominator = lambda r, wc: signal.butter(r, wc, analog=True)[1][1:]
+    assert "denominator's coefficients" in message(estimator.check_butterworth_gains, denominator, plot=False)
+
+
+def test_estimator_step_stages_from_the_old_gammas():
+    text = message(estimator.check_estimator_step, step_gauss_seidel)
+    assert "gamma_2 uses gamma_1(k+1), already updated" in text, text
+    estimator.check_estimator_step(step_right)
+
+
+def test_estimator_step_model_term_sign():
+    def plus_L(gamma, w_hat, q_k, q_k1, L_k, K, Ts):
+        return step_right(gamma, w_hat, q_k, q_k1, -L_k - 2 * w_hat, K, Ts)
+    assert "model term enters with a minus" in message(estimator.check_estimator_step, plus_L)
+
+
+def test_whole_estimate_runs_the_students_step_and_agrees():
+    flight = estimator.course_flight(1.0)
+    estimator.check_estimate(step_right, flight=flight, plot=False)
+    def drifting(gamma, w_hat, q_k, q_k1, L_k, K, Ts):
+        new, w = step_right(gamma, w_hat, q_k, q_k1, L_k, K, Ts)
+        return new, w * 1.001
+    assert "departs from the course's cascade" in message(estimator.check_estimate, drifting, flight=flight, plot=False)
+
+
+def test_outer_loop_roll_sign_and_the_acceleration_it_would_give():
+    text = message(outer_loop.check_outer_loop_inversion, inversion_roll_sign, plot=False)
+    assert "rightward acceleration" in text and "phi_d: sign" in text and "[0.0, -2.0, 0.0]" in text, text
+
+
+def test_outer_loop_degrees():
+    def degrees(mu, psi_d, m, g):
+        u, phi, theta = outer_loop.reference_inversion(mu, psi_d, m, g)
+        return u, np.degrees(phi), np.degrees(theta)
+    assert "degrees" in message(outer_loop.check_outer_loop_inversion, degrees, plot=False)
+
+
+def test_ground_effect_diameter_and_scalar_only():
+    assert "diameter" in message(ground_effect.check_ground_effect_ratio, ground_effect_with_diameter, plot=False)
+    import math
+    scalar_only = lambda z, rho: 1.0 / (1.0 - (rho / (4.0 * z)) ** 2) if math.isfinite(z) else 0.0
+    text = message(ground_effect.check_ground_effect_ratio, scalar_only, plot=False)
+    assert "your ratio for 41 heights" in text or "raised" in text, text
+
+
+def test_dof_held_count_when_flying():
+    assert "that is the held count" in message(dof.check_degrees_of_freedom, lambda n, held: n)
+    assert "planar formula" in message(dof.check_degrees_of_freedom, lambda n, held: n if held else n + 3)
+
+
+def test_voliro_slips():
+    def speeds(wrench, l, c_f, c_m):
+        u_w, alpha = selftest.reference_answers()["voliro_allocation"](wrench, l, c_f, c_m)
+        return np.sqrt(u_w), alpha
+    assert "SQUARED speeds" in message(voliro.check_voliro_allocation, speeds, plot=False)
+
+    def degrees(wrench, l, c_f, c_m):
+        u_w, alpha = selftest.reference_answers()["voliro_allocation"](wrench, l, c_f, c_m)
+        return u_w, np.degrees(alpha)
+    assert "degrees" in message(voliro.check_voliro_allocation, degrees, plot=False)
+
+
+def test_stub_exception_and_shapes_are_explained():
+    def stub(l, c_T, c_Q):
+        raise NotImplementedError()
+    assert "not written yet" in message(allocation.check_allocation_matrix, stub, plot=False)
+
+    def broken(l, c_T, c_Q):
+        return np.zeros(4) @ np.zeros(8)
+    text = message(allocation.check_allocation_matrix, broken, plot=False)
+    assert "your broken raised ValueError" in text and "0.3" in text, text
+    with pytest.raises(CheckFailed, match=r"numpy vectors are 1-D, shape \(3,\)"):
+        as_array(np.zeros((3, 1)), (3,), what="v", exercise="x")
+    with pytest.raises(CheckFailed, match="expected a function"):
+        call(42, exercise="x")
+
+
+def test_checks_draw_both_curves_on_the_same_axes(monkeypatch):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    figures = []
+    monkeypatch.setattr(plt, "show", lambda: figures.append(plt.gcf()))
+    ground_effect.check_ground_effect_ratio(selftest.reference_answers()["ground_effect_ratio"])
+    (fig,) = figures
+    ax = fig.axes[0]
+    assert [line.get_label() for line in ax.get_lines()] == ["reference", "yours"]
+    plt.close("all")
+
+
+def test_guard_refuses_protected_files_in_a_kernel_like_process(tmp_path):
+    secret = tmp_path / "source" / "hidden.ipynb"
+    secret.parent.mkdir()
+    secret.write_text("hidden")
+    own = tmp_path / "source" / "mine"
+    own.mkdir()
+    (own / "ok.txt").write_text("ok")
+    flag = tmp_path / "flag.log"
+    from multirotor_lib.workbook import guard
+    env = guard.environment(dict(os.environ), protected=[secret.parent], allowed=[own], flag=flag)
+    script = textwrap.dedent(f"""
+        import sys
+        sys.orig_argv = ["python", "-m", "ipykernel_launcher"]
+        from multirotor_lib.workbook.guard import install, PROTECTED, ALLOWED, FLAG
+        import os
+        install(os.environ[PROTECTED].split(os.pathsep), os.environ[ALLOWED].split(os.pathsep), os.environ[FLAG])
+        print(open({str(own / 'ok.txt')!r}).read())
+        try:
+            open({str(secret)!r}).read()
+        except PermissionError as error:
+            print("refused", error)
+        try:
+            os.listdir({str(secret.parent)!r})
+        except PermissionError:
+            print("refused listing")
+    """)
+    out = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=120)
+    assert "ok" in out.stdout and "refused the grader's hidden checks" in out.stdout, out.stdout + out.stderr
+    assert "refused listing" in out.stdout
+    assert str(secret) in flag.read_text()
