@@ -10,6 +10,7 @@ size: arm angle or units), then plots both matrices row by row on the same axes.
 import numpy as np
 
 from .. import airframe as _airframe
+from .. import course as _course
 from .. import allocation as _allocation
 from .feedback import CheckFailed, Report, as_array, call, close, compare_plot, show
 
@@ -121,7 +122,8 @@ def check_allocation_matrix(allocation_matrix, *, l=0.3, c_T=1.2e-5, c_Q=2.0e-7,
 
 def check_scaling(allocation_matrix):
     """The matrix must follow its arguments (no notebook constants inside): checked at two other settings."""
-    for l, c_T, c_Q in ((0.45, 1.65776e-5, 2.1792e-7), (0.2, 3.0e-6, 8.0e-8)):
+    tilting = _course.TILTING_QUADROTOR   # the 2024/25 vehicle's rotors, and a small made-up one
+    for l, c_T, c_Q in ((tilting.arm_length, tilting.c_f, tilting.c_m), (0.2, 3.0e-6, 8.0e-8)):
         try:
             check_allocation_matrix(allocation_matrix, l=l, c_T=c_T, c_Q=c_Q, plot=False)
         except CheckFailed as error:

@@ -8,11 +8,12 @@ differentiated numerically along ``eta_dot`` from the library's ``M(eta) = Q^T I
 """
 import numpy as np
 
+from .. import course as _course
 from .. import dynamics as _dynamics
 from .feedback import Report, as_array, call, compare_plot, show
 
 EXERCISE = "Coriolis matrix"
-INERTIA = np.diag([0.0820, 0.0845, 0.1377])   #: Lee et al.'s quadrotor [kg m^2]: not spherical
+INERTIA = np.diag(_course.LEE_2010_VEHICLE.inertia)   #: Lee et al.'s quadrotor [kg m^2]: not spherical
 
 
 def M_dot(eta, eta_dot, I_b, h=1e-6):
