@@ -49,6 +49,7 @@ import numpy as np
 import sympy as sp
 
 from multirotor_lib.checks import positive_number
+from multirotor_lib.course import TILTING_QUADROTOR as _FACTS
 
 #: Row names of a body wrench ``[f_b; tau_b]``.
 WRENCH_ROWS = ("f_x", "f_y", "f_z", "tau_x", "tau_y", "tau_z")
@@ -74,7 +75,8 @@ def _check_spins(spins, n):
 
 @dataclass(frozen=True)
 class TiltingQuadrotor:
-    """A multirotor whose rotors tilt about their arms; defaults: the 2024/25 template's vehicle.
+    """A multirotor whose rotors tilt about their arms; defaults: the 2024/25 template's vehicle
+    (:data:`multirotor_lib.course.TILTING_QUADROTOR`).
 
     Parameters (SI, unit beside each):
 
@@ -95,11 +97,11 @@ class TiltingQuadrotor:
            [-0.45,  0.  ,  0.  ],
            [ 0.  , -0.45,  0.  ]])
     """
-    mass: float = 1.32
-    inertia: tuple = (0.0154, 0.0154, 0.0263)
-    c_f: float = 1.65776e-5
-    c_m: float = 2.1792e-7
-    arm_length: float = 0.45
+    mass: float = _FACTS.mass
+    inertia: tuple = _FACTS.inertia
+    c_f: float = _FACTS.c_f
+    c_m: float = _FACTS.c_m
+    arm_length: float = _FACTS.arm_length
     arm_angles: tuple = (0.0, np.pi / 2, np.pi, 3 * np.pi / 2)
     spins: tuple = (1, -1, 1, -1)
     g: float = 9.81
