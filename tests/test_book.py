@@ -5,8 +5,9 @@ that no page shows an error output, that each page has figures, that every
 interactive widget became a note plus the static figure of its default state,
 that all links and local files resolve, and that MathJax is served from the
 book itself (offline). A last test opens the book in headless Chromium, waits
-for MathJax, checks the equations were typeset and saves screenshots to
-``artifacts/book/``.
+for MathJax, checks the equations were typeset, that no page requests an outside address
+(they are refused: the book works offline) and that the animation's controls show and work,
+and saves screenshots to ``artifacts/book/``.
 """
 import importlib.util
 import json
@@ -205,8 +206,11 @@ def test_book_renders_in_chromium(book):
     with chromium_context(viewport=(1280, 900)) as context:
         page = context.new_page()
         page.set_viewport_size({"width": 1280, "height": 900})
-        failed_requests = []
+        failed_requests, outside = [], []
         page.on("requestfailed", lambda r: failed_requests.append(r.url))
+        # offline: every request for an outside address is recorded and refused
+        page.route(re.compile(r"^(https?|wss?|ftp)://"), lambda route: (outside.append(route.request.url),
+                                                                       route.abort()))
         for path in [output / "index.html"] + [output / p["page"] for p in report["pages"]]:
             page.goto(path.as_uri())
             page.wait_for_load_state("load")
@@ -229,15 +233,41 @@ def test_book_renders_in_chromium(book):
                     problems.append(f"{path.name}: LaTeX left untypeset: {typeset['raw']}")
             name = "index" if path.name == "index.html" else path.stem
             page.screenshot(path=str(SHOTS / f"{name}.png"), full_page=path.name == "index.html")
+            players = page.locator(".mr-player")
+            for k in range(players.count()):
+                problems.extend(f"{path.name}: {p}" for p in _check_player(page, players.nth(k), SHOTS / f"{name}-animation-{k}.png"))
             note = page.locator(f".{build_book.WIDGET_NOTE_CLASS}").first
             if note.count():
                 note.scroll_into_view_if_needed()
                 page.evaluate("() => window.scrollBy(0, -40)")
                 page.screenshot(path=str(SHOTS / f"{name}-widget.png"))
         page.close()
+    allowed = ("https://cdn.jsdelivr.net/npm/mathjax@",) if report["mathjax"] != "local" else ()
+    refused = [u for u in outside if not u.startswith(allowed)]
+    assert not refused, f"the book requests outside addresses (it must work offline): {sorted(set(refused))}"
     local_failures = [u for u in failed_requests if u.startswith("file:")]
     assert not local_failures, f"files of the book that failed to load: {local_failures}"
     assert not problems, "\n".join(problems)
+
+
+def _check_player(page, player, shot):
+    """An animation player: its buttons show their icons (inline SVG, no icon font), *next* shows
+    another frame, it holds enough frames to play smoothly; a screenshot of it. Returns problems."""
+    problems = []
+    player.scroll_into_view_if_needed()
+    icons = player.locator("button svg")
+    sizes = [icons.nth(i).bounding_box() for i in range(icons.count())]
+    if len(sizes) < 5 or any(b is None or b["width"] < 8 or b["height"] < 8 for b in sizes):
+        problems.append(f"animation buttons without visible icons: {sizes}")
+    frames = page.evaluate("(el) => el.querySelector('input[type=range]').max", player.element_handle())
+    if int(frames) + 1 < 60:
+        problems.append(f"the animation has {int(frames) + 1} frames; fewer than 60 do not play smoothly")
+    before = player.locator("img").get_attribute("src")
+    player.locator("button[data-action=next]").click()
+    if player.locator("img").get_attribute("src") == before:
+        problems.append("the next-frame button did not change the picture")
+    player.screenshot(path=str(shot))
+    return problems
 
 
 # --------------------------------------------------------------------------- the output folder (issue 12)

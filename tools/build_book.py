@@ -15,7 +15,10 @@ nbconvert. Each one is replaced by a note saying that it is live only in
 JupyterLab, the values its controls had, and the outputs (figure, text) that
 its callback produced for those default values while the book was built.
 
-Equations are typeset by MathJax. When Debian's ``libjs-mathjax`` is installed
+The book needs no network: the kernel runs over local sockets (no unencrypted TCP, no
+warning about it), animation players draw their icons inline
+(:mod:`multirotor_lib.panels.animation`), and no page loads a script, style or font from
+outside. Equations are typeset by MathJax. When Debian's ``libjs-mathjax`` is installed
 (``/usr/share/javascript/mathjax``), the needed part of it is copied into the
 book, which then renders offline; otherwise the pages point at nbconvert's
 CDN copy and, offline, show the LaTeX source (still readable).
@@ -91,6 +94,7 @@ def kernel_environment(*, fast, workspace=None):
     env = dict(os.environ)
     env.pop("MPLBACKEND", None)            # the notebooks use the inline backend
     env["MULTIROTOR_FAST"] = "1" if fast else "0"
+    env["MULTIROTOR_COMPILE_NOTICE"] = "0"     # a static page has no wait to announce
     if workspace is not None:
         env["MULTIROTOR_WORKSPACE"] = str(workspace)
     return env
@@ -112,15 +116,25 @@ def execute(nb, *, env, cwd, timeout):
     def on_complete(cell, cell_index, execute_reply=None):
         cell_seconds[cell_index] = time.perf_counter() - started.get(cell_index, time.perf_counter())
 
-    client = NotebookClient(nb, timeout=timeout, kernel_name="python3", allow_errors=True,
-                            store_widget_state=True, resources={"metadata": {"path": str(cwd)}},
-                            on_cell_start=on_start, on_cell_executed=on_complete)
+    import tempfile
+
+    from jupyter_client.manager import KernelManager
     start = time.perf_counter()
     failure = None
-    try:
-        client.execute(env=env)
-    except Exception as exc:   # timeout, dead kernel: keep what ran, report why it stopped
-        failure = f"{type(exc).__name__}: {str(exc).strip().splitlines()[0] if str(exc).strip() else ''}"
+    # the kernel talks to the build over local sockets (IPC), not unencrypted TCP: nothing to
+    # eavesdrop on, and no ipykernel warning about it in the build output
+    with tempfile.TemporaryDirectory(prefix="book-kernel-") as folder:
+        km = KernelManager(kernel_name="python3", transport="ipc", connection_file=str(Path(folder) / "kernel.json"))
+        client = NotebookClient(nb, km=km, timeout=timeout, allow_errors=True,
+                                store_widget_state=True, resources={"metadata": {"path": str(cwd)}},
+                                on_cell_start=on_start, on_cell_executed=on_complete)
+        try:
+            client.execute(env=env)
+        except Exception as exc:   # timeout, dead kernel: keep what ran, report why it stopped
+            failure = f"{type(exc).__name__}: {str(exc).strip().splitlines()[0] if str(exc).strip() else ''}"
+        finally:
+            if km.has_kernel:
+                km.shutdown_kernel(now=failure is not None)
     return time.perf_counter() - start, failure, cell_seconds
 
 
@@ -266,7 +280,8 @@ def export_page(nb, *, resources, mathjax_url):
     if mathjax_url is not None:
         exporter.mathjax_url = mathjax_url
     body, _ = exporter.from_notebook_node(nb, resources=resources)
-    return body
+    from multirotor_lib.panels.animation import offline_jshtml
+    return offline_jshtml(body)       # a matplotlib animation's icons without their CDN
 
 
 _INDEX = """<!DOCTYPE html>
