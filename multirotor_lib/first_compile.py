@@ -17,6 +17,7 @@ the test numba itself applies before it loads a cached function.
 True
 """
 import hashlib
+import io
 import importlib.abc
 import importlib.machinery
 import os
@@ -43,6 +44,27 @@ def _cache_dirs(source):
     return [source.parent / "__pycache__"]
 
 
+class _Anything:
+    """Stands for any class of an index's overloads (their types are not needed, only the stamp)."""
+
+    def __new__(cls, *args, **kwargs):
+        return object.__new__(cls)
+
+    def __init__(self, *args, **kwargs):
+        pass
+
+    def __setstate__(self, state):
+        pass
+
+
+class _NoImportUnpickler(pickle.Unpickler):
+    """Reads an index without importing the modules its types name: the index of a module being
+    imported may name classes of that very module, whose import would start this check again."""
+
+    def find_class(self, module, name):
+        return _Anything
+
+
 def cache_is_cold(source):
     """True if numba would compile the functions of the module at ``source`` (a .py path) again:
     no index file in its cache directories matches its source hash and numba's version."""
@@ -54,7 +76,7 @@ def cache_is_cold(source):
             try:
                 with open(index, "rb") as f:
                     version = pickle.load(f)
-                    saved_stamp, _ = pickle.loads(f.read())
+                    saved_stamp, _ = _NoImportUnpickler(io.BytesIO(f.read())).load()
             except Exception:           # an unreadable or foreign index: numba ignores it too
                 continue
             if version == numba.__version__ and saved_stamp == stamp:

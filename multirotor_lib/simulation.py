@@ -1,15 +1,17 @@
 """Closed-loop simulation of a multirotor: rigid body on SO(3) in NED, sampled controller.
 
-Plant (continuous time, world frame NED, body frame FRD; exercise 5's template)::
+Plant (continuous time, world frame NED, body frame FRD; exercise 5's template, and the
+tilting quadrotor of the 2024/25 edition), with the body wrench ``[f_b; tau_b]`` as input::
 
-    p_ddot = g e3 - (u_T / m) R e3 + f_e / m
+    p_ddot = g e3 + (R f_b + f_e) / m
     R_dot  = R S(w)
-    w_dot  = I^-1 (-S(w) I w + tau + tau_e)
+    w_dot  = I^-1 (-S(w) I w + tau_b + tau_e)
 
-``f_e`` is an external force in the WORLD frame [N], ``tau_e`` an external torque
-in the BODY frame [N m].  The plant is integrated with classical RK4 (``substeps``
-steps per sample) and ``R`` is put back on SO(3) after every step
-(:func:`orthonormalise`, the matrix ``U diag(1, 1, det(U V^T)) V^T`` of the SVD).
+A multirotor whose rotors all push along ``-z_b`` has ``f_b = [0, 0, -u_T]`` and
+``tau_b = tau``: ``p_ddot = g e3 - (u_T / m) R e3 + f_e / m``.  ``f_e`` is an external force
+in the WORLD frame [N], ``tau_e`` an external torque in the BODY frame [N m].  The plant is
+integrated with classical RK4 (``substeps`` steps per sample) and ``R`` is put back on SO(3)
+after every step (:func:`orthonormalise`, the matrix ``U diag(1, 1, det(U V^T)) V^T`` of the SVD).
 
 Sampling: the controller runs at ``t_k = k Ts``; it sees the state sampled at
 ``t_k`` (zero-order hold on p, v, R, w) and its command is held over
@@ -17,7 +19,7 @@ Sampling: the controller runs at ``t_k = k Ts``; it sees the state sampled at
 
 Controller calling convention
 -----------------------------
-A controller is any object with
+A controller is either a plain Python function (below) or any object with
 
 * ``kernel``: a numba function compiled with :data:`KERNEL_SIGNATURE` (decorate it
   with :func:`controller_kernel`)::
@@ -27,28 +29,52 @@ A controller is any object with
   ``k`` sample index, ``t = k Ts`` [s], ``Ts`` [s]; ``p, v, w`` (3,) and ``R`` (3, 3) the
   measured state (copies: the kernel may not change the plant); ``ref_row`` (18,) the
   reference ``[p_d, v_d, a_d, j_d, s_d, psi_d, psi_d_dot, psi_d_ddot]``
-  (:data:`multirotor_lib.planning.REFERENCE_COLUMNS`); ``u_prev`` (4,) the command
-  the controller issued at sample k-1 (zeros at k = 0) -- with the state, all an in-loop
-  estimator needs; ``params`` the controller's float64 parameters; ``memory`` its
-  float64 state (delays, filters, estimates), updated in place; ``out_cmd`` (4,) receives
-  ``[u_T, tau_x, tau_y, tau_z]`` [N, N m]; ``out_log`` receives one row of diagnostics.
-  Return 0 to go on; a positive status stops the simulation cleanly (e.g. a controller
-  singularity) and is reported in :attr:`SimulationResult.reason`.
+  (:data:`multirotor_lib.planning.REFERENCE_LAYOUT`; a kernel declaring another
+  ``reference=`` layout reads that plan's rows, e.g. a full-pose plan's 24 values);
+  ``u_prev`` the command the controller issued at sample k-1 (zeros at k = 0) -- with the
+  state, all an in-loop estimator needs; ``params`` the controller's float64 parameters;
+  ``memory`` its float64 state (delays, filters, estimates), updated in place; ``out_cmd``
+  receives the command, laid out as the controller's ``output_layout``; ``out_log`` receives
+  one row of diagnostics.  Return 0 to go on; a positive status stops the simulation cleanly
+  (e.g. a controller singularity) and is reported in :attr:`SimulationResult.reason`.
 * ``params``: 1-D float64 array; ``initial_memory()``: a fresh 1-D float64 array;
 * ``log_layout``: tuple of ``(name, shape)`` pairs describing a log row, e.g.
   ``(("e_R", (3,)), ("R_d", (3, 3)))``; the result exposes them by name (``result.e_R``);
+* optional ``output_layout``: what the command is --
+  :data:`THRUST_TORQUE` ``[u_T, tau_x, tau_y, tau_z]`` [N, N m] (the default), :data:`BODY_WRENCH`
+  ``[f_b (3), tau_b (3)]`` [N, N m, body frame], or rotor-level commands (any layout, e.g.
+  ``[u_w (4), alpha (4)]`` of a tilting quadrotor) with ``actuator``, an :class:`ActuatorMap`
+  whose compiled function (:func:`actuator_map`, :data:`ACTUATOR_SIGNATURE`) writes the body
+  wrench they produce, ``G(alpha) u_w`` for instance;
 * optional ``status_messages`` (dict status -> text), ``mass`` and ``inertia`` (default
   plant parameters), ``name``, and ``check_sample_time(Ts)``, called before the flight,
   which raises ValueError when the controller cannot run at ``Ts`` (e.g. an in-loop
   estimator whose discrete poles leave the unit circle).
 
+A controller written as a Python function (:mod:`multirotor_lib.function_controller`)::
+
+    command = controller(t, state, reference)                    # or
+    command = controller(t, state, reference, params, memory)    # simulate(..., params=, memory=)
+
+``state`` has ``p, v, R, w``; ``reference`` the reference row's entries by name
+(``reference.p_d``, ``reference.psi_d``); ``command`` a sequence of the output layout's size
+(``[u_T, tau_x, tau_y, tau_z]`` unless declared otherwise with
+``function_controller.FunctionController(f, output=BODY_WRENCH)`` or the decorator
+``@function_controller.controller_function(...)``).  It runs interpreted by default (the
+compiled loop calls it back at every sample: a 30 s flight at 1 kHz in a few seconds), or
+compiled by numba with ``simulate(..., compile=True)`` when it is numba-compatible.  An
+exception inside it, a command of the wrong shape or a non-finite command raises
+:class:`ControllerError`, which names the function, the sample index and the time and holds
+the flight until then.
+
 Because the loop receives the kernel as a first-class function of a fixed type, one
-compiled (and cached) loop serves every controller: no recompilation per controller.
+compiled (and cached) loop serves every controller and every kind of output: no
+recompilation per controller.
 
 Sizes are checked before the compiled loop starts, because numba checks no bounds
 (a kernel that writes past its log row or memory corrupts the interpreter's heap).  A
 kernel declares the sizes it reads and writes,
-``@controller_kernel(params=..., memory=..., log=...)``, each a layout
+``@controller_kernel(params=..., memory=..., log=..., output=..., reference=...)``, each a layout
 (:class:`multirotor_lib.layout.Layout`, or any tuple of ``(name, shape)`` pairs; the kernel
 reads its slots at the layout's ``offsets``), an int, or a function ``params -> int`` for a size that
 depends on the parameters (e.g. on an estimator's order); :func:`simulate` refuses a
@@ -58,7 +84,7 @@ subscripts in its source (``params[2]``, ``out_log[0:5]``) give lower bounds tha
 checked instead.  A rotor gain declares its parameter count the same way,
 ``@rotor_gain_function(params=4)``, or has it read from its source.
 
-Rotor-level actuation (optional): with ``rotor_positions`` (n, 3) [m, body], an
+Rotor hook (optional, for ``[u_T, tau]`` commands): with ``rotor_positions`` (n, 3) [m, body], an
 ``allocation`` matrix (4, n) mapping rotor thrusts to ``[u_T, tau]`` and a jitted
 ``rotor_gain(rotor_world_positions (n, 3), params) -> (n,)``, the command is
 allocated to rotor thrusts by pseudo-inverse, each thrust multiplied by its gain at
@@ -73,6 +99,7 @@ is applied.
 True
 """
 import ast
+import contextlib
 import inspect
 import math
 import textwrap
@@ -88,7 +115,8 @@ from numba.core.registry import CPUDispatcher
 
 from .dynamics import GRAVITY, inertia_matrix
 from .checks import finite_vector, positive_number
-from .planning import REFERENCE_COLUMNS, REFERENCE_WIDTH, Reference
+from .layout import Layout, as_layout
+from .planning import REFERENCE_LAYOUT, Reference
 from .rotations import Q_matrix, SINGULARITY_TOL
 
 _f8_1d = types.float64[::1]
@@ -103,24 +131,36 @@ KERNEL_SIGNATURE = types.int64(
     _f8_1d, _f8_1d)                              # out_cmd, out_log
 #: Type of a rotor gain function ``(rotor_world_positions (n, 3), params) -> (n,)``.
 ROTOR_GAIN_SIGNATURE = _f8_1d(_f8_2d, _f8_1d)
+#: Type of an actuator map ``(command (n_u,), params, out_wrench (6,)) -> status`` (0: done).
+ACTUATOR_SIGNATURE = types.int64(_f8_1d, _f8_1d, _f8_1d)
 
 STATE_SIZE = 18  #: plant state ``[p, v, R (row-major), w]``
 #: Loop status codes below zero: divergence of the named quantity.
 _DIVERGENCE = {-1: "state (non-finite)", -2: "position |p|", -3: "velocity |v|",
                -4: "angular velocity |w|", -5: "command (non-finite)",
                -6: "rotor thrust gain (non-finite: a rotor left the rotor-gain model's domain, "
-                   "e.g. it reached the ground or was drawn into the ceiling)"}
+                   "e.g. it reached the ground or was drawn into the ceiling)",
+               -7: "actuator map (it refused the command or gave a non-finite wrench)"}
+
+
+#: A command ``[u_T, tau]`` [N, N m]: thrust along ``-z_b`` and body torque (the default output).
+THRUST_TORQUE = Layout(("u_T", ()), ("tau", (3,)))
+#: A command ``[f_b; tau_b]`` [N, N m]: the full body wrench, body frame.
+BODY_WRENCH = Layout(("f_b", (3,)), ("tau_b", (3,)))
 
 
 class KernelLayouts(NamedTuple):
-    """The sizes a controller kernel reads and writes: ``params``, ``memory`` and one ``log`` row.
-
-    Each is None (undeclared), an int, a layout (tuple of ``(name, shape)`` pairs) or, for a
-    size that depends on the parameters, a function ``params (1-D array) -> int``.
+    """The sizes a controller kernel reads and writes: ``params``, ``memory`` and one ``log`` row
+    (each None if undeclared, an int, a layout -- a tuple of ``(name, shape)`` pairs -- or, for a
+    size that depends on the parameters, a function ``params (1-D array) -> int``); ``output``, the
+    layout of its command (None: :data:`THRUST_TORQUE`), and ``reference``, the layout of the
+    reference row it reads (None: :data:`multirotor_lib.planning.REFERENCE_LAYOUT`).
     """
     params: Any = None
     memory: Any = None
     log: Any = None
+    output: Any = None
+    reference: Any = None
 
 
 def layout_size(declaration, params=None):
@@ -156,14 +196,16 @@ def _layout_width(layout, name):
     return width
 
 
-def controller_kernel(function=None, *, params=None, memory=None, log=None):
+def controller_kernel(function=None, *, params=None, memory=None, log=None, output=None, reference=None):
     """Compile ``function`` as a controller kernel (numba, :data:`KERNEL_SIGNATURE`, cached).
 
     Used bare (``@controller_kernel``) or with the sizes the kernel reads and writes,
     ``@controller_kernel(params=PARAMS_LAYOUT, memory=MEMORY_LAYOUT, log=LOG_LAYOUT)``
-    (:class:`KernelLayouts`); :func:`simulate` checks a controller's arrays against them.
+    (:class:`KernelLayouts`), its command's layout ``output`` (:data:`THRUST_TORQUE`,
+    :data:`BODY_WRENCH` or a rotor-level layout) and the ``reference`` row it reads;
+    :func:`simulate` checks a controller's arrays against them.
     """
-    layouts = KernelLayouts(params, memory, log)
+    layouts = KernelLayouts(params, memory, log, output, reference)
 
     def compile_kernel(f):
         kernel = njit(KERNEL_SIGNATURE, cache=True)(f)
@@ -185,6 +227,38 @@ def rotor_gain_function(function=None, *, params=None):
     return compile_gain if function is None else compile_gain(function)
 
 
+def actuator_map(function=None, *, params=None):
+    """Compile ``function`` as an actuator map (numba, :data:`ACTUATOR_SIGNATURE`, cached).
+
+    ``function(command (n_u,), params (1-D), out_wrench (6,)) -> status`` writes the body wrench
+    ``[f_b; tau_b]`` the rotor-level ``command`` produces (e.g. ``G(alpha) u_w`` of a tilting
+    quadrotor) and returns 0, or a non-zero status to stop the flight (a command outside the map's
+    domain).  ``params``: the number of parameters it reads, checked against :class:`ActuatorMap`'s.
+    """
+    def compile_map(f):
+        compiled = njit(ACTUATOR_SIGNATURE, cache=True)(f)
+        compiled.params_size = None if params is None else layout_size(params)
+        return compiled
+    return compile_map if function is None else compile_map(function)
+
+
+class ActuatorMap:
+    """Rotor-level actuation: a compiled ``function`` (:func:`actuator_map`) with its ``params``, mapping a
+    command of layout ``command`` (e.g. ``Layout(("u_w", (4,)), ("alpha", (4,)))``) to ``[f_b; tau_b]``.
+
+    A controller whose ``output_layout`` is a rotor-level layout carries one as ``controller.actuator``.
+    """
+
+    def __init__(self, function, params, command, *, name=None):
+        self.function = function
+        self.params = _float_vector(np.atleast_1d(params), "ActuatorMap params") if np.size(params) else np.zeros(1)
+        self.command = as_layout(command, "ActuatorMap command")
+        self.name = name or _function_name(function)
+        declared = getattr(function, "params_size", None)
+        if declared is not None and np.size(params) != declared:
+            raise ValueError(f"ActuatorMap params has {np.size(params)} values, but {self.name} declares {declared}")
+
+
 class SimulationDiverged(RuntimeError):
     """The simulated state (or a command) left its bounds; ``result`` holds the flight up to then.
 
@@ -198,30 +272,49 @@ class SimulationDiverged(RuntimeError):
 
 # --------------------------------------------------------------------------- plant (numba)
 
-@njit(cache=True)
-def plant_rates(x, u_T, tau, f_e, tau_e, mass, inertia, inertia_inv, gravity, dx):
-    """Time derivative ``dx`` of the state ``x = [p, v, R (row-major), w]`` (18,).
+class PlantModel(NamedTuple):
+    """The rigid body's constants: ``mass`` [kg], ``inertia`` and its inverse (3, 3) [kg m^2], ``gravity`` [m/s^2]."""
+    mass: float
+    inertia: np.ndarray
+    inertia_inv: np.ndarray
+    gravity: float
 
-    ``p_dot = v``; ``v_dot = g e3 - (u_T/m) R e3 + f_e/m``; ``R_dot = R S(w)``,
-    i.e. each row ``r_i`` of R obeys ``r_i_dot = r_i x w``;
-    ``w_dot = I^-1 (-w x I w + tau + tau_e)``.
-    (Written out component by component: no temporary arrays in the inner loop.)
+
+class RK4Work(NamedTuple):
+    """Scratch arrays of one RK4 step (each (18,)): the four stage rates and the stage state."""
+    k1: np.ndarray
+    k2: np.ndarray
+    k3: np.ndarray
+    k4: np.ndarray
+    xs: np.ndarray
+
+
+@njit(cache=True)
+def plant_rates(x, f_b, tau_b, f_e, tau_e, plant, dx):
+    """Time derivative ``dx`` of the state ``x = [p, v, R (row-major), w]`` (18,) under the body wrench.
+
+    ``p_dot = v``; ``v_dot = g e3 + (R f_b + f_e)/m``; ``R_dot = R S(w)``, i.e. each row
+    ``r_i`` of R obeys ``r_i_dot = r_i x w``; ``w_dot = I^-1 (-w x I w + tau_b + tau_e)``.
+    ``f_b``, ``tau_b`` (3,) body frame; ``f_e`` (3,) world, ``tau_e`` (3,) body; ``plant`` a
+    :class:`PlantModel`.  (Written out component by component: no temporary arrays.)
     """
+    inertia, inertia_inv = plant.inertia, plant.inertia_inv
     w0, w1, w2 = x[15], x[16], x[17]
+    f0, f1, f2 = f_b[0], f_b[1], f_b[2]
     for i in range(3):
         dx[i] = x[3 + i]                                            # p_dot = v
         r0, r1, r2 = x[6 + 3 * i], x[7 + 3 * i], x[8 + 3 * i]       # row i of R
-        dx[3 + i] = (-u_T * r2 + f_e[i]) / mass                     # -(u_T/m) R e3 + f_e/m
+        dx[3 + i] = (r0 * f0 + r1 * f1 + r2 * f2 + f_e[i]) / plant.mass   # (R f_b + f_e)/m
         dx[6 + 3 * i] = r1 * w2 - r2 * w1                           # r_i x w
         dx[7 + 3 * i] = r2 * w0 - r0 * w2
         dx[8 + 3 * i] = r0 * w1 - r1 * w0
-    dx[5] += gravity                                                # + g e3
+    dx[5] += plant.gravity                                          # + g e3
     Iw0 = inertia[0, 0] * w0 + inertia[0, 1] * w1 + inertia[0, 2] * w2
     Iw1 = inertia[1, 0] * w0 + inertia[1, 1] * w1 + inertia[1, 2] * w2
     Iw2 = inertia[2, 0] * w0 + inertia[2, 1] * w1 + inertia[2, 2] * w2
-    net0 = tau[0] + tau_e[0] - (w1 * Iw2 - w2 * Iw1)                # tau + tau_e - w x I w
-    net1 = tau[1] + tau_e[1] - (w2 * Iw0 - w0 * Iw2)
-    net2 = tau[2] + tau_e[2] - (w0 * Iw1 - w1 * Iw0)
+    net0 = tau_b[0] + tau_e[0] - (w1 * Iw2 - w2 * Iw1)              # tau_b + tau_e - w x I w
+    net1 = tau_b[1] + tau_e[1] - (w2 * Iw0 - w0 * Iw2)
+    net2 = tau_b[2] + tau_e[2] - (w0 * Iw1 - w1 * Iw0)
     for i in range(3):
         dx[15 + i] = inertia_inv[i, 0] * net0 + inertia_inv[i, 1] * net1 + inertia_inv[i, 2] * net2
 
@@ -277,19 +370,23 @@ def orthonormalise(R):
 
 
 @njit(cache=True)
-def rk4_step(x, h, u_T, tau, f_e, tau_e, mass, inertia, inertia_inv, gravity, k1, k2, k3, k4, xs):
-    """One classical Runge-Kutta step of :func:`plant_rates` (inputs held), in place on ``x``."""
+def rk4_step(x, h, f_b, tau_b, f_e, tau_e, plant, work):
+    """One classical Runge-Kutta step of :func:`plant_rates` (inputs held), in place on ``x``.
+
+    ``plant`` a :class:`PlantModel`, ``work`` an :class:`RK4Work`.
+    """
+    k1, k2, k3, k4, xs = work.k1, work.k2, work.k3, work.k4, work.xs
     n = x.shape[0]
-    plant_rates(x, u_T, tau, f_e, tau_e, mass, inertia, inertia_inv, gravity, k1)
+    plant_rates(x, f_b, tau_b, f_e, tau_e, plant, k1)
     for i in range(n):
         xs[i] = x[i] + 0.5 * h * k1[i]
-    plant_rates(xs, u_T, tau, f_e, tau_e, mass, inertia, inertia_inv, gravity, k2)
+    plant_rates(xs, f_b, tau_b, f_e, tau_e, plant, k2)
     for i in range(n):
         xs[i] = x[i] + 0.5 * h * k2[i]
-    plant_rates(xs, u_T, tau, f_e, tau_e, mass, inertia, inertia_inv, gravity, k3)
+    plant_rates(xs, f_b, tau_b, f_e, tau_e, plant, k3)
     for i in range(n):
         xs[i] = x[i] + h * k3[i]
-    plant_rates(xs, u_T, tau, f_e, tau_e, mass, inertia, inertia_inv, gravity, k4)
+    plant_rates(xs, f_b, tau_b, f_e, tau_e, plant, k4)
     for i in range(n):
         x[i] += (h / 6.0) * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
 
@@ -298,6 +395,12 @@ def rk4_step(x, h, u_T, tau, f_e, tau_e, mass, inertia, inertia_inv, gravity, k1
 def unit_rotor_gain(rotor_world_positions, params):
     """Ideal actuation: every rotor delivers its commanded thrust (gain 1)."""
     return np.ones(rotor_world_positions.shape[0])
+
+
+@njit(ACTUATOR_SIGNATURE, cache=True)
+def _no_actuator(command, params, out_wrench):
+    """Placeholder actuator map of the controllers that command a wrench themselves (never called)."""
+    return 1
 
 
 @njit(cache=True)
@@ -338,31 +441,43 @@ def _divergence_code(x, limits):
     return 0
 
 
+#: How a command becomes the body wrench (the loop's ``output_kind``).
+OUTPUT_THRUST_TORQUE, OUTPUT_BODY_WRENCH, OUTPUT_ACTUATOR = 0, 1, 2
+
 _LOOP_SIGNATURE = types.UniTuple(types.int64, 2)(
     types.FunctionType(KERNEL_SIGNATURE), _f8_1d, _f8_1d,      # kernel, params, memory
-    _f8_2d, _f8_2d, _f8_1d,                                     # reference table, wrench table, x0
-    types.float64, types.int64,                                 # Ts, substeps
+    _f8_2d, _f8_2d,                                             # reference table, wrench table
+    _f8_1d, _f8_1d, types.int64[::1],                           # state x, u_prev (both carried), progress
+    types.int64, types.int64, types.float64, types.int64,       # k_begin, k_end, Ts, substeps
     types.float64, _f8_2d, types.float64, _f8_1d,               # mass, inertia, gravity, limits
+    types.int64, types.FunctionType(ACTUATOR_SIGNATURE), _f8_1d,  # output kind, actuator map, its params
     types.boolean, _f8_2d, _f8_2d, _f8_2d,                      # rotors on, positions, A, pinv(A)
     types.FunctionType(ROTOR_GAIN_SIGNATURE), _f8_1d,           # rotor gain, its params
-    _f8_2d, _f8_2d, _f8_2d, _f8_2d)                             # out: state, cmd, applied, log
+    _f8_2d, _f8_2d, _f8_2d, _f8_2d)                             # out: state, cmd, body wrench, log
 
 
 @njit(_LOOP_SIGNATURE, cache=True)
-def _closed_loop(kernel, params, memory, reference, wrench, x0, Ts, substeps,
-                 mass, inertia, gravity, limits, use_rotors, rotor_positions, allocation,
-                 allocation_pinv, rotor_gain, rotor_params, out_state, out_cmd, out_applied, out_log):
-    """Fixed-step loop; returns ``(status, n_valid)`` (status 0 done, > 0 controller, < 0 divergence)."""
+def _closed_loop(kernel, params, memory, reference, wrench, x, u_prev, progress, k_begin, k_end, Ts, substeps,
+                 mass, inertia, gravity, limits, output_kind, actuator, actuator_params,
+                 use_rotors, rotor_positions, allocation, allocation_pinv, rotor_gain, rotor_params,
+                 out_state, out_cmd, out_wrench, out_log):
+    """Fixed-step loop over the samples ``k_begin <= k < k_end``; returns ``(status, n_valid)``
+    (status 0 done, > 0 controller, < 0 divergence); ``x`` and ``u_prev`` carry over between calls.
+
+    Each sample: the controller's command, then the body wrench ``[f_b; tau_b]`` it means
+    (``output_kind``: ``[u_T, tau]`` -> ``f_b = [0, 0, -u_T]``, through the rotor hook if on; a body
+    wrench as it is; rotor-level commands through the actuator map), held over the sample.
+    """
     n_samples = reference.shape[0]
-    inertia_inv = np.linalg.inv(inertia)
-    x = x0.copy()
+    plant = PlantModel(mass, inertia, np.linalg.inv(inertia), gravity)
+    work = RK4Work(np.empty(STATE_SIZE), np.empty(STATE_SIZE), np.empty(STATE_SIZE), np.empty(STATE_SIZE),
+                   np.empty(STATE_SIZE))
     p, v, w = np.empty(3), np.empty(3), np.empty(3)
     R = np.empty((3, 3))
-    u_prev = np.zeros(4)
-    k1, k2, k3, k4 = np.empty(STATE_SIZE), np.empty(STATE_SIZE), np.empty(STATE_SIZE), np.empty(STATE_SIZE)
-    xs = np.empty(STATE_SIZE)
+    thrust_torque = np.empty(4)
     h = Ts / substeps
-    for k in range(n_samples):
+    for k in range(k_begin, k_end):
+        progress[0] = k
         t = k * Ts
         out_state[k] = x                     # zero-order hold: the controller sees x(t_k)
         p[:] = x[0:3]
@@ -373,28 +488,39 @@ def _closed_loop(kernel, params, memory, reference, wrench, x0, Ts, substeps,
         status = kernel(k, t, Ts, p, v, R, w, reference[k], u_prev, params, memory, cmd, out_log[k])
         if status != 0:
             return status, k
-        if not (np.isfinite(cmd[0]) and np.isfinite(cmd[1]) and np.isfinite(cmd[2])
-                and np.isfinite(cmd[3])):
-            return -5, k
+        for i in range(cmd.shape[0]):
+            if not np.isfinite(cmd[i]):
+                return -5, k
         u_prev[:] = cmd
-        applied = out_applied[k]
-        if use_rotors:
-            if not _actuate(cmd, p, R, rotor_positions, allocation, allocation_pinv, rotor_gain,
-                            rotor_params, applied):
-                return -6, k
-        else:
+        applied = out_wrench[k]
+        if output_kind == OUTPUT_THRUST_TORQUE:
+            if use_rotors:
+                if not _actuate(cmd, p, R, rotor_positions, allocation, allocation_pinv, rotor_gain,
+                                rotor_params, thrust_torque):
+                    return -6, k
+            else:
+                thrust_torque[:] = cmd
+            applied[0], applied[1], applied[2] = 0.0, 0.0, -thrust_torque[0]     # f_b = [0, 0, -u_T]
+            applied[3], applied[4], applied[5] = thrust_torque[1], thrust_torque[2], thrust_torque[3]
+        elif output_kind == OUTPUT_BODY_WRENCH:
             applied[:] = cmd
+        else:
+            if actuator(cmd, actuator_params, applied) != 0:
+                return -7, k
+            for i in range(6):
+                if not np.isfinite(applied[i]):
+                    return -7, k
         if k == n_samples - 1:
             break
+        f_b, tau_b = applied[0:3], applied[3:6]
         f_e, tau_e = wrench[k, 0:3], wrench[k, 3:6]
         for _ in range(substeps):
-            rk4_step(x, h, applied[0], applied[1:4], f_e, tau_e, mass, inertia, inertia_inv,
-                     gravity, k1, k2, k3, k4, xs)
+            rk4_step(x, h, f_b, tau_b, f_e, tau_e, plant, work)
             orthonormalise(x[6:15].reshape((3, 3)))
         code = _divergence_code(x, limits)
         if code != 0:
             return code, k + 1
-    return 0, n_samples
+    return 0, k_end
 
 
 # --------------------------------------------------------------------------- pure-Python twins
@@ -429,12 +555,15 @@ def pure_python(function):
 class SimulationResult:
     """Time series of a closed-loop flight (N samples at ``t = k Ts``), SI units, NED/FRD.
 
-    Arrays: ``t`` (N,), ``p, v, w`` (N, 3), ``R`` (N, 3, 3), ``u_cmd`` (N, 4) controller
-    output ``[u_T, tau]``, ``u_applied`` (N, 4) what the rotors delivered (equal without
-    the rotor hook), ``wrench`` (N, 6) external ``[f_e (world), tau_e (body)]``,
-    ``reference`` (:class:`~multirotor_lib.planning.Reference`), ``log`` (dict of the
-    controller's diagnostics, each (N, ...)); the log entries are also attributes
-    (``result.e_R``).  ``completed`` is False when the controller stopped the run;
+    Arrays: ``t`` (N,), ``p, v, w`` (N, 3), ``R`` (N, 3, 3), ``u_cmd`` (N, n_u) the controller's
+    output as it issued it (``[u_T, tau]`` for the default :data:`THRUST_TORQUE`; its entries by
+    name in ``command``), ``body_wrench`` (N, 6) the plant's input ``[f_b; tau_b]`` (body frame:
+    what the rotors delivered, through the rotor hook or the actuator map), ``u_applied`` (N, 4)
+    its ``[u_T, tau_b]`` with ``u_T = -f_b,z`` (equal to ``u_cmd`` for a ``[u_T, tau]``
+    controller without the rotor hook), ``wrench`` (N, 6) external ``[f_e (world), tau_e (body)]``,
+    ``reference`` (the plan sampled on ``t``, e.g. :class:`~multirotor_lib.planning.Reference`),
+    ``log`` (dict of the controller's diagnostics, each (N, ...)); the log entries are also
+    attributes (``result.e_R``).  ``completed`` is False when the controller stopped the run;
     ``reason`` says why.
     """
     t: np.ndarray
@@ -443,9 +572,9 @@ class SimulationResult:
     R: np.ndarray
     w: np.ndarray
     u_cmd: np.ndarray
-    u_applied: np.ndarray
+    body_wrench: np.ndarray
     wrench: np.ndarray
-    reference: Reference
+    reference: Any
     log: dict
     mass: float
     inertia: np.ndarray
@@ -454,6 +583,7 @@ class SimulationResult:
     status: int = 0
     reason: str = "completed"
     controller_name: str = ""
+    output_layout: tuple = THRUST_TORQUE
     _cache: dict = field(default_factory=dict, repr=False)
 
     def __getattr__(self, name):
@@ -471,11 +601,11 @@ class SimulationResult:
     def until(self, t_end):
         """The same flight cut at ``t <= t_end`` [s] (e.g. to plot or animate the first seconds)."""
         from dataclasses import replace
-        keep = slice(0, int(np.searchsorted(self.t, float(t_end) + 1e-12, side="right")))
-        reference = Reference(**{name: getattr(self.reference, name)[keep]
-                                 for name in Reference.__dataclass_fields__})
-        arrays = {name: getattr(self, name)[keep] for name in ("t", "p", "v", "R", "w", "u_cmd", "u_applied", "wrench")}
-        return replace(self, **arrays, reference=reference, log={k: v[keep] for k, v in self.log.items()}, _cache={})
+        n_keep = int(np.searchsorted(self.t, float(t_end) + 1e-12, side="right"))
+        keep = slice(0, n_keep)
+        arrays = {name: getattr(self, name)[keep] for name in ("t", "p", "v", "R", "w", "u_cmd", "body_wrench", "wrench")}
+        return replace(self, **arrays, reference=_first_samples(self.reference, self.t.size, n_keep),
+                       log={k: v[keep] for k, v in self.log.items()}, _cache={})
 
     # reference and errors
     @property
@@ -506,22 +636,46 @@ class SimulationResult:
 
     # inputs
     @property
+    def command(self):
+        """The controller's commands by name (``output_layout``), e.g. ``command["u_T"]`` (N,)."""
+        return as_layout(self.output_layout, "output_layout").unpack(self.u_cmd)
+
+    @property
+    def u_applied(self):
+        """``[u_T, tau_b]`` of the plant's input, ``u_T = -f_b,z`` [N, N m] (N, 4)."""
+        return np.column_stack([-self.body_wrench[:, 2], self.body_wrench[:, 3:6]])
+
+    @property
     def u_T(self):
-        """Commanded thrust [N]."""
-        return self.u_cmd[:, 0]
+        """Commanded thrust [N] (of a ``[u_T, tau]`` controller; else ``-f_b,z`` of the plant's input)."""
+        return self.u_cmd[:, 0] if self._thrust_torque else -self.body_wrench[:, 2]
 
     @property
     def tau(self):
-        """Commanded body torque [N m]."""
-        return self.u_cmd[:, 1:4]
+        """Commanded body torque [N m] (of a ``[u_T, tau]`` controller; else ``tau_b`` of the plant's input)."""
+        return self.u_cmd[:, 1:4] if self._thrust_torque else self.body_wrench[:, 3:6]
+
+    @property
+    def _thrust_torque(self):
+        return tuple(self.output_layout) == tuple(THRUST_TORQUE)
 
     @property
     def u_T_applied(self):
-        return self.u_applied[:, 0]
+        return -self.body_wrench[:, 2]
 
     @property
     def tau_applied(self):
-        return self.u_applied[:, 1:4]
+        return self.body_wrench[:, 3:6]
+
+    @property
+    def f_b(self):
+        """Body force of the plant's input [N] (body frame)."""
+        return self.body_wrench[:, 0:3]
+
+    @property
+    def tau_b(self):
+        """Body torque of the plant's input [N m]."""
+        return self.body_wrench[:, 3:6]
 
     @property
     def f_e(self):
@@ -560,10 +714,11 @@ class SimulationResult:
 
     @property
     def a(self):
-        """Linear acceleration ``g e3 - (u_T/m) R e3 + f_e/m`` [m/s^2] (plant model, applied inputs)."""
-        thrust_axis = self.R[:, :, 2]
-        return (self.gravity * np.array([0.0, 0.0, 1.0]) - (self.u_T_applied / self.mass)[:, None]
-                * thrust_axis + self.f_e / self.mass)
+        """Linear acceleration ``g e3 + (R f_b + f_e)/m`` [m/s^2] (plant model, applied inputs; for
+        ``f_b = [0, 0, -u_T]`` the familiar ``g e3 - (u_T/m) R e3 + f_e/m``)."""
+        f_b = self.body_wrench[:, 0:3] / self.mass
+        return (self.gravity * np.array([0.0, 0.0, 1.0]) + f_b[:, 2:3] * self.R[:, :, 2]
+                + f_b[:, 0:1] * self.R[:, :, 0] + f_b[:, 1:2] * self.R[:, :, 1] + self.f_e / self.mass)
 
     @property
     def w_dot(self):
@@ -602,10 +757,24 @@ def _wrench_table(wrench, t):
 
 
 def _initial_state(reference, p0, v0, R0, w0):
+    """Default: at the reference's first point, attitude its ``R[0]`` if it has one, else ``Rz(psi[0])``."""
     from .rotations import Rz, check_rotation
     p0 = reference.p[0] if p0 is None else finite_vector(p0, "p0")
-    R0 = Rz(reference.psi[0]) if R0 is None else check_rotation(R0, "R0")
+    if R0 is None:
+        R0 = np.array(reference.R[0], dtype=float) if hasattr(reference, "R") else Rz(reference.psi[0])
+    else:
+        R0 = check_rotation(R0, "R0")
     return np.concatenate([p0, finite_vector(v0, "v0"), R0.ravel(), finite_vector(w0, "w0")])
+
+
+def _first_samples(reference, n_samples, n_keep):
+    """The sampled reference cut to its first ``n_keep`` samples (every array field of length ``n_samples``)."""
+    import dataclasses
+    if n_keep == n_samples or not dataclasses.is_dataclass(reference):
+        return reference
+    cut = {f.name: getattr(reference, f.name)[:n_keep] for f in dataclasses.fields(reference)
+           if isinstance(getattr(reference, f.name), np.ndarray) and getattr(reference, f.name).shape[:1] == (n_samples,)}
+    return dataclasses.replace(reference, **cut)
 
 
 #: Slots of a kernel's arguments (see KERNEL_SIGNATURE) whose sizes the controller sets.
@@ -670,17 +839,19 @@ def _function_name(function):
 
 _KERNEL_CALL = "kernel(k, t, Ts, p, v, R, w, ref_row, u_prev, params, memory, out_cmd, out_log)"
 _GAIN_CALL = "rotor_gain(rotor_world_positions, params)"
+_ACTUATOR_CALL = "actuator(command, params, out_wrench)"
 
 
 def _check_compiled(function, signature, what, decorator, jit):
     """A TypeError unless ``function`` can be called by the compiled loop (jit) or by Python (not jit)."""
     py = getattr(function, "py_func", function)
-    label = "simulation.KERNEL_SIGNATURE" if signature is KERNEL_SIGNATURE else "simulation.ROTOR_GAIN_SIGNATURE"
+    label, call = next((f"simulation.{name}", call) for sig, name, call in (
+        (KERNEL_SIGNATURE, "KERNEL_SIGNATURE", _KERNEL_CALL), (ROTOR_GAIN_SIGNATURE, "ROTOR_GAIN_SIGNATURE", _GAIN_CALL),
+        (ACTUATOR_SIGNATURE, "ACTUATOR_SIGNATURE", _ACTUATOR_CALL)) if sig is signature)
     code, n = getattr(py, "__code__", None), len(signature.args)
     if code is not None:    # a Python function (or numba's): it must accept n positional arguments
         required = code.co_argcount - len(getattr(py, "__defaults__", None) or ())
         if not (required <= n and (code.co_argcount >= n or code.co_flags & inspect.CO_VARARGS)):
-            call = _KERNEL_CALL if signature is KERNEL_SIGNATURE else _GAIN_CALL
             raise TypeError(f"{what} ({_function_name(function)}) must take the {n} arguments of the "
                             f"calling convention, {call}")
     if isinstance(function, Dispatcher):
@@ -717,12 +888,46 @@ def _float_vector(value, what):
 
 
 class CheckedController(NamedTuple):
-    """What :func:`check_controller` hands to the loop: the kernel and fresh, checked arrays."""
+    """What :func:`check_controller` hands to the loop: the kernel, fresh checked arrays, the command's
+    layout and how the loop turns it into the body wrench (``output_kind``, ``actuator``), and the width
+    of the reference row the kernel reads."""
     kernel: Any
     params: np.ndarray
     memory: np.ndarray
     log_layout: tuple
     log_width: int
+    output_layout: tuple = THRUST_TORQUE
+    output_kind: int = 0
+    actuator: Any = None
+    reference_width: int = REFERENCE_LAYOUT.size
+
+
+def _output(controller, declared, jit):
+    """``(layout, kind, actuator)`` of the controller's command (see the module docstring)."""
+    layout = getattr(controller, "output_layout", None)
+    if layout is None:
+        layout = declared.output if declared.output is not None else THRUST_TORQUE
+    layout = as_layout(layout, "controller.output_layout")
+    if declared.output is not None and tuple(as_layout(declared.output, "the kernel's output")) != tuple(layout):
+        raise ValueError(f"controller.output_layout {tuple(layout)} disagrees with the output its kernel declares "
+                         f"{tuple(declared.output)}")
+    actuator = getattr(controller, "actuator", None)
+    if tuple(layout) in (tuple(THRUST_TORQUE), tuple(BODY_WRENCH)):
+        if actuator is not None:
+            raise ValueError(f"controller.actuator is only for rotor-level commands: this controller commands "
+                             f"{', '.join(layout.names)} (simulation.{'THRUST_TORQUE' if layout.size == 4 else 'BODY_WRENCH'})")
+        kind = OUTPUT_THRUST_TORQUE if tuple(layout) == tuple(THRUST_TORQUE) else OUTPUT_BODY_WRENCH
+        return layout, kind, None
+    if not isinstance(actuator, ActuatorMap):
+        raise TypeError(f"controller.output_layout {tuple(layout)} is neither simulation.THRUST_TORQUE nor "
+                        "simulation.BODY_WRENCH: a rotor-level command needs controller.actuator, a "
+                        "simulation.ActuatorMap from the command to [f_b; tau_b]")
+    if tuple(actuator.command) != tuple(layout):
+        raise ValueError(f"controller.actuator maps commands {tuple(actuator.command)}, but the controller "
+                         f"issues {tuple(layout)}")
+    _check_compiled(actuator.function, ACTUATOR_SIGNATURE, "controller.actuator.function",
+                    "@simulation.actuator_map", jit)
+    return layout, OUTPUT_ACTUATOR, actuator
 
 
 def check_controller(controller, *, jit=True):
@@ -779,13 +984,30 @@ def check_controller(controller, *, jit=True):
         elif size < need:
             raise ValueError(f"{what} has {size} {unit}, but its kernel {name} indexes {argument}[{need - 1}] "
                              f"(at least {need} needed; the compiled loop checks no bounds)")
-    return CheckedController(kernel, params, memory, layout, log_width)
+    output_layout, output_kind, actuator = _output(controller, declared, jit)
+    reference_layout = declared.reference if declared.reference is not None else \
+        getattr(controller, "reference_layout", None)
+    reference_width = REFERENCE_LAYOUT.size if reference_layout is None else layout_size(reference_layout)
+    return CheckedController(kernel, params, memory, layout, log_width, output_layout, output_kind, actuator,
+                             reference_width)
+
+
+class RotorHook(NamedTuple):
+    """The rotor hook as the loop takes it (module docstring): ``on``, ``positions`` (n, 3) [m, body],
+    ``allocation`` (4, n), its pseudo-inverse ``allocation_pinv`` (n, 4), the compiled ``gain`` and
+    its ``gain_params``."""
+    on: bool
+    positions: np.ndarray
+    allocation: np.ndarray
+    allocation_pinv: np.ndarray
+    gain: Any
+    gain_params: np.ndarray
 
 
 def _rotor_hook(rotor_positions, allocation, rotor_gain, rotor_gain_params, x0, jit=True):
     given = [rotor_positions is not None, allocation is not None, rotor_gain is not None]
     if not any(given):
-        return False, np.zeros((1, 3)), np.zeros((4, 1)), np.zeros((1, 4)), unit_rotor_gain, np.zeros(1)
+        return RotorHook(False, np.zeros((1, 3)), np.zeros((4, 1)), np.zeros((1, 4)), unit_rotor_gain, np.zeros(1))
     if not all(given):
         raise ValueError("the rotor hook needs rotor_positions, allocation and rotor_gain together")
     _check_compiled(rotor_gain, ROTOR_GAIN_SIGNATURE, "rotor_gain", "@simulation.rotor_gain_function", jit)
@@ -823,14 +1045,14 @@ def _rotor_hook(rotor_positions, allocation, rotor_gain, rotor_gain_params, x0, 
     if not isinstance(probe, np.ndarray) or probe.shape != (positions.shape[0],):
         raise ValueError(f"rotor_gain {name} must return one gain per rotor, shape ({positions.shape[0]},), got "
                          f"{getattr(probe, 'shape', type(probe).__name__)}")
-    return True, positions, A, _loop_array(np.linalg.pinv(A)), rotor_gain, gain_params
+    return RotorHook(True, positions, A, _loop_array(np.linalg.pinv(A)), rotor_gain, gain_params)
 
 
 #: Float64 values held per sample at the peak of a flight, besides one log row: the time grid, the
 #: planner's sampling (19) and its reference table (18), the loop's copy of it (18), the wrench
-#: table (6), state (18), command and applied command (8), and the planner's temporaries.  Measured
-#: with tracemalloc on exercise 5's flight: 89 (tests/test_simulation_guards.py).
-_VALUES_PER_SAMPLE = 90
+#: table (6), state (18), command (4 for [u_T, tau]) and body wrench (6), and the planner's
+#: temporaries.  Measured with tracemalloc on exercise 5's flight: 91 (tests/test_simulation_guards.py).
+_VALUES_PER_SAMPLE = 92
 #: Default of simulate's memory_budget [bytes].
 MEMORY_BUDGET = 2e9
 #: Most RK4 steps per sample simulate takes (the memory budget bounds the samples, this the work).
@@ -841,7 +1063,7 @@ def flight_bytes(n_samples, log_width):
     """Bytes :func:`simulate` allocates for a flight of ``n_samples`` whose log rows hold ``log_width`` values.
 
     >>> round(flight_bytes(30001, 29) / 1e6, 1)   # exercise 5's flight, geometric controller [MB]
-    28.6
+    29.0
     """
     return float(n_samples) * 8.0 * (_VALUES_PER_SAMPLE + log_width)
 
@@ -853,23 +1075,37 @@ def _format_bytes(n):
     return f"{n:.0f} B"
 
 
+class ControllerError(RuntimeError):
+    """The controller failed during the flight: it raised, or (a controller function) returned a command
+    of the wrong shape or not finite.  The message names the function, the sample ``k`` and the time
+    ``t`` [s]; ``result`` holds the flight before that sample (``__cause__`` the original exception)."""
+
+    def __init__(self, message, *, k, t, result):
+        super().__init__(message)
+        self.k, self.t, self.result = k, t, result
+
+
 def simulate(controller, reference, *, t_final=30.0, Ts=1e-3, substeps=1,
              p0=None, v0=(0.0, 0.0, 0.0), R0=None, w0=(0.0, 0.0, 0.0),
              mass=None, inertia=None, gravity=GRAVITY, wrench=None,
              rotor_positions=None, allocation=None, rotor_gain=None, rotor_gain_params=None,
-             max_position=1e3, max_speed=1e2, max_rate=1e2, memory_budget=MEMORY_BUDGET, jit=True):
+             max_position=1e3, max_speed=1e2, max_rate=1e2, memory_budget=MEMORY_BUDGET, jit=True,
+             params=None, memory=None, compile=None):
     """Fly ``controller`` along ``reference`` from 0 to ``t_final`` with a fixed step.
 
     Parameters
     ----------
-    controller : object following the calling convention of this module
-    reference : a plan with ``sample(t) -> Reference`` (e.g. :func:`planning.course_trajectory`)
+    controller : object following the calling convention of this module, or a plain Python
+        function ``(t, state, reference) -> command`` or ``(t, state, reference, params, memory)
+        -> command`` (module docstring; :class:`~multirotor_lib.function_controller.FunctionController`)
+    reference : a plan with ``sample(t)`` giving a sampled reference with ``table()`` (e.g.
+        :func:`planning.course_trajectory`)
     t_final, Ts : float
         Stop time and controller sample time [s]; samples at ``k Ts``, k = 0..round(t_final/Ts).
     substeps : int
         RK4 steps of the plant per sample (1 to :data:`MAX_SUBSTEPS`).
     p0, v0, R0, w0 : initial state (default: at the reference's start point, at rest,
-        ``R0 = Rz(psi_d(0))``).
+        ``R0`` the reference's attitude, or ``Rz(psi_d(0))``).
     mass, inertia : plant parameters [kg], [kg m^2] (3x3 or principal moments); default
         the controller's ``mass``/``inertia`` -- set them to fly a mismatched plant.
     wrench : None, (6,) constant or callable ``t (N,) -> (N, 6)``: ``[f_e (world) N, tau_e (body) N m]``.
@@ -880,6 +1116,9 @@ def simulate(controller, reference, *, t_final=30.0, Ts=1e-3, substeps=1,
         1 kB per sample, :func:`flight_bytes`): a longer flight is refused before anything is
         allocated.
     jit : False runs the same equations as plain Python (slow; for tests and reading).
+    params, memory, compile : for a controller function only: what it receives as ``params`` and
+        ``memory`` (``memory`` is copied for each flight), and ``compile=True`` to compile it with
+        numba (then both must be 1-D float arrays); default interpreted.
 
     Returns
     -------
@@ -889,6 +1128,9 @@ def simulate(controller, reference, *, t_final=30.0, Ts=1e-3, substeps=1,
     ------
     SimulationDiverged
         when the state leaves the bounds or turns non-finite (``exc.result`` holds the flight so far).
+    ControllerError
+        when the controller raises during the flight, or a controller function returns a command of
+        the wrong shape or not finite (``exc.result`` holds the flight so far).
     TypeError, ValueError
         for a bad argument, before anything runs: a controller whose kernel is not compiled or whose
         sizes disagree with it (:func:`check_controller`), rotor-gain parameters the gain would read
@@ -906,7 +1148,10 @@ def simulate(controller, reference, *, t_final=30.0, Ts=1e-3, substeps=1,
     budget = positive_number(memory_budget, "memory_budget", "bytes")
     if not hasattr(reference, "sample"):
         raise TypeError("reference must be a plan with a sample(t) method, e.g. planning.course_trajectory()")
-    checked = check_controller(controller, jit=jit)
+    from .function_controller import FunctionController, as_controller
+    controller = as_controller(controller, params=params, memory=memory, compile=compile)
+    interpreted = isinstance(controller, FunctionController) and not controller.compiled
+    checked = controller.checked() if interpreted else check_controller(controller, jit=jit)
     params, memory, layout, log_width = checked.params, checked.memory, checked.log_layout, checked.log_width
     samples = t_final / Ts + 1.0
     needed = flight_bytes(samples, log_width)
@@ -933,32 +1178,80 @@ def simulate(controller, reference, *, t_final=30.0, Ts=1e-3, substeps=1,
     t = np.arange(n_samples) * Ts
     ref = reference.sample(t)
     ref_table = np.array(ref.table())        # a private, writable copy for the loop
-    if ref_table.shape != (n_samples, REFERENCE_WIDTH) or not np.all(np.isfinite(ref_table)):
+    if ref_table.shape != (n_samples, checked.reference_width):
+        raise ValueError(f"reference.sample(t).table() must have one row of {checked.reference_width} values per "
+                         f"sample (the reference row the controller reads), got shape {ref_table.shape}")
+    if not np.all(np.isfinite(ref_table)):
         raise ValueError("reference.sample(t) must give finite values at every sample")
     wrench_table = _wrench_table(wrench, t)
-    x0 = _initial_state(ref, p0, v0, R0, w0)
-    hook = _rotor_hook(rotor_positions, allocation, rotor_gain, rotor_gain_params, x0, jit)
+    x = _initial_state(ref, p0, v0, R0, w0)
+    hook = _rotor_hook(rotor_positions, allocation, rotor_gain, rotor_gain_params, x, jit)
+    if hook.on and checked.output_kind != OUTPUT_THRUST_TORQUE:
+        raise ValueError("the rotor hook (rotor_positions, allocation, rotor_gain) allocates [u_T, tau] commands; "
+                         f"this controller commands {', '.join(checked.output_layout.names)}")
+    actuator = checked.actuator
+    actuator_function = _no_actuator if actuator is None else actuator.function
+    actuator_params = np.zeros(1) if actuator is None else _loop_array(actuator.params)
 
     # rows are written by the loop; only the rows it completed are kept
+    n_cmd = checked.output_layout.size
     out_state = np.empty((n_samples, STATE_SIZE))
-    out_cmd = np.empty((n_samples, 4))
-    out_applied = np.empty((n_samples, 4))
+    out_cmd = np.empty((n_samples, n_cmd))
+    out_wrench = np.empty((n_samples, 6))
     out_log = np.zeros((n_samples, log_width))
+    u_prev, progress = np.zeros(n_cmd), np.zeros(1, dtype=np.int64)
 
     kernel = checked.kernel
-    loop, gain = _closed_loop, hook[4]
+    loop, gain = _closed_loop, hook.gain
     if not jit:
         loop, kernel, gain = pure_python(_closed_loop), pure_python(kernel), pure_python(gain)
+        actuator_function = pure_python(actuator_function)
+
+    def fly(k_begin, k_end):
+        return loop(kernel, params, memory, ref_table, wrench_table, x, u_prev, progress, k_begin, k_end, Ts,
+                    int(substeps), mass, inertia, gravity, limits, checked.output_kind, actuator_function,
+                    actuator_params, hook.on, hook.positions, hook.allocation, hook.allocation_pinv, gain,
+                    hook.gain_params, out_state, out_cmd, out_wrench, out_log)
+
+    def flight(n_keep, status, reason):
+        kept = slice(0, n_keep)
+        log = {}
+        column = 0
+        for name, shape in layout:
+            width = int(np.prod(shape))
+            log[name] = out_log[:n_keep, column:column + width].reshape((n_keep,) + tuple(shape))
+            column += width
+        return SimulationResult(
+            t=t[kept], p=out_state[kept, 0:3], v=out_state[kept, 3:6],
+            R=out_state[kept, 6:15].reshape(-1, 3, 3), w=out_state[kept, 15:18],
+            u_cmd=out_cmd[kept], body_wrench=out_wrench[kept], wrench=wrench_table[kept],
+            reference=_first_samples(ref, n_samples, n_keep), log=log, mass=mass, inertia=inertia,
+            gravity=gravity, Ts=Ts, status=status, reason=reason,
+            controller_name=str(getattr(controller, "name", type(controller).__name__)),
+            output_layout=checked.output_layout)
+
+    context = controller.flight(ref_table) if interpreted else contextlib.nullcontext()
     try:
-        status, n_valid = loop(kernel, params, memory, ref_table, wrench_table, x0, Ts, int(substeps),
-                               mass, inertia, gravity, limits, hook[0], hook[1], hook[2], hook[3], gain,
-                               hook[5], out_state, out_cmd, out_applied, out_log)
+        with context as interpreted_flight:
+            status, n_valid = fly(0, n_samples)
     except NumbaError as error:
         raise TypeError(f"the compiled loop cannot call controller.kernel ({_function_name(kernel)}) with "
                         f"{KERNEL_SIGNATURE}: decorate it with @simulation.controller_kernel; numba says: "
                         f"{str(error).strip().splitlines()[0]}") from error
+    except Exception as error:      # raised inside the controller (compiled or not): name it, when and where
+        k = int(progress[0])
+        what = getattr(controller, "label", None) or f"controller kernel {_function_name(kernel)}"
+        raise ControllerError(f"{what} raised {type(error).__name__} at sample k = {k} (t = {k * Ts:.4f} s): "
+                              f"{error}", k=k, t=k * Ts,
+                              result=flight(k, 0, f"{type(error).__name__} at t = {k * Ts:.4f} s")) from error
     status, n_valid = int(status), int(n_valid)
 
+    if status != 0 and isinstance(controller, FunctionController):
+        failure = controller.failure(status, out_cmd[n_valid], n_valid, Ts, interpreted_flight)
+        if failure is not None:
+            message, cause = failure
+            raise ControllerError(f"{controller.label} {message}", k=n_valid, t=n_valid * Ts,
+                                  result=flight(n_valid, status, f"the controller function {message}")) from cause
     if status < 0:   # keep the complete samples before the blow-up
         n_keep = n_valid
         reason = f"diverged at t = {n_valid * Ts:.4f} s: {_DIVERGENCE[status]}"
@@ -969,19 +1262,7 @@ def simulate(controller, reference, *, t_final=30.0, Ts=1e-3, substeps=1,
                   f"{messages.get(status, f'status {status}')}")
     else:
         n_keep, reason = n_samples, "completed"
-    log, column = {}, 0
-    for name, shape in layout:
-        width = int(np.prod(shape))
-        log[name] = out_log[:n_keep, column:column + width].reshape((n_keep,) + tuple(shape))
-        column += width
-    kept = slice(0, n_keep)
-    ref_kept = Reference(**{name: getattr(ref, name)[kept] for name in Reference.__dataclass_fields__})
-    result = SimulationResult(
-        t=t[kept], p=out_state[kept, 0:3], v=out_state[kept, 3:6],
-        R=out_state[kept, 6:15].reshape(-1, 3, 3), w=out_state[kept, 15:18],
-        u_cmd=out_cmd[kept], u_applied=out_applied[kept], wrench=wrench_table[kept], reference=ref_kept,
-        log=log, mass=mass, inertia=inertia, gravity=gravity, Ts=Ts, status=status, reason=reason,
-        controller_name=str(getattr(controller, "name", type(controller).__name__)))
+    result = flight(n_keep, status, reason)
     if status < 0:
         raise SimulationDiverged(f"simulation {reason} (bounds |p| < {limits[0]:g} m, |v| < {limits[1]:g} "
                                  f"m/s, |w| < {limits[2]:g} rad/s)", t=n_valid * Ts,

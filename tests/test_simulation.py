@@ -35,11 +35,16 @@ def test_plant_rates_match_the_equations():
     u_T, tau, f_e, tau_e = 13.0, rng.normal(size=3), rng.normal(size=3), rng.normal(size=3)
     x = np.concatenate([p, v, R.ravel(), w])
     dx = np.empty(18)
-    simulation.plant_rates(x, u_T, tau, f_e, tau_e, MASS, INERTIA, np.linalg.inv(INERTIA), 9.81, dx)
+    plant = simulation.PlantModel(MASS, INERTIA, np.linalg.inv(INERTIA), 9.81)
+    simulation.plant_rates(x, np.array([0.0, 0.0, -u_T]), tau, f_e, tau_e, plant, dx)
     np.testing.assert_allclose(dx[0:3], v)
     np.testing.assert_allclose(dx[3:6], 9.81 * dynamics.E3 - u_T / MASS * R @ dynamics.E3 + f_e / MASS)
     np.testing.assert_allclose(dx[6:15].reshape(3, 3), R @ rotations.hat(w))
     np.testing.assert_allclose(dx[15:18], np.linalg.solve(INERTIA, -np.cross(w, INERTIA @ w) + tau + tau_e))
+    # the full body wrench: p_ddot = g e3 + (R f_b + f_e)/m
+    f_b = rng.normal(size=3)
+    simulation.plant_rates(x, f_b, tau, f_e, tau_e, plant, dx)
+    np.testing.assert_allclose(dx[3:6], 9.81 * dynamics.E3 + (R @ f_b + f_e) / MASS)
 
 
 @pytest.mark.parametrize("size", [1e-12, 1e-6, 1e-3, 0.3])
