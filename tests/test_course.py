@@ -20,7 +20,7 @@ COURSE_NUMBERS = {1.2416, 2.4832, 1.32, 0.0154, 0.0263, 1.65776e-5, 2.1792e-7,
                   4.34, 0.0820, 0.0845, 0.1377, 0.315, 8.004e-4, 8.81, 2.54}
 #: Modules that still type some of these numbers (their owners switch them to course.py);
 #: remove a module's name here once it reads them from course.py.
-NOT_YET_SWITCHED = {"controllers/geometric.py", "tilting.py", "workbook/allocation.py", "workbook/coriolis.py"}
+NOT_YET_SWITCHED = {"controllers/geometric.py"}
 
 
 def literal_course_numbers(path):
