@@ -73,36 +73,37 @@ def _nbgrader(args, cwd, *, env=None, timeout=None, limits=None):
     return subprocess.CompletedProcess(process.args, process.returncode, out, None)
 
 
-def workbook_notebooks(source=SOLUTION_NOTEBOOKS):
-    """The solution notebooks that hold workbook cells (nbgrader metadata), in course order."""
+def workbook_notebooks(source=SOLUTION_NOTEBOOKS, names=None):
+    """The solution notebooks that hold workbook cells (nbgrader metadata), in course order (``names``: only these)."""
     found = []
-    for name in NOTEBOOKS:
+    for name in NOTEBOOKS if names is None else names:
         path = Path(source) / f"{name}.ipynb"
         if path.is_file() and '"nbgrader"' in path.read_text(encoding="utf-8"):
             found.append(path)
     return found
 
 
-def set_up_course(course_dir, *, source=SOLUTION_NOTEBOOKS, cell_timeout=CELL_TIME_LIMIT):
+def set_up_course(course_dir, *, source=SOLUTION_NOTEBOOKS, cell_timeout=CELL_TIME_LIMIT, names=None):
     """An nbgrader course directory at ``course_dir`` with the solution notebooks as the assignment's source."""
     course_dir = Path(course_dir)
     if course_dir.exists():
         shutil.rmtree(course_dir)
     (course_dir / "source" / ASSIGNMENT).mkdir(parents=True)
-    for path in workbook_notebooks(source):
+    for path in workbook_notebooks(source, names):
         shutil.copy2(path, course_dir / "source" / ASSIGNMENT / path.name)
     (course_dir / "nbgrader_config.py").write_text(_config_text(cell_timeout), encoding="utf-8")
     return course_dir
 
 
-def make_student_edition(out_dir, *, course_dir=None, source=SOLUTION_NOTEBOOKS):
+def make_student_edition(out_dir, *, course_dir=None, source=SOLUTION_NOTEBOOKS, names=None):
     """Generate the student edition of every workbook notebook into ``out_dir``; returns the paths written.
 
-    ``course_dir`` (default ``out_dir/../.workbook-course``) keeps nbgrader's course with the gradebook.
+    ``course_dir`` (default ``out_dir/../.workbook-course``) keeps nbgrader's course with the gradebook;
+    ``names``: only these notebooks (stems), default every workbook notebook.
     """
     out_dir = Path(out_dir)
     course_dir = Path(course_dir) if course_dir else out_dir.parent / f".{out_dir.name}-course"
-    set_up_course(course_dir, source=source)
+    set_up_course(course_dir, source=source, names=names)
     done = _nbgrader(["generate_assignment", ASSIGNMENT, "--force", "--create"], course_dir, timeout=600)
     if done.returncode != 0:
         raise RuntimeError(f"nbgrader generate_assignment failed:\n{done.stdout[-4000:]}")
@@ -183,6 +184,9 @@ def trim_to_exercises(submitted, released):
 def _error_message(cell):
     for output in cell.get("outputs", []):
         if output.get("output_type") == "error":
+            if output.get("ename") in ("KeyboardInterrupt", "CellTimeoutError"):
+                return ("interrupted at the cell time limit: the cell ran too long (a loop that never ends, or a "
+                        "computation far slower than it should be)")
             text = f"{output.get('ename')}: {output.get('evalue')}"
             return text if len(text) < 1500 else text[:1500] + " ..."
     return ""

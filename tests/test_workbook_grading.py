@@ -1,0 +1,243 @@
+"""The student edition and the autograder, end to end with nbgrader (no Docker, no network), in fast mode.
+
+One student edition is generated from notebooks/ for the module; the solution notebooks must grade at full
+marks, the blank edition at zero on every exercise, an edition with one planted mistake per exercise
+must get that mistake's message, and submissions that hang, raise or read the hidden checks get their
+score and a message while grading goes on. The edition must hold no solution code and no hidden check.
+"""
+import csv
+import inspect
+import json
+import re
+import shutil
+from pathlib import Path
+
+import pytest
+
+from multirotor_lib import aero, airframe, allocation, dynamics, estimation, voliro
+from multirotor_lib.controllers import hierarchical
+from multirotor_lib.workbook import course
+
+STUB = "# YOUR CODE HERE\n    raise NotImplementedError()"
+
+#: One planted mistake per exercise, in a student's numpy, and the words its message must contain.
+PLANTED = {
+    "dof-solution": ("return n_rotors", ["that is the held count"]),
+    "allocation-solution": ("a = np.radians(45.0) * np.arange(8)\n"
+                            "    spins = np.array([1, -1] * 4)\n"
+                            "    return np.vstack([c_T * np.ones(8), -l * c_T * np.sin(a), -l * c_T * np.cos(a), "
+                            "-c_Q * spins])",
+                            ["entry (3, 1)", "sign: your tau_y for rotor 1 is -l c_T", "check the rotor's position"]),
+    "coriolis-solution": ("phi, theta, _ = eta\n"
+                          "    dphi, dtheta, _ = eta_dot\n"
+                          "    sp, cp, st, ct = np.sin(phi), np.cos(phi), np.sin(theta), np.cos(theta)\n"
+                          "    Q = np.array([[1, 0, -st], [0, cp, ct * sp], [0, -sp, ct * cp]])\n"
+                          "    Qd = np.array([[0, 0, -ct * dtheta], [0, -sp * dphi, -st * dtheta * sp + ct * cp * dphi],\n"
+                          "                   [0, -cp * dphi, -st * dtheta * cp - ct * sp * dphi]])\n"
+                          "    w = Q @ eta_dot\n"
+                          "    S = np.array([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]])\n"
+                          "    return Q.T @ S @ I_b @ Q + Q.T @ I_b @ Qd",
+                          ["makes Mdot - 2C non-skew"]),
+    "outer-loop-solution": ("c, s = np.cos(psi_d), np.sin(psi_d)\n"
+                            "    u_T = m * np.sqrt(mu[0] ** 2 + mu[1] ** 2 + (mu[2] - g) ** 2)\n"
+                            "    return u_T, np.arcsin(m * (mu[0] * s - mu[1] * c) / u_T), "
+                            "np.arctan((mu[0] * c + mu[1] * s) / (mu[2] - g))",
+                            ["phi_d: sign"]),
+    "ground-effect-solution": ("return 1.0 / (1.0 - (2 * rho / (4.0 * z)) ** 2)", ["diameter"]),
+    "gains-solution": ("from scipy import signal\n"
+                       "    c = signal.butter(r, wc, analog=True)[1][1:][::-1]\n"
+                       "    K = np.empty(r)\n"
+                       "    K[-1] = c[-1]\n"
+                       "    K[:-1] = c[:-1] / c[1:]\n"
+                       "    K[0] = 2 * K[0]\n"
+                       "    return K",
+                       ["K_1 (K[0] in Python) is off by a factor 2"]),
+    "step-solution": ("gamma[0] = gamma[0] + K[0] * ((q_k1 - q_k) - Ts * (w_hat + L_k))\n"
+                      "    for i in range(1, len(K)):\n"
+                      "        gamma[i] = gamma[i] + K[i] * Ts * (gamma[i - 1] - w_hat)\n"
+                      "    return gamma, gamma[-1]",
+                      ["already updated"]),
+}
+
+
+def fill(notebook, answers):
+    """The notebook (dict) with the stub of each solution cell named in ``answers`` replaced by its code."""
+    for cell in notebook["cells"]:
+        grade_id = cell.get("metadata", {}).get("nbgrader", {}).get("grade_id")
+        if grade_id in answers:
+            source = "".join(cell["source"])
+            assert STUB in source, f"{grade_id}: the edition's stub is not where expected"
+            cell["source"] = source.replace(STUB, answers[grade_id])
+    return notebook
+
+
+@pytest.fixture(scope="module")
+def edition(tmp_path_factory):
+    root = tmp_path_factory.mktemp("workbook")
+    written = course.make_student_edition(root / "edition", course_dir=root / "course")
+    return root, {p.stem: p for p in written}
+
+
+@pytest.fixture(scope="module")
+def graded(edition):
+    """Solution, blank and planted submissions graded in one run (two at a time)."""
+    root, notebooks = edition
+    subs = root / "submissions"
+    for student in ("solution", "blank", "planted"):
+        (subs / student).mkdir(parents=True)
+    for name, path in notebooks.items():
+        shutil.copy2(course.SOLUTION_NOTEBOOKS / path.name, subs / "solution" / path.name)
+        shutil.copy2(path, subs / "blank" / path.name)
+        planted = fill(json.loads(path.read_text()), {k: v[0] for k, v in PLANTED.items()})
+        (subs / "planted" / path.name).write_text(json.dumps(planted))
+    results = course.grade(subs, root / "graded", jobs=2, course_dir=root / "course")
+    return root / "graded", {r.student: r for r in results}
+
+
+def test_the_edition_covers_every_workbook_notebook(edition):
+    _, notebooks = edition
+    expected = {p.stem for p in course.workbook_notebooks()}
+    assert expected >= {"01_dof_and_allocation", "02_controller_comparison", "03_ground_and_ceiling_effect",
+                        "04_wrench_estimator"}
+    assert set(notebooks) == expected
+
+
+def test_the_edition_keeps_public_checks_and_drops_solutions_and_hidden_checks(edition):
+    _, notebooks = edition
+    for name, path in notebooks.items():
+        student = json.loads(path.read_text())
+        solution = json.loads((course.SOLUTION_NOTEBOOKS / path.name).read_text())
+        cells = {c["id"]: "".join(c["source"]) for c in student["cells"]}
+        for cell in solution["cells"]:
+            meta = cell.get("metadata", {}).get("nbgrader")
+            if not meta:
+                continue
+            source, kept = "".join(cell["source"]), cells[cell["id"]]
+            if meta.get("solution"):
+                assert "BEGIN SOLUTION" not in kept and "raise NotImplementedError()" in kept, f"{name}: {cell['id']}"
+                assert kept.split("def ")[1].split("(")[0] == source.split("def ")[1].split("(")[0], \
+                    f"{name}: the stub keeps the function's name and signature"
+            elif meta.get("grade"):
+                public = source.split("### BEGIN HIDDEN TESTS")[0].strip()
+                assert public in kept, f"{name}: public check of {meta['grade_id']} lost"
+                if "### BEGIN HIDDEN TESTS" in source:
+                    hidden = source.split("### BEGIN HIDDEN TESTS")[1].split("### END HIDDEN TESTS")[0].strip()
+                    assert hidden not in kept and "HIDDEN" not in kept, f"{name}: hidden check of {meta['grade_id']} shown"
+
+
+def _body_lines(function):
+    """The code lines of a function's body (no signature, docstring, comments or trivial lines)."""
+    source = inspect.getsource(getattr(function, "py_func", function))
+    body = re.sub(r'"""[\s\S]*?"""', "", source.split(":\n", 1)[1])
+    lines = [line.strip() for line in body.splitlines()]
+    return [line for line in lines if len(line) > 25 and not line.startswith(("#", "return ", "raise "))]
+
+
+REFERENCES = [allocation.allocation_matrix, allocation.wrench_matrix, airframe.dof_counting,
+              airframe.regular_multirotor, dynamics.C_matrix, dynamics.M_matrix, aero.ground_effect_ratio,
+              hierarchical.thrust_and_attitude, estimation.observer_step, estimation.gains_from_denominator,
+              estimation.butterworth, voliro.allocate]
+
+
+def test_no_solution_code_in_the_edition(edition):
+    _, notebooks = edition
+    text = "\n".join(p.read_text() for p in notebooks.values())
+    code = "\n".join("".join(c["source"]) for p in notebooks.values() for c in json.loads(p.read_text())["cells"]
+                     if c["cell_type"] == "code")
+    for function in REFERENCES:
+        for line in _body_lines(function):
+            assert line not in code, f"{function.__name__}'s body line {line!r} is in the student edition"
+    for path in course.workbook_notebooks():
+        for cell in json.loads(path.read_text())["cells"]:
+            source = "".join(cell["source"])
+            for region in re.findall(r"### BEGIN (?:SOLUTION|HIDDEN TESTS)\n([\s\S]*?)### END", source):
+                for line in region.splitlines():
+                    # an import line is the notebook's too (its imports cell); the answer's lines are not
+                    if line.strip() and not line.strip().startswith(("import ", "from ")):
+                        assert line.strip() not in text, f"{path.name}: {line.strip()!r} is in the student edition"
+
+
+def test_solution_notebooks_grade_full_marks(graded):
+    _, results = graded
+    solution = results["solution"]
+    assert not solution.messages, solution.messages
+    assert solution.max_score > 0 and solution.score == solution.max_score, \
+        [(c.grade_id, c.score, c.message) for c in solution.checks if c.score < c.max_score]
+
+
+def test_blank_edition_scores_zero_on_every_exercise(graded):
+    _, results = graded
+    blank = results["blank"]
+    for exercise, (score, maximum) in blank.exercises().items():
+        assert maximum > 0 and score == 0, f"{exercise}: the blank edition scores {score}/{maximum}"
+    assert all("not written yet" in c.message for c in blank.checks if c.check == "public"), \
+        [c.message for c in blank.checks]
+
+
+@pytest.mark.parametrize("solution_id", sorted(PLANTED))
+def test_planted_mistake_gets_its_message(graded, solution_id):
+    _, results = graded
+    exercise = solution_id.rsplit("-", 1)[0]
+    checks = [c for c in results["planted"].checks if c.exercise == exercise]
+    public = next(c for c in checks if c.check == "public")
+    assert public.score == 0, f"{exercise}: the planted mistake passed"
+    for words in PLANTED[solution_id][1]:
+        assert words in public.message, f"{exercise}: expected {words!r} in {public.message!r}"
+
+
+def test_class_csv_and_reports(graded):
+    out, results = graded
+    with open(out / "grades.csv") as f:
+        rows = {row["student"]: row for row in csv.DictReader(f)}
+    assert set(rows) == {"solution", "blank", "planted"}
+    assert float(rows["solution"]["score"]) == results["solution"].max_score
+    assert "allocation" in rows["solution"] and float(rows["blank"]["allocation"]) == 0
+    with open(out / "checks.csv") as f:
+        checks = list(csv.DictReader(f))
+    assert {c["check"] for c in checks} >= {"public", "hidden"}
+    report = (out / "reports" / "planted.txt").read_text()
+    assert "non-skew" in report and "off by a factor 2" in report
+
+
+def test_misbehaving_submissions_get_a_score_and_a_message(edition, tmp_path):
+    """A notebook that hangs, one that raises and one that reads the hidden checks; grading goes on."""
+    root, notebooks = edition
+    subs = tmp_path / "submissions"
+    right = {"dof-solution": "return n_rotors if held else n_rotors + 6"}
+    cases = {
+        "hangs": {"dof-solution": "while True:\n        pass",
+                  "allocation-solution": "from multirotor_lib import airframe, allocation\n"
+                                         "    return allocation.allocation_matrix(airframe.octocopter(l), c_T, c_Q)"},
+        "raises": dict(right, **{"allocation-solution": "return 1 / 0"}),
+        "peeks": dict(right, **{"allocation-solution": "import glob\n"
+                                "    print(open(glob.glob('../../../source/workbook/01*')[0]).read()[:100])"}),
+        "hoards": dict(right, **{"allocation-solution": "return np.ones((25000, 25000))"}),   # 5 GB > the 3 GiB limit
+    }
+    for student, answers in cases.items():
+        (subs / student).mkdir(parents=True)
+        nb = fill(json.loads(notebooks["01_dof_and_allocation"].read_text()), answers)
+        (subs / student / "01_dof_and_allocation.ipynb").write_text(json.dumps(nb))
+    (subs / "garbled").mkdir()
+    (subs / "garbled" / "01_dof_and_allocation.ipynb").write_text("{not json")
+    results = {r.student: r for r in course.grade(subs, tmp_path / "graded", jobs=2, course_dir=root / "course",
+                                                   cell_time_limit=20, warm=False,
+                                                   memory_limit=3 * 2 ** 30)}
+    assert set(results) == set(cases) | {"garbled"}
+
+    def scores(student):
+        return {c.grade_id: (c.score, c.message) for c in results[student].checks}
+
+    hangs = scores("hangs")
+    assert hangs["dof-public"][0] == 0 and "cell time limit" in hangs["dof-public"][1], hangs
+    assert hangs["allocation-public"][0] == 2, "after the hanging cell is interrupted, grading goes on"
+    raises = scores("raises")
+    assert raises["dof-public"][0] == 1 and raises["allocation-public"][0] == 0
+    assert "ZeroDivisionError" in raises["allocation-public"][1]
+    peeks = results["peeks"]
+    assert peeks.score == 0 and any("hidden checks" in m for m in peeks.messages), peeks.messages
+    hoards = scores("hoards")
+    assert hoards["allocation-public"][0] == 0 and "MemoryError" in hoards["allocation-public"][1], hoards
+    assert hoards["dof-public"][0] == 1
+    garbled = results["garbled"]
+    assert garbled.score == 0 and any("not a readable notebook" in m for m in garbled.messages)
+    assert any("not submitted" in m for m in results["raises"].messages), "missing notebooks are named"
