@@ -192,7 +192,8 @@ def plot_path_3d(flight, *, frames=5, size=1.0):
 def animate(flight, *, frames=120, interval_ms=60, size=1.0, dpi=72):
     """A matplotlib animation of the vehicle, rotors tilted as commanded, along its path.
 
-    In a notebook: ``HTML(animate(flight).to_jshtml())`` gives play/step/scrub controls.
+    Its function returns the artists it moves, so it can be drawn by blitting: in a notebook
+    ``HTML(panels.animation.animation_html(animate(flight)))`` gives play/step/scrub controls that need no network.
     """
     if not isinstance(frames, (int, np.integer)) or frames < 2:
         raise ValueError(f"frames must be an integer >= 2, got {frames!r}")
@@ -204,7 +205,8 @@ def animate(flight, *, frames=120, interval_ms=60, size=1.0, dpi=72):
     trail, = ax.plot([], [], [], color="tab:orange", lw=2)
     k0 = samples[0]
     artists = _draw_vehicle(ax, flight.p[k0], flight.R[k0], flight.alpha[k0], flight.u_w[k0], flight.vehicle, size)
-    title = ax.set_title("")
+    # a caption inside the axes (kept on the picture when the frames are drawn by blitting)
+    title = ax.text2D(0.0, 1.0, "", transform=ax.transAxes, ha="left", va="top", fontsize=9)
 
     def draw(frame):
         k = samples[frame]

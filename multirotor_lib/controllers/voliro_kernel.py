@@ -10,10 +10,10 @@ The template's one-step delays: the command computed at ``t_k`` is applied over
 (195281.58 rad^2/s^2 for the template's vehicle) and ``alpha = 0``.
 
 Limits are never clipped: when the allocation asks a tilt beyond ``alpha_max`` or a speed outside
-``[w_min, w_max]`` the kernel stops the flight with a status naming the limit (the result's
-``reason`` says when); the offending command is in the last log row.
+``[w_min, w_max]`` the kernel stops the flight with a status naming the limit, before anything of
+that allocation is applied; :func:`fly_tilting` says when, which rotor and how much it asked.
 
-The reference row is the pose plan's 24 values (:data:`attitude_planning.POSE_REFERENCE_COLUMNS`):
+The reference row is the pose plan's 24 values (:data:`attitude_planning.POSE_REFERENCE_LAYOUT`):
 ``[p_d, v_d, a_d, R_d (row-major), w_d, w_d_dot]``.
 
 >>> from multirotor_lib.tilting import TEMPLATE_VEHICLE as V
@@ -21,31 +21,45 @@ The reference row is the pose plan's 24 values (:data:`attitude_planning.POSE_RE
 >>> ctrl.initial_memory()[:4].round(2), ctrl.initial_memory()[4:]
 (array([195281.58, 195281.58, 195281.58, 195281.58]), array([0., 0., 0., 0.]))
 """
+from dataclasses import dataclass
+
 import numpy as np
 from numba import njit
 
 from .. import tilting
+from ..attitude_planning import POSE_REFERENCE_LAYOUT
+from ..layout import Layout
+from ..simulation import ActuatorMap, actuator_map, controller_kernel
 from ..tilting import MODELS, TEMPLATE_VEHICLE, check_vehicle
 from ..voliro import VoliroGains, component_matrix
-from .geometric import add, columns_of, cross, dot, mat_vec, rows_times, scale, sub, transpose_times, vec, \
-    vee_of_skew_part
+from .geometric import (add, columns_of, cross, dot, mat_vec, rows_times, scale, sub, transpose_times, vec, vec_at,
+                        vee_of_skew_part)
+from .kernel_math import matrix_at
 
 #: The law's parameters. ``A_pinv`` (2n x 6 = 8 x 6, row-major) is the pseudo-inverse of the component
 #: map of the model the controller assumes; a limit of ``inf`` (or ``w_min = 0``) means none.
-PARAMS_LAYOUT = (("mass", ()), ("gravity", ()), ("c_f", ()), ("I_b", (3, 3)),
-                 ("K_p", (3,)), ("K_v", (3,)), ("K_R", (3,)), ("K_w", (3,)),
-                 ("A_pinv", (8, 6)), ("alpha_max", ()), ("w_max", ()), ("w_min", ()))
-PARAMS_SIZE = 75
+PARAMS_LAYOUT = Layout(("mass", ()), ("gravity", ()), ("c_f", ()), ("I_b", (3, 3)),
+                       ("K_p", (3,)), ("K_v", (3,)), ("K_R", (3,)), ("K_w", (3,)),
+                       ("A_pinv", (8, 6)), ("alpha_max", ()), ("w_max", ()), ("w_min", ()))
+PARAMS_SIZE = PARAMS_LAYOUT.size
 #: Memory: the delayed command ``[u_w (4), alpha (4)]``.
-MEMORY_LAYOUT = (("command", (8,)),)
-MEMORY_SIZE = 8
-#: One log row: the template's errors, the wrench asked for, and the undelayed allocation.
-LOG_LAYOUT = (("e_p", (3,)), ("e_v", (3,)), ("e_R", (3,)), ("e_w", (3,)), ("wrench_cmd", (6,)),
-              ("u_w_now", (4,)), ("alpha_now", (4,)))
-LOG_SIZE = 26
+MEMORY_LAYOUT = Layout(("command", (8,)),)
+MEMORY_SIZE = MEMORY_LAYOUT.size
+#: One log row: the template's errors, the wrench asked for, the undelayed allocation, and the
+#: command applied over this sample (the previous sample's allocation: the one-step delays).
+LOG_LAYOUT = Layout(("e_p", (3,)), ("e_v", (3,)), ("e_R", (3,)), ("e_w", (3,)), ("wrench_cmd", (6,)),
+                    ("u_w_now", (4,)), ("alpha_now", (4,)), ("u_w", (4,)), ("alpha", (4,)))
+LOG_SIZE = LOG_LAYOUT.size
 #: Rotor-level command: ``[u_w (4) rad^2/s^2, alpha (4) rad]``.
-COMMAND_LAYOUT = (("u_w", (4,)), ("alpha", (4,)))
-COMMAND_SIZE = 8
+COMMAND_LAYOUT = Layout(("u_w", (4,)), ("alpha", (4,)))
+COMMAND_SIZE = COMMAND_LAYOUT.size
+#: The actuator map's parameters: the arms, spins, ``l, c_f, c_m`` and which ``G(alpha)`` (0 consistent, 1 template).
+ACTUATOR_LAYOUT = Layout(("cos_arm", (4,)), ("sin_arm", (4,)), ("spins", (4,)), ("l", ()), ("c_f", ()),
+                         ("c_m", ()), ("template", ()))
+
+# offsets of the slots, frozen by numba as constants
+_P, _M, _L = PARAMS_LAYOUT.offsets, MEMORY_LAYOUT.offsets, LOG_LAYOUT.offsets
+_REF, _ACT = POSE_REFERENCE_LAYOUT.offsets, ACTUATOR_LAYOUT.offsets
 
 STATUS_TILT_LIMIT = 1
 STATUS_SPEED_ABOVE = 2
@@ -60,35 +74,23 @@ STATUS_MESSAGES = {
 }
 
 
-def _offsets(layout):
-    out, start = {}, 0
-    for name, shape in layout:
-        size = int(np.prod(shape)) if shape else 1
-        out[name] = slice(start, start + size)
-        start += size
-    return out
-
-
-PARAMS_SLICES = _offsets(PARAMS_LAYOUT)
-LOG_SLICES = _offsets(LOG_LAYOUT)
-
-
 @njit(cache=True)
 def voliro_law(p, v, R, w, ref_row, params, memory, out_cmd, out_log):
     """One sample of the Voliro controller with the template's delays; returns a status (0: go on).
 
     Writes the DELAYED command (the one computed at the previous sample) into ``out_cmd`` (8,)
     ``[u_w, alpha]`` and stores the new one in ``memory``; the log row gets ``e_p, e_v, e_R, e_w``,
-    the commanded wrench and the new (undelayed) ``u_w``, ``alpha``. Equations: module docstring.
+    the commanded wrench, the new (undelayed) ``u_w``, ``alpha`` and the applied (delayed) ones. Equations: module docstring.
     """
-    m, g, c_f = params[0], params[1], params[2]
-    I_b = params[3:12].reshape((3, 3))
-    K_p, K_v, K_R, K_w = params[12:15], params[15:18], params[18:21], params[21:24]
-    alpha_max, w_max, w_min = params[72], params[73], params[74]
-    p_d, v_d, a_d = vec(ref_row[0:3]), vec(ref_row[3:6]), vec(ref_row[6:9])
-    R_d = ((ref_row[9], ref_row[12], ref_row[15]), (ref_row[10], ref_row[13], ref_row[16]),
-           (ref_row[11], ref_row[14], ref_row[17]))           # columns of R_d (the row is row-major)
-    w_d, w_d_dot = vec(ref_row[18:21]), vec(ref_row[21:24])
+    m, g, c_f = params[_P.mass], params[_P.gravity], params[_P.c_f]
+    I_b = matrix_at(params, _P.I_b)
+    K_p, K_v, K_R, K_w = vec_at(params, _P.K_p), vec_at(params, _P.K_v), vec_at(params, _P.K_R), vec_at(params, _P.K_w)
+    alpha_max, w_max, w_min = params[_P.alpha_max], params[_P.w_max], params[_P.w_min]
+    p_d, v_d, a_d = vec_at(ref_row, _REF.p_d), vec_at(ref_row, _REF.v_d), vec_at(ref_row, _REF.a_d)
+    r = _REF.R_d                                               # R_d row-major: its columns
+    R_d = ((ref_row[r], ref_row[r + 3], ref_row[r + 6]), (ref_row[r + 1], ref_row[r + 4], ref_row[r + 7]),
+           (ref_row[r + 2], ref_row[r + 5], ref_row[r + 8]))
+    w_d, w_d_dot = vec_at(ref_row, _REF.w_d), vec_at(ref_row, _REF.w_d_dot)
     w = vec(w)
     R_cols = columns_of(R)
 
@@ -115,48 +117,64 @@ def voliro_law(p, v, R, w, ref_row, params, memory, out_cmd, out_log):
 
     # the Voliro allocation: [F_v; F_l] = A^+ wrench, u_w = |F| / c_f, alpha = atan2(F_l, F_v)
     status = 0
-    for i in range(4):
+    n = 4
+    for i in range(n):
         F_v = 0.0
         F_l = 0.0
         for j in range(6):
-            F_v += params[24 + 6 * i + j] * wrench[j]
-            F_l += params[24 + 6 * (4 + i) + j] * wrench[j]
+            F_v += params[_P.A_pinv + 6 * i + j] * wrench[j]
+            F_l += params[_P.A_pinv + 6 * (n + i) + j] * wrench[j]
         u_w = np.sqrt(F_v * F_v + F_l * F_l) / c_f
         alpha = np.arctan2(F_l, F_v)
-        out_log[18 + i] = u_w
-        out_log[22 + i] = alpha
+        out_log[_L.u_w_now + i] = u_w
+        out_log[_L.alpha_now + i] = alpha
         speed = np.sqrt(u_w)
         if abs(alpha) > alpha_max and status == 0:
-            status = 1
+            status = STATUS_TILT_LIMIT
         if speed > w_max and status == 0:
-            status = 2
+            status = STATUS_SPEED_ABOVE
         if speed < w_min and status == 0:
-            status = 3
+            status = STATUS_SPEED_BELOW
 
     for i in range(3):
-        out_log[i], out_log[3 + i], out_log[6 + i], out_log[9 + i] = e_p[i], e_v[i], e_R[i], e_w[i]
+        out_log[_L.e_p + i], out_log[_L.e_v + i] = e_p[i], e_v[i]
+        out_log[_L.e_R + i], out_log[_L.e_w + i] = e_R[i], e_w[i]
     for j in range(6):
-        out_log[12 + j] = wrench[j]
+        out_log[_L.wrench_cmd + j] = wrench[j]
     if status != 0:
         return status
-    for i in range(8):                      # one-step delays on u_w and alpha
-        out_cmd[i] = memory[i]
-        memory[i] = out_log[18 + i]
+    for i in range(n):                      # one-step delays on u_w and alpha
+        out_cmd[i], out_cmd[n + i] = memory[_M.command + i], memory[_M.command + n + i]
+        out_log[_L.u_w + i], out_log[_L.alpha + i] = out_cmd[i], out_cmd[n + i]
+        memory[_M.command + i] = out_log[_L.u_w_now + i]
+        memory[_M.command + n + i] = out_log[_L.alpha_now + i]
     return 0
 
 
-@njit(cache=True)
-def tilting_actuator(cmd, params, out_wrench):
-    """``[f_b; tau_b] = G(alpha) u_w`` of the plant (:func:`tilting.body_wrench_into`) for ``cmd = [u_w, alpha]``.
-
-    ``params`` = ``[cos a_i (4), sin a_i (4), s_i (4), l, c_f, c_m, template (0 or 1)]``.
-    """
-    n = 4
-    tilting_body_wrench(out_wrench, cmd[0:n], cmd[n:2 * n], params[0:4], params[4:8], params[8:12],
-                        params[12], params[13], params[14], params[15] > 0.5)
+@controller_kernel(params=PARAMS_LAYOUT, memory=MEMORY_LAYOUT, log=LOG_LAYOUT, output=COMMAND_LAYOUT,
+                   reference=POSE_REFERENCE_LAYOUT)
+def voliro_kernel(k, t, Ts, p, v, R, w, ref_row, u_prev, params, memory, out_cmd, out_log):
+    """One sample of the Voliro controller (calling convention of multirotor_lib.simulation): :func:`voliro_law`."""
+    return voliro_law(p, v, R, w, ref_row, params, memory, out_cmd, out_log)
 
 
 tilting_body_wrench = njit(cache=True)(tilting.body_wrench_into)
+
+
+@actuator_map(params=ACTUATOR_LAYOUT.size)
+def tilting_actuator(command, params, out_wrench):
+    """``[f_b; tau_b] = G(alpha) u_w`` of the plant (:func:`tilting.body_wrench_into`) for ``command = [u_w, alpha]``.
+
+    ``params``: :data:`ACTUATOR_LAYOUT` (:func:`actuator_params`). Refuses (status 1) a negative squared speed.
+    """
+    n = 4
+    for i in range(n):
+        if command[i] < 0.0:
+            return 1
+    tilting_body_wrench(out_wrench, command[0:n], command[n:2 * n], params[_ACT.cos_arm:_ACT.cos_arm + n],
+                        params[_ACT.sin_arm:_ACT.sin_arm + n], params[_ACT.spins:_ACT.spins + n], params[_ACT.l],
+                        params[_ACT.c_f], params[_ACT.c_m], params[_ACT.template] > 0.5)
+    return 0
 
 
 def actuator_params(vehicle=TEMPLATE_VEHICLE, *, model="consistent"):
@@ -166,8 +184,9 @@ def actuator_params(vehicle=TEMPLATE_VEHICLE, *, model="consistent"):
         raise ValueError(f"model must be one of {MODELS}, got {model!r}")
     if vehicle.n_rotors != 4:
         raise ValueError(f"the compiled Voliro kernel flies 4 rotors, the vehicle has {vehicle.n_rotors}")
-    return np.concatenate([np.cos(vehicle.arm_angles), np.sin(vehicle.arm_angles), vehicle.spin_array,
-                           [vehicle.arm_length, vehicle.c_f, vehicle.c_m, 1.0 if model == "template" else 0.0]])
+    return ACTUATOR_LAYOUT.pack(cos_arm=np.cos(vehicle.arm_angles), sin_arm=np.sin(vehicle.arm_angles),
+                                spins=vehicle.spin_array, l=vehicle.arm_length, c_f=vehicle.c_f, c_m=vehicle.c_m,
+                                template=1.0 if model == "template" else 0.0)
 
 
 def _limit(value, name, unit, none):
@@ -184,14 +203,18 @@ class VoliroController:
     Parameters (keyword-only): ``vehicle`` (:class:`tilting.TiltingQuadrotor`, default the
     template's), ``gains`` (:class:`voliro.VoliroGains`, acceleration units), ``model`` the
     ``G(alpha)`` the allocation assumes (``"consistent"`` or ``"template"``), limits ``alpha_max``
-    [rad], ``w_max``, ``w_min`` [rad/s] (None: none), checked, never clipped.
+    [rad], ``w_max``, ``w_min`` [rad/s] (None: none), checked, never clipped; ``plant`` the
+    ``G(alpha)`` of the plant it flies (default: ``model``), through its ``actuator``
+    (:class:`simulation.ActuatorMap` of :func:`tilting_actuator`).
     """
+    kernel = voliro_kernel
     log_layout = LOG_LAYOUT
-    command_layout = COMMAND_LAYOUT
+    output_layout = COMMAND_LAYOUT
+    reference_layout = POSE_REFERENCE_LAYOUT
     status_messages = STATUS_MESSAGES
 
     def __init__(self, *, vehicle=TEMPLATE_VEHICLE, gains=VoliroGains(), model="consistent",
-                 alpha_max=None, w_max=None, w_min=None):
+                 alpha_max=None, w_max=None, w_min=None, plant=None):
         vehicle = check_vehicle(vehicle)
         if vehicle.n_rotors != 4:
             raise ValueError(f"the compiled Voliro kernel flies 4 rotors, the vehicle has {vehicle.n_rotors}")
@@ -206,12 +229,131 @@ class VoliroController:
         if self.w_min >= self.w_max:
             raise ValueError(f"w_min must be below w_max, got w_min={w_min} and w_max={w_max} [rad/s]")
         self.mass, self.inertia, self.gravity = vehicle.mass, vehicle.I_b, vehicle.g
-        self.name = f"Voliro ({model} allocation)"
-        A_pinv = np.linalg.pinv(component_matrix(vehicle, model=model))
-        self.params = np.concatenate([[vehicle.mass, vehicle.g, vehicle.c_f], vehicle.I_b.ravel(),
-                                      gains.K_p, gains.K_v, gains.K_R, gains.K_w, A_pinv.ravel(),
-                                      [self.alpha_max, self.w_max, self.w_min]])
+        self.plant = model if plant is None else plant
+        if self.plant not in MODELS:
+            raise ValueError(f"plant must be one of {MODELS}, got {plant!r}")
+        self.name = f"Voliro ({model} allocation, {self.plant} plant)"
+        self.actuator = ActuatorMap(tilting_actuator, actuator_params(vehicle, model=self.plant), COMMAND_LAYOUT,
+                                    name=f"G(alpha) u_w ({self.plant})")
+        self.params = PARAMS_LAYOUT.pack(
+            mass=vehicle.mass, gravity=vehicle.g, c_f=vehicle.c_f, I_b=vehicle.I_b, K_p=gains.K_p, K_v=gains.K_v,
+            K_R=gains.K_R, K_w=gains.K_w, A_pinv=np.linalg.pinv(component_matrix(vehicle, model=model)),
+            alpha_max=self.alpha_max, w_max=self.w_max, w_min=self.w_min)
 
     def initial_memory(self):
         """The template's delays: ``u_w = m g / (4 c_f)`` per rotor, ``alpha = 0``."""
         return np.concatenate([np.full(4, self.vehicle.hover_squared_speed), np.zeros(4)])
+
+
+# ---------------------------------------------------------------------------------------------
+# a flight, by name
+
+@dataclass(frozen=True, eq=False)
+class TiltingFlight:
+    """A flight of the tilting quadrotor (N samples at ``t = k Ts``), SI units, NED/FRD.
+
+    ``p, v`` (N, 3) world, ``R`` (N, 3, 3), ``w`` (N, 3) body; references ``p_d`` (N, 3),
+    ``R_d`` (N, 3, 3); the template's errors ``e_p, e_v, e_R, e_w`` (N, 3); the APPLIED rotor
+    commands ``u_w`` [rad^2/s^2] and ``alpha`` [rad] (N, 4) (after the one-step delays) and the ones
+    computed at each sample, ``u_w_now``, ``alpha_now``; the commanded body wrench ``wrench_cmd``
+    (N, 6). ``plant`` and ``allocation`` name the ``G(alpha)`` of the plant and of the controller;
+    ``reason`` says how the flight ended (``completed`` is False when a limit stopped it).
+    """
+    t: np.ndarray
+    p: np.ndarray
+    v: np.ndarray
+    R: np.ndarray
+    w: np.ndarray
+    p_d: np.ndarray
+    R_d: np.ndarray
+    e_p: np.ndarray
+    e_v: np.ndarray
+    e_R: np.ndarray
+    e_w: np.ndarray
+    u_w: np.ndarray
+    alpha: np.ndarray
+    u_w_now: np.ndarray
+    alpha_now: np.ndarray
+    wrench_cmd: np.ndarray
+    vehicle: tilting.TiltingQuadrotor
+    plant: str
+    allocation: str
+    reason: str
+    completed: bool
+    Ts: float
+
+    @property
+    def label(self):
+        """E.g. ``"consistent plant, consistent allocation"``."""
+        return f"{self.plant} plant, {self.allocation} allocation"
+
+    @property
+    def speeds(self):
+        """Applied rotor speeds ``sqrt(u_w)`` [rad/s] (N, 4)."""
+        return np.sqrt(self.u_w)
+
+    @property
+    def wrench_applied(self):
+        """``G(alpha) u_w`` of the plant for the applied commands, [f_b; tau_b] (N, 6)."""
+        return tilting.body_wrench(self.u_w, self.alpha, self.vehicle, model=self.plant)
+
+    def until(self, t_end):
+        """The same flight cut at ``t <= t_end`` [s]."""
+        from dataclasses import replace, fields
+        keep = slice(0, int(np.searchsorted(self.t, float(t_end) + 1e-12, side="right")))
+        arrays = {f.name: getattr(self, f.name)[keep] for f in fields(self)
+                  if isinstance(getattr(self, f.name), np.ndarray)}
+        return replace(self, **arrays)
+
+
+def _flight(result, vehicle, plant, allocation, reason, completed, n=None):
+    """A :class:`TiltingFlight` from the first ``n`` samples (default all) of a :func:`simulation.simulate` result."""
+    n = len(result.t) if n is None else n
+    keep = slice(0, n)
+    reference = result.reference
+    return TiltingFlight(
+        t=result.t[keep], p=result.p[keep], v=result.v[keep], R=result.R[keep], w=result.w[keep],
+        p_d=reference.p[keep], R_d=reference.R[keep],
+        **{name: result.log[name][keep] for name, _ in LOG_LAYOUT},
+        vehicle=vehicle, plant=plant, allocation=allocation, reason=reason, completed=bool(completed),
+        Ts=float(result.Ts))
+
+
+def fly_tilting(plan=None, *, vehicle=TEMPLATE_VEHICLE, plant="consistent", allocation=None, gains=VoliroGains(),
+                alpha_max=None, w_max=None, w_min=None, t_final=30.0, Ts=1e-3):
+    """Fly the Voliro controller along the pose ``plan`` in the compiled loop; returns a :class:`TiltingFlight`.
+
+    ``plan`` defaults to the template's (:func:`attitude_planning.tilted_hover_trajectory`);
+    ``plant`` names the plant's ``G(alpha)`` (``"consistent"`` or ``"template"``), ``allocation``
+    the one the controller assumes (default: the plant's own). ``Ts`` [s] is the controller's sample
+    time (the template's 1 ms); the plant starts at the plan's first pose, at rest.
+
+    A limit the allocation breaks stops the flight: ``completed`` is False, ``reason`` names the
+    time, the rotor and the limit, and the flight's last sample is the one whose allocation broke
+    it (its ``alpha_now``, ``u_w_now`` hold what was asked; nothing was applied from it).
+
+    >>> flight = fly_tilting(t_final=1.0)
+    >>> flight.completed, flight.u_w.shape, round(float(flight.u_w[0, 0]), 2)
+    (True, (1001, 4), 195281.58)
+    """
+    from .. import attitude_planning, voliro
+    from ..simulation import simulate
+    allocation = plant if allocation is None else allocation
+    plan = attitude_planning.tilted_hover_trajectory() if plan is None else plan
+    controller = VoliroController(vehicle=vehicle, gains=gains, model=allocation, alpha_max=alpha_max,
+                                  w_max=w_max, w_min=w_min, plant=plant)
+    result = simulate(controller, plan, t_final=t_final, Ts=Ts)
+    if result.status == 0:
+        return _flight(result, vehicle, plant, allocation, "completed", True)
+    # The loop keeps the samples before the stop. The stopping sample itself: the same flight without
+    # limits (limits only stop it, they change no command) up to that sample.
+    n = len(result.t)
+    free = VoliroController(vehicle=vehicle, gains=gains, model=allocation, plant=plant)
+    to_stop = simulate(free, plan, t_final=max(n, 1) * Ts, Ts=Ts)
+    stop = _flight(to_stop, vehicle, plant, allocation, "", False, n + 1)
+    asked = voliro.allocate(stop.wrench_cmd[-1], vehicle, model=allocation, alpha_max=alpha_max, w_max=w_max,
+                            w_min=w_min)
+    detail = "; ".join(asked.violations) if asked.violations else STATUS_MESSAGES.get(result.status, result.reason)
+    reason = f"infeasible at t = {stop.t[-1]:.3f} s: {detail} (nothing clipped: the flight stops here)"
+    flight = _flight(to_stop, vehicle, plant, allocation, reason, False, n + 1)
+    return flight

@@ -1,0 +1,141 @@
+"""The 2024/25 exercise 5 explorer: the tilting quadrotor's template flight, live.
+
+:func:`tilted_flight` flies the template's pose plan (position (0, 0, -1) -> (1, 1, -4) m, attitude
+I -> the final roll, pitch, yaw asked, 20 s on the 7th-order law, then a 10 s hold) with the Voliro
+controller in the compiled loop, on the consistent plant, with the gains and the tilt limit given.
+:class:`TiltingPanel` redraws it when a slider is released: position, attitude, tilts (with the
+limit) and rotor speeds. When the requested attitude needs more tilt than the limit allows, the
+allocation reports it and the flight STOPS there (nothing is clipped): the status line says when,
+which rotor, and what tilt it needed.
+
+>>> flight, status = tilted_flight(alpha_max=60.0)
+>>> flight.completed, status.split(":")[0]
+(False, 'infeasible at t = 10.159 s')
+"""
+import numpy as np
+
+from .. import attitude_planning, voliro
+from ..controllers import voliro_kernel
+from ..rotations import Rx, Ry, Rz, attitude_error_angle
+from .widgets import LivePanel, slider
+
+#: Slider defaults: the template's final attitude [deg], no tilt limit below 90 deg, the library's gains.
+DEFAULTS = {"roll_f": 45.0, "pitch_f": 45.0, "yaw_f": 180.0, "alpha_max": 90.0,
+            "K_p": 16.0, "K_v": 8.0, "K_R": 100.0, "K_w": 20.0}
+ROTOR_COLORS = ("tab:red", "tab:blue", "tab:orange", "tab:purple")
+
+
+def final_attitude(roll_f, pitch_f, yaw_f):
+    """``R_f = Rz(yaw) Ry(pitch) Rx(roll)`` from angles in DEGREES."""
+    return Rz(np.radians(yaw_f)) @ Ry(np.radians(pitch_f)) @ Rx(np.radians(roll_f))
+
+
+def tilted_flight(**settings):
+    """Fly the template's plan to the final attitude of ``settings`` (names of :data:`DEFAULTS`,
+    angles in degrees, gains diagonal and equal on the three axes); returns ``(flight, status text)``.
+
+    A flight stopped by the tilt limit is not an error here: the flight up to then is returned and
+    the status says when and which rotor needed how much.
+    """
+    unknown = set(settings) - set(DEFAULTS)
+    if unknown:
+        raise TypeError(f"unknown settings {sorted(unknown)}; expected some of {list(DEFAULTS)}")
+    s = {**DEFAULTS, **settings}
+    plan = attitude_planning.tilted_hover_trajectory(R_end=final_attitude(s["roll_f"], s["pitch_f"], s["yaw_f"]))
+    gains = voliro.VoliroGains(K_p=s["K_p"], K_v=s["K_v"], K_R=s["K_R"], K_w=s["K_w"])
+    alpha_max = None if s["alpha_max"] >= 90.0 else np.radians(s["alpha_max"])
+    flight = voliro_kernel.fly_tilting(plan, gains=gains, alpha_max=alpha_max)
+    if not flight.completed:
+        return flight, flight.reason
+    angle = np.degrees(attitude_error_angle(flight.R[-1], flight.R_d[-1]))
+    tilts = ", ".join(f"{a:+.1f}" for a in np.degrees(flight.alpha[-1]))
+    return flight, (f"completed: at {flight.t[-1]:.0f} s |e_p| = {np.abs(flight.e_p[-1]).max():.1e} m, attitude error "
+                    f"{angle:.1e} deg; final tilts [{tilts}] deg, largest |alpha| in flight "
+                    f"{np.degrees(np.abs(flight.alpha).max()):.1f} deg")
+
+
+class TiltingPanel(LivePanel):
+    """Sliders for the final attitude, the tilt limit and the gains; a status line and a 2 x 2 figure.
+
+    ``panel.update(**settings)`` (names of :data:`DEFAULTS`) moves the sliders, re-flies and redraws;
+    it returns the flight (a :class:`~multirotor_lib.controllers.voliro_kernel.TiltingFlight`).
+    """
+
+    setting_kind = "tilting settings"
+
+    def __init__(self, *, figsize=(10.5, 5.4), dpi=80, max_points=1500):
+        self.max_points = int(max_points)
+        self.flight = None
+        d = DEFAULTS
+        super().__init__({
+            "roll_f": slider(d["roll_f"], -80, 80, 1, "final roll φ_f", "deg"),
+            "pitch_f": slider(d["pitch_f"], -80, 80, 1, "final pitch θ_f", "deg"),
+            "yaw_f": slider(d["yaw_f"], -180, 180, 5, "final yaw ψ_f", "deg"),
+            "alpha_max": slider(d["alpha_max"], 10, 90, 1, "tilt limit α_max (90: none)", "deg"),
+            "K_p": slider(d["K_p"], 1, 100, 1, "K_p", "1/s²"),
+            "K_v": slider(d["K_v"], 0.5, 40, 0.5, "K_v", "1/s"),
+            "K_R": slider(d["K_R"], 1, 400, 1, "K_R", "1/s²"),
+            "K_w": slider(d["K_w"], 0.5, 60, 0.5, "K_ω", "1/s"),
+        }, figsize=figsize, dpi=dpi, columns=(("roll_f", "pitch_f", "yaw_f", "alpha_max"), ("K_p", "K_v", "K_R", "K_w")))
+
+    def _build_figure(self):
+        live = self.live
+        axes = live.figure.subplots(2, 2, sharex=True)
+        self.axes = axes
+        colors = ("tab:red", "tab:green", "tab:blue")
+        self.lines = {}
+        for i, name in enumerate(("x / roll", "y / pitch", "z / yaw")):
+            self.lines["p_d", i] = live.plot(axes[0, 0], [], [], color=colors[i], lw=5, alpha=0.25)
+            self.lines["p", i] = live.plot(axes[0, 0], [], [], color=colors[i], lw=1.2, label=name)
+            self.lines["rpy_d", i] = live.plot(axes[0, 1], [], [], color=colors[i], lw=5, alpha=0.25)
+            self.lines["rpy", i] = live.plot(axes[0, 1], [], [], color=colors[i], lw=1.2)
+        for i in range(4):
+            self.lines["alpha", i] = live.plot(axes[1, 0], [], [], color=ROTOR_COLORS[i], label=f"rotor {i + 1}")
+            self.lines["w", i] = live.plot(axes[1, 1], [], [], color=ROTOR_COLORS[i])
+        self.lines["limit+"] = live.plot(axes[1, 0], [], [], color="k", ls="--", lw=1)
+        self.lines["limit-"] = live.plot(axes[1, 0], [], [], color="k", ls="--", lw=1)
+        self.lines["stop"] = [live.plot(ax, [], [], color="k", lw=2, ls=":") for ax in axes.flat]
+        axes[0, 0].set(ylabel="p [m] (pale: p_d)")
+        axes[0, 1].set(ylabel="roll, pitch, yaw [deg]")
+        axes[1, 0].set(ylabel="α_i [deg] (dashed: ±α_max)", xlabel="t [s]")
+        axes[1, 1].set(ylabel="ω_i [rad/s]", xlabel="t [s]")
+        axes[1, 0].set_ylim(-95, 95)
+        for ax in axes.flat:
+            ax.grid(alpha=0.3)
+        live.figure.legend(loc="outside upper center", ncol=7, frameon=False)
+
+    def redraw(self, settings):
+        """Fly with ``settings`` (names of :data:`DEFAULTS`), draw; returns the flight."""
+        flight, status = tilted_flight(**settings)
+        self.flight = flight
+        self._draw(flight, settings)
+        self.status.value = f"<b>{status}</b>"
+        return flight
+
+    def _draw(self, flight, settings):
+        from ..tilting_plots import rpy_degrees
+        t, step = flight.t, max(1, len(flight.t) // self.max_points)
+        rpy, rpy_d = rpy_degrees(flight.R[::step]), rpy_degrees(flight.R_d[::step])
+        rpy_d[:, 2] += 360.0 * np.round((rpy[0, 2] - rpy_d[0, 2]) / 360.0)
+        for i in range(3):
+            self.lines["p", i].set_data(t[::step], flight.p[::step, i])
+            self.lines["p_d", i].set_data(t[::step], flight.p_d[::step, i])
+            self.lines["rpy", i].set_data(t[::step], rpy[:, i])
+            self.lines["rpy_d", i].set_data(t[::step], rpy_d[:, i])
+        for i in range(4):
+            self.lines["alpha", i].set_data(t[::step], np.degrees(flight.alpha[::step, i]))
+            self.lines["w", i].set_data(t[::step], flight.speeds[::step, i])
+        limit = settings["alpha_max"]
+        self.lines["limit+"].set_data([0.0, 30.0], [limit, limit])
+        self.lines["limit-"].set_data([0.0, 30.0], [-limit, -limit])
+        for line, ax in zip(self.lines["stop"], self.axes.flat):
+            line.set_data(([t[-1], t[-1]], ax.get_ylim()) if not flight.completed else ([], []))
+        self.live.fit_limits(self.axes[0, 0], "x", 0.0, 30.0, exact=True)
+        for ax, values in ((self.axes[0, 0], np.concatenate([flight.p.ravel(), flight.p_d.ravel()])),
+                           (self.axes[0, 1], np.concatenate([rpy.ravel(), rpy_d.ravel()])),
+                           (self.axes[1, 1], flight.speeds.ravel())):
+            self.live.fit_limits(ax, "y", values.min(), values.max(), min_span=1.0)
+        for line, ax in zip(self.lines["stop"], self.axes.flat):
+            if not flight.completed:
+                line.set_data([t[-1], t[-1]], ax.get_ylim())
+        self.live.show()
