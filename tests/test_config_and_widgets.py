@@ -77,10 +77,28 @@ def test_live_figure_quick_picture_matches_a_full_draw():
     live.fit_limits(ax, "y", 0.2, 0.8)
     assert not live._limits_moved
     assert live.show() != before and live.image.value == live.png
-    quick = np.asarray(PIL.Image.open(io.BytesIO(live.png))).astype(int)
+    quick = np.asarray(PIL.Image.open(io.BytesIO(live.picture))).astype(int)
     live.canvas.draw()
-    full = np.asarray(live.canvas.buffer_rgba()).astype(int)
+    full = np.asarray(live.canvas.buffer_rgba())[..., :3].astype(int)
+    assert quick.shape == full.shape
     assert (np.abs(quick - full).max(axis=-1) > 40).mean() < 0.005
+    assert np.abs(quick - full).mean() < 1.5, "the JPEG keeps the picture (mean error in 0-255 levels)"
+
+
+def test_time_axis_keeps_its_span_through_small_changes_of_the_flight():
+    live, ax, line = _live_figure_with_one_line()
+    live.fit_time_axis(ax, 30.0)
+    assert ax.get_xlim() == (0.0, 30.0)
+    live.show()
+    for t_end in (25.5, 26.0, 29.5):
+        live.fit_time_axis(ax, t_end)
+        assert ax.get_xlim() == (0.0, 30.0) and not live._limits_moved, t_end
+    live.fit_time_axis(ax, 30.5)
+    assert ax.get_xlim() == (0.0, 40.0) and live._limits_moved
+    live.fit_time_axis(ax, 12.0)
+    assert ax.get_xlim() == (0.0, 15.0)
+    with pytest.raises(ValueError, match="t_end must be positive"):
+        live.fit_time_axis(ax, 0.0)
 
 
 def test_every_submodule_is_an_attribute_of_its_package():

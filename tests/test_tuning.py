@@ -65,9 +65,9 @@ def test_quick_redraw_looks_like_a_full_draw_of_the_same_flight():
     """
     panel = tuning_panel.TuningPanel()
     panel.update(K_p_xy=60.0, K_R_z=250.0, duration=12.0)
-    quick = np.asarray(PIL.Image.open(io.BytesIO(panel.png))).astype(int)
+    quick = np.asarray(PIL.Image.open(io.BytesIO(panel.picture))).astype(int)
     panel.live.canvas.draw()
-    full = np.asarray(panel.live.canvas.buffer_rgba()).astype(int)
+    full = np.asarray(panel.live.canvas.buffer_rgba())[..., :3].astype(int)
     assert quick.shape == full.shape
     differs = np.abs(quick - full).max(axis=-1) > 40
     assert differs.mean() < 0.005, f"{differs.mean():.2%} of the pixels differ"

@@ -57,13 +57,13 @@ class TuningPanel(LivePanel):
     """Sliders, a status line and a 2x2 figure (position, |e_p|, |e_R|, inputs) of the template flight.
 
     ``panel.widget`` is what the notebook displays; ``panel.update(**settings)`` re-simulates,
-    redraws and returns the flight (the sliders call it on release); ``panel.png`` holds the
+    redraws and returns the flight (the sliders call it on release); ``panel.picture`` holds the
     current picture.
     """
 
     setting_kind = "tuning settings"
 
-    def __init__(self, *, max_points=1500, dpi=80, figsize=(10.5, 5.2)):
+    def __init__(self, *, max_points=800, dpi=80, figsize=(10.5, 5.2)):
         self.max_points = int(max_points)
         self.sliders = sliders()
         self.flight = None
@@ -124,7 +124,7 @@ class TuningPanel(LivePanel):
             self.lines["e_p", i].set_data(t_env, e_p[:, i] + 1e-18)
             self.lines["e_R", i].set_data(t_env, e_R[:, i] + 1e-18)
         self.lines["u_T"].set_data(t[::step], flight.u_T[::step])
-        self.live.fit_limits(self.axes[0, 0], "x", t[0], t[-1], exact=True)
+        self.live.fit_time_axis(self.axes[0, 0], t[-1])
         for ax, data in ((self.axes[0, 0], (flight.p, flight.p_d)), (self.axes[1, 1], (flight.tau,)),
                          (self.thrust_axis, (flight.u_T,))):
             values = np.concatenate([np.ravel(d) for d in data])
@@ -318,7 +318,7 @@ class InstructorPanel(TuningPanel):
     def _fit(self, flight):
         series = [self.drawn] + ([self.ghost] if self.ghost is not None else [])
         t_end = max(s["t"][-1] for s in series if len(s["t"]))
-        self.live.fit_limits(self.axes[0, 0], "x", 0.0, t_end, exact=True)
+        self.live.fit_time_axis(self.axes[0, 0], t_end)
         for ax, key in ((self.axes[0, 0], ("p", "p_d")), (self.axes[1, 1], ("u_T",))):
             values = np.concatenate([np.ravel(s[k]) for s in series for k in key])
             values = values[np.isfinite(values)]

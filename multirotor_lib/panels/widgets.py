@@ -18,6 +18,8 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 _STYLE = {"description_width": "initial"}
+#: JPEG quality of a live figure's picture (with full-resolution colour, no chroma subsampling).
+PICTURE_QUALITY = 92
 _LAYOUT = {"width": "420px"}
 
 
@@ -103,7 +105,10 @@ class LiveFigure:
     static); after setting new data, widen or narrow the axes
     with :meth:`fit_limits` and call :meth:`show`. When no limits moved, the saved background
     (axes, ticks, labels, legends: the slow part of a redraw) is pasted and only the live lines are
-    drawn over it; otherwise the whole figure is drawn once more. ``live.png`` is the picture shown.
+    drawn over it; otherwise the whole figure is drawn once more. ``live.picture`` is the picture
+    shown: a JPEG (encoded in a few milliseconds, where a PNG of the same figure takes 15-30 ms on a
+    2-core laptop) at a quality that keeps thin lines and small text clean (:data:`PICTURE_QUALITY`).
+    :meth:`fit_time_axis` keeps a time axis through most changes of a flight's length.
     """
 
     def __init__(self, *, figsize, dpi=80):
@@ -111,9 +116,9 @@ class LiveFigure:
         self.canvas = FigureCanvasAgg(self.figure)
         # shown at its own pixel size (a VBox would stretch it to the cell's width), shrunk on a
         # narrow screen
-        self.image = widgets.Image(format="png", layout=widgets.Layout(
+        self.image = widgets.Image(format="jpeg", layout=widgets.Layout(
             width=f"{round(figsize[0] * dpi)}px", max_width="100%", height="auto"))
-        self.png = None
+        self.picture = None
         self.live_artists = []
         self._background = None
         self._legends = []
@@ -176,10 +181,26 @@ class LiveFigure:
         for legend in self._legends:
             canvas.restore_region(legend)
         buffer = io.BytesIO()
-        PIL.Image.fromarray(np.asarray(canvas.buffer_rgba())).save(buffer, format="png", compress_level=1)
-        self.png = buffer.getvalue()
-        self.image.value = self.png
-        return self.png
+        rgba = PIL.Image.frombuffer("RGBA", canvas.get_width_height(), canvas.buffer_rgba(), "raw", "RGBA", 0, 1)
+        rgba.convert("RGB").save(buffer, format="jpeg", quality=PICTURE_QUALITY, subsampling=0)
+        self.picture = buffer.getvalue()
+        self.image.value = self.picture
+        return self.picture
+
+    @property
+    def png(self):
+        """The picture shown (:attr:`picture`; the name from when it was a PNG)."""
+        return self.picture
+
+    def fit_time_axis(self, ax, t_end):
+        """Set the x axis to [0, T] with T the first of 1, 1.5, 2, 2.5, 3, 4, 5, 6, 8 (times a power of
+        ten) at or above ``t_end`` [s]: a flight a little longer or shorter keeps the axis, so its
+        redraw is a quick one (a new length used to redraw the whole figure at every step)."""
+        if not t_end > 0:
+            raise ValueError(f"t_end must be positive, got {t_end!r}")
+        decade = 10.0 ** np.floor(np.log10(t_end))
+        top = next(m * decade for m in (1, 1.5, 2, 2.5, 3, 4, 5, 6, 8, 10) if m * decade >= t_end * (1 - 1e-12))
+        self.fit_limits(ax, "x", 0.0, top, exact=True)
 
 
 class LivePanel:
@@ -230,9 +251,11 @@ class LivePanel:
         self.update()
 
     @property
-    def png(self):
-        """The picture currently shown (PNG bytes)."""
-        return self.live.png
+    def picture(self):
+        """The picture currently shown (JPEG bytes, :attr:`LiveFigure.picture`)."""
+        return self.live.picture
+
+    png = picture        #: the name from when the picture was a PNG
 
     def settings(self):
         """The controls' current values, by name."""
