@@ -13,8 +13,8 @@ import pytest
 from scipy import signal
 
 from multirotor_lib import dynamics
-from multirotor_lib.workbook import (CheckFailed, allocation, coriolis, dof, estimator, ground_effect, outer_loop,
-                                     selftest, voliro)
+from multirotor_lib.workbook import (CheckFailed, allocation, coriolis, dof, estimator, geometric, ground_effect,
+                                     outer_loop, selftest, voliro)
 from multirotor_lib.workbook.feedback import as_array, call
 
 
@@ -278,3 +278,51 @@ def test_guard_refuses_protected_files_in_a_kernel_like_process(tmp_path):
     assert "ok" in out.stdout and "refused the grader's hidden checks" in out.stdout, out.stdout + out.stderr
     assert "refused listing" in out.stdout
     assert str(secret) in flag.read_text()
+
+
+def _vee(S):
+    return np.array([S[2, 1], S[0, 2], S[1, 0]])
+
+
+def geometric_numpy(*, feedforward=True):
+    """The template's block in a student's numpy; ``feedforward=False`` drops the omega_d feedforward term."""
+    def geometric_controller(t, state, reference, params, memory):
+        e3 = np.array([0.0, 0.0, 1.0])
+        R, w = state.R, state.w
+        A = (-params.K_p @ (state.p - reference.p_d) - params.K_v @ (state.v - reference.v_d)
+             - params.m * params.g * e3 + params.m * reference.a_d)
+        z_d = -A / np.linalg.norm(A)
+        y_d = np.cross(z_d, [np.cos(reference.psi_d), np.sin(reference.psi_d), 0.0])
+        y_d = y_d / np.linalg.norm(y_d)
+        R_d = np.column_stack([np.cross(y_d, z_d), y_d, z_d])
+        w_d = _vee(R_d.T @ (R_d - memory["R_d_prev"]) / params.Ts)
+        w_d_dot = (w_d - memory["w_d_prev"]) / params.Ts
+        memory["R_d_prev"], memory["w_d_prev"] = R_d, w_d
+        e_R = 0.5 * _vee(R_d.T @ R - R.T @ R_d)
+        w_d_body = R.T @ R_d @ w_d
+        tau = -params.K_R @ e_R - params.K_w @ (w - w_d_body) + np.cross(w, params.I_b @ w)
+        if feedforward:
+            tau = tau - params.I_b @ (np.cross(w, w_d_body) - R.T @ R_d @ w_d_dot)
+        return [-A @ R @ e3, *tau]
+    return geometric_controller
+
+
+def test_geometric_controller_flies_and_missing_feedforward_is_named():
+    geometric.check_geometric_controller(geometric_numpy(), t_final=2.0, plot=False)
+    text = message(geometric.check_geometric_controller, geometric_numpy(feedforward=False), t_final=2.0, plot=False)
+    assert "lacks the omega_d feedforward" in text, text
+
+
+def test_geometric_controller_divergence_and_exception_are_reported():
+    def unstable(t, state, reference, params, memory):
+        command = geometric_numpy()(t, state, reference, params, memory)
+        return [command[0], *(-5.0 * np.asarray(command[1:]))]   # torque the wrong way: the attitude runs off
+    text = message(geometric.check_geometric_controller, unstable, t_final=2.0, plot=False)
+    assert "your controller diverges at t = " in text and "rad/s" in text, text
+
+    def fragile(t, state, reference, params, memory):
+        if t > 0.1:
+            raise ZeroDivisionError("my bug")
+        return geometric_numpy()(t, state, reference, params, memory)
+    text = message(geometric.check_geometric_controller, fragile, t_final=1.0, plot=False)
+    assert "fragile raised ZeroDivisionError" in text and "t = 0.1" in text, text

@@ -52,6 +52,22 @@ PLANTED = {
                        "    K[0] = 2 * K[0]\n"
                        "    return K",
                        ["K_1 (K[0] in Python) is off by a factor 2"]),
+    "geometric-solution": ("e3 = np.array([0.0, 0.0, 1.0])\n"
+                           "    R, w = state.R, state.w\n"
+                           "    A = (-params.K_p @ (state.p - reference.p_d) - params.K_v @ (state.v - reference.v_d)\n"
+                           "         - params.m * params.g * e3 + params.m * reference.a_d)\n"
+                           "    z_d = -A / np.linalg.norm(A)\n"
+                           "    y_d = np.cross(z_d, [np.cos(reference.psi_d), np.sin(reference.psi_d), 0.0])\n"
+                           "    y_d = y_d / np.linalg.norm(y_d)\n"
+                           "    R_d = np.column_stack([np.cross(y_d, z_d), y_d, z_d])\n"
+                           "    D = R_d.T @ (R_d - memory['R_d_prev']) / params.Ts\n"
+                           "    w_d = np.array([D[2, 1], D[0, 2], D[1, 0]])\n"
+                           "    memory['R_d_prev'], memory['w_d_prev'] = R_d, w_d\n"
+                           "    E = R_d.T @ R - R.T @ R_d\n"
+                           "    e_R = 0.5 * np.array([E[2, 1], E[0, 2], E[1, 0]])\n"
+                           "    tau = -params.K_R @ e_R - params.K_w @ (w - R.T @ R_d @ w_d) + np.cross(w, params.I_b @ w)\n"
+                           "    return [-A @ R @ e3, *tau]",
+                           ["lacks the omega_d feedforward"]),
     "step-solution": ("gamma[0] = gamma[0] + K[0] * ((q_k1 - q_k) - Ts * (w_hat + L_k))\n"
                       "    for i in range(1, len(K)):\n"
                       "        gamma[i] = gamma[i] + K[i] * Ts * (gamma[i - 1] - w_hat)\n"

@@ -35,7 +35,7 @@ def run_reference_checks(*, plot=False, flight=True):
     """Every workbook check on the reference answers; raises CheckFailed if one of them fails."""
     import contextlib
     import io
-    from . import allocation, coriolis, dof, estimator, ground_effect, outer_loop, voliro
+    from . import allocation, coriolis, dof, estimator, geometric, ground_effect, outer_loop, voliro
     answers = reference_answers()
     with contextlib.redirect_stdout(io.StringIO()):
         dof.check_degrees_of_freedom(answers["degrees_of_freedom"])
@@ -47,4 +47,5 @@ def run_reference_checks(*, plot=False, flight=True):
         estimator.check_estimator_step(answers["estimator_step"])
         voliro.check_voliro_allocation(answers["voliro_allocation"], plot=plot)
         if flight:
+            geometric.check_geometric_controller(geometric.reference_command, t_final=0.2, plot=plot)
             estimator.check_estimate(answers["estimator_step"], flight=estimator.course_flight(2.0), plot=plot)
