@@ -3,7 +3,8 @@
 Goal: a 30 s flight at 1 kHz (the template's Voliro controller, the consistent plant) takes under
 50 ms on the course machine (2 cores). Prints the machine, the import/compile-or-cache-load time,
 the first call, the median wall and CPU times over repeated runs of ``simulation.simulate`` alone
-and of ``voliro_kernel.fly_tilting`` (the flight by name, as the notebook and the panel call it).
+and of ``voliro_kernel.fly_tilting`` (the flight by name, as the notebook and the panel call it),
+and, for scale on a shared machine, exercise 5's geometric flight in the same loop at the same moment.
 
 Run: ``python benchmarks/bench_tilting.py [--repeats 15]``.
 """
@@ -14,7 +15,8 @@ import statistics
 import time
 
 t_import = time.perf_counter()
-from multirotor_lib import attitude_planning                                   # noqa: E402
+from multirotor_lib import attitude_planning, planning                         # noqa: E402
+from multirotor_lib.controllers.geometric import GeometricController           # noqa: E402
 from multirotor_lib.controllers.voliro_kernel import VoliroController, fly_tilting  # noqa: E402
 from multirotor_lib.simulation import simulate                                  # noqa: E402
 t_import = time.perf_counter() - t_import
@@ -42,20 +44,23 @@ def main():
     print("machine:", machine())
     print(f"import + compile/cache-load of the kernels: {t_import * 1e3:8.1f} ms")
     plan = attitude_planning.tilted_hover_trajectory()
+    geometric = GeometricController.course_template()
+    flights = [("geometric (ex. 5)", "simulate", lambda: simulate(geometric, planning.course_trajectory(),
+                                                                    t_final=args.t_final))]
     for plant in ("consistent", "template"):
         controller = VoliroController(model=plant, plant=plant)
-        runs = {"simulate": lambda: simulate(controller, plan, t_final=args.t_final),
-                "fly_tilting": lambda: fly_tilting(plan, plant=plant, t_final=args.t_final)}
-        for name, run in runs.items():
-            first = timed(run)
-            wall = [timed(run) for _ in range(args.repeats)]
-            cpu = statistics.median(timed(run, time.process_time) for _ in range(args.repeats))
-            median = statistics.median(wall)
-            verdict = "OK" if median < GOAL_SECONDS else "ABOVE GOAL"
-            print(f"{plant:>10} plant, {name:>11}: first {first * 1e3:6.1f} ms | median of {args.repeats} "
-                  f"{median * 1e3:6.1f} ms (min {min(wall) * 1e3:5.1f}, CPU {cpu * 1e3:5.1f}) | "
-                  f"{args.t_final / median:5.0f} simulated s per s | goal {GOAL_SECONDS * 1e3:.0f} ms: {verdict}")
-
+        flights += [(f"{plant} plant", "simulate", lambda c=controller: simulate(c, plan, t_final=args.t_final)),
+                    (f"{plant} plant", "fly_tilting", lambda p=plant: fly_tilting(plan, plant=p, t_final=args.t_final))]
+    for label, name, run in flights:
+        first = timed(run)
+        wall = [timed(run) for _ in range(args.repeats)]
+        cpu = statistics.median(timed(run, time.process_time) for _ in range(args.repeats))
+        median = statistics.median(wall)
+        verdict = "OK" if median < GOAL_SECONDS else "ABOVE GOAL"
+        print(f"{label:>18}, {name:>11}: first {first * 1e3:6.1f} ms | median of {args.repeats} "
+              f"{median * 1e3:6.1f} ms (min {min(wall) * 1e3:5.1f}, CPU {cpu * 1e3:5.1f}) | "
+              f"{args.t_final / median:5.0f} simulated s per s | goal {GOAL_SECONDS * 1e3:.0f} ms: {verdict}")
+    print("machine after the runs:", machine())
 
 if __name__ == "__main__":
     main()
