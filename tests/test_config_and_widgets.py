@@ -95,8 +95,11 @@ def test_time_axis_keeps_its_span_through_small_changes_of_the_flight():
         assert ax.get_xlim() == (0.0, 30.0) and not live._limits_moved, t_end
     live.fit_time_axis(ax, 30.5)
     assert ax.get_xlim() == (0.0, 40.0) and live._limits_moved
+    live.show()
+    live.fit_time_axis(ax, 30.0)
+    assert ax.get_xlim() == (0.0, 40.0) and not live._limits_moved, "no back and forth across a stop"
     live.fit_time_axis(ax, 12.0)
-    assert ax.get_xlim() == (0.0, 15.0)
+    assert ax.get_xlim() == (0.0, 15.0), "a much shorter flight does not stay squeezed on the left"
     with pytest.raises(ValueError, match="t_end must be positive"):
         live.fit_time_axis(ax, 0.0)
 

@@ -192,12 +192,17 @@ class LiveFigure:
         """The picture shown (:attr:`picture`; the name from when it was a PNG)."""
         return self.picture
 
-    def fit_time_axis(self, ax, t_end):
-        """Set the x axis to [0, T] with T the first of 1, 1.5, 2, 2.5, 3, 4, 5, 6, 8 (times a power of
-        ten) at or above ``t_end`` [s]: a flight a little longer or shorter keeps the axis, so its
-        redraw is a quick one (a new length used to redraw the whole figure at every step)."""
+    def fit_time_axis(self, ax, t_end, *, fill=0.7):
+        """Set the x axis to [0, T] for data ending at ``t_end`` [s]: the current axis is kept while it
+        starts at 0, reaches ``t_end`` and ``t_end`` fills at least ``fill`` of it; otherwise T is the
+        first of 1, 1.5, 2, 2.5, 3, 4, 5, 6, 8 (times a power of ten) at or above ``t_end``. A flight a
+        little longer or shorter then keeps the axis, and its redraw is a quick one (a new length used
+        to redraw the whole figure at every step)."""
         if not t_end > 0:
             raise ValueError(f"t_end must be positive, got {t_end!r}")
+        low, high = ax.get_xlim()
+        if low == 0.0 and fill * high <= t_end <= high:
+            return
         decade = 10.0 ** np.floor(np.log10(t_end))
         top = next(m * decade for m in (1, 1.5, 2, 2.5, 3, 4, 5, 6, 8, 10) if m * decade >= t_end * (1 - 1e-12))
         self.fit_limits(ax, "x", 0.0, top, exact=True)
