@@ -262,7 +262,19 @@ def passivity_gains(omega, zeta, sigma, inertia, name):
         raise ValueError(f"{name} sigma must be below 2 zeta omega = {2 * zeta * omega:g} 1/s for a "
                          f"positive damping D, got {sigma:g}")
     J = np.asarray(inertia, dtype=float)
-    return J * (omega ** 2 - sigma * (2 * zeta * omega - sigma)), J * (2 * zeta * omega - sigma)
+    try:
+        square = omega ** 2
+    except OverflowError:
+        square = np.inf
+    with np.errstate(over="ignore", under="ignore", invalid="ignore"):
+        K, D = J * (square - sigma * (2 * zeta * omega - sigma)), J * (2 * zeta * omega - sigma)
+    for gain, label in ((K, "K"), (D, "D")):
+        matrix = np.atleast_2d(gain)
+        if not (np.all(np.isfinite(matrix)) and np.linalg.eigvalsh(0.5 * (matrix + matrix.T)).min() > 0.0):
+            raise ValueError(f"{name} natural frequency {omega!r} rad/s, damping {zeta!r}, sigma {sigma!r} 1/s and its "
+                             f"inertia give the gain {label} = {gain.tolist()}, which is not positive definite and "
+                             f"finite (float overflow or underflow): choose values of ordinary size")
+    return K, D
 
 
 class PassivityController:
