@@ -57,7 +57,7 @@ def _harness_notebooks(folder):
     slider_nb = nbformat.v4.new_notebook(metadata=meta, cells=[
         md("# Harness check — a slider redraws a plot"),
         cell("%matplotlib inline\nimport numpy as np\nimport matplotlib.pyplot as plt\n"
-             "from ipywidgets import interact\nfrom multirotor_lib.widgets import slider"),
+             "from ipywidgets import interact\nfrom multirotor_lib.panels.widgets import slider"),
         cell("def first_order_step(rate):\n"
              "    t = np.linspace(0.0, 5.0, 200)\n"
              "    return t, 1.0 - np.exp(-rate * t)\n\n"
@@ -71,7 +71,7 @@ def _harness_notebooks(folder):
     ])
     failing_nb = nbformat.v4.new_notebook(metadata=meta, cells=[
         md("# Harness check — a failing widget callback and a failing cell"),
-        cell("import math\nfrom ipywidgets import interact\nfrom multirotor_lib.widgets import slider"),
+        cell("import math\nfrom ipywidgets import interact\nfrom multirotor_lib.panels.widgets import slider"),
         cell("def hover_thrust(mass=0.0):\n"
              "    print('thrust per kg', 9.81 * 1.0 / mass)\n\n"
              "interact(hover_thrust, mass=slider(0.0, 0.0, 2.0, 0.5, 'm', 'kg'));"),
