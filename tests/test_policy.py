@@ -135,18 +135,45 @@ def test_no_course_workspace_is_committed():
     assert not [f for f in tracked_files() if f.endswith(".mat")], "course workspace files belong to students: not in git"
 
 
-def _filtered(path):
-    """The notebook as the clone's git output filter (tools/set_up_clone.py) stores it."""
-    from multirotor_lib.jupyter_hooks import filtered
-    return filtered(path.read_bytes())
+STORED_NOTEBOOKS = NOTEBOOKS + [REPO / "apps" / "instructor.ipynb"]
 
 
-@pytest.mark.parametrize("path", NOTEBOOKS + [REPO / "apps" / "instructor.ipynb"], ids=lambda p: p.name)
-def test_notebook_is_stored_as_the_output_filter_writes_it(path):
+@pytest.fixture(scope="module")
+def filtered_copies(tmp_path_factory):
+    """Every stored notebook as the clone's git output filter (tools/set_up_clone.py) writes it:
+    copies stripped in place by the filter's own command line, in one process (one interpreter
+    start-up instead of one per notebook)."""
+    from multirotor_lib.jupyter_hooks import nbstripout_command
+    folder = tmp_path_factory.mktemp("filtered")
+    copies = {}
+    for path in STORED_NOTEBOOKS:
+        copy = folder / f"{path.parent.name}-{path.name}"
+        copy.write_bytes(path.read_bytes())
+        copies[path] = copy
+    subprocess.run(nbstripout_command() + [str(c) for c in copies.values()], check=True, timeout=300)
+    return {path: copy.read_bytes() for path, copy in copies.items()}
+
+
+@pytest.mark.parametrize("path", STORED_NOTEBOOKS, ids=lambda p: p.name)
+def test_notebook_is_stored_as_the_output_filter_writes_it(path, filtered_copies):
     """Else the filter would report a freshly cloned notebook as modified before anyone ran it."""
-    assert _filtered(path) == path.read_bytes(), (
+    assert filtered_copies[path] == path.read_bytes(), (
         f"{path.relative_to(REPO)} differs from its output-filtered form: store it with "
-        f"`python -m nbstripout --extra-keys metadata.language_info {path.relative_to(REPO)}`")
+        f"`python -m nbstripout --keep-id --extra-keys metadata.language_info {path.relative_to(REPO)}`")
+
+
+def test_the_filter_writes_files_as_git_s_stdin_filter_does(filtered_copies):
+    """git runs the filter on stdin (``jupyter_hooks.filtered``); the test above strips files in
+    place. The two modes must give the same bytes, with outputs to strip: a notebook is run here."""
+    from multirotor_lib.jupyter_hooks import filtered
+    path = min(STORED_NOTEBOOKS, key=lambda p: p.stat().st_size)
+    nb = json.loads(path.read_text())
+    for cell in nb["cells"]:
+        if cell["cell_type"] == "code":
+            cell["outputs"] = [{"output_type": "stream", "name": "stdout", "text": "ran\n"}]
+            cell["execution_count"] = 1
+    run = json.dumps(nb, indent=1)
+    assert filtered(run) == filtered_copies[path], f"{path.name}: stdin and in-place filtering differ"
 
 
 def test_gitattributes_route_notebooks_through_the_filter():
