@@ -30,7 +30,11 @@ def _unit(row, l, c_T, c_Q):
 
 
 def in_units(value, row, l, c_T, c_Q):
-    """An entry written in the lecture's units of its row: ``+0.707 l c_T``, ``-c_Q``, ``0``."""
+    """An entry written in the lecture's units of its row: ``+0.707 l c_T``, ``-c_Q``, ``0``.
+
+    >>> in_units(-0.3 * 1.2e-5, 2, 0.3, 1.2e-5, 2e-7), in_units(0.3 * 1.2e-5 * 2 ** -0.5, 1, 0.3, 1.2e-5, 2e-7)
+    ('-l c_T', '+0.707 l c_T')
+    """
     scale, name = _unit(row, l, c_T, c_Q)
     k = value / scale
     if abs(k) < 1e-9:
