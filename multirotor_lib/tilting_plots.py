@@ -15,7 +15,8 @@ from multirotor_lib.tilting import rotor_axes
 
 AXES = ("x", "y", "z")
 COLORS = ("tab:red", "tab:green", "tab:blue")
-ROTOR_COLORS = ("tab:red", "tab:blue", "tab:orange", "tab:purple")
+#: Rotor i is drawn in ROTOR_COLORS[i - 1] (distinct from the x, y, z colours).
+ROTOR_COLORS = ("tab:purple", "tab:orange", "tab:brown", "tab:cyan")
 
 
 def enu(points):
@@ -202,7 +203,7 @@ def animate(flight, *, frames=120, interval_ms=60, size=1.0, dpi=72):
     ax = fig.add_subplot(projection="3d")
     _axes_3d(ax, flight)
     samples = np.linspace(0, len(flight.t) - 1, frames).astype(int)
-    trail, = ax.plot([], [], [], color="tab:orange", lw=2)
+    trail, = ax.plot([], [], [], color="tab:olive", lw=2)
     k0 = samples[0]
     artists = _draw_vehicle(ax, flight.p[k0], flight.R[k0], flight.alpha[k0], flight.u_w[k0], flight.vehicle, size)
     # a caption inside the axes (kept on the picture when the frames are drawn by blitting)

@@ -17,12 +17,12 @@ import numpy as np
 from .. import attitude_planning, voliro
 from ..controllers import voliro_kernel
 from ..rotations import Rx, Ry, Rz, attitude_error_angle
+from ..tilting_plots import ROTOR_COLORS, rpy_degrees
 from .widgets import LivePanel, slider
 
 #: Slider defaults: the template's final attitude [deg], no tilt limit below 90 deg, the library's gains.
 DEFAULTS = {"roll_f": 45.0, "pitch_f": 45.0, "yaw_f": 180.0, "alpha_max": 90.0,
             "K_p": 16.0, "K_v": 8.0, "K_R": 100.0, "K_w": 20.0}
-ROTOR_COLORS = ("tab:red", "tab:blue", "tab:orange", "tab:purple")
 
 
 def final_attitude(roll_f, pitch_f, yaw_f):
@@ -113,7 +113,6 @@ class TiltingPanel(LivePanel):
         return flight
 
     def _draw(self, flight, settings):
-        from ..tilting_plots import rpy_degrees
         t, step = flight.t, max(1, len(flight.t) // self.max_points)
         rpy, rpy_d = rpy_degrees(flight.R[::step]), rpy_degrees(flight.R_d[::step])
         rpy_d[:, 2] += 360.0 * np.round((rpy[0, 2] - rpy_d[0, 2]) / 360.0)
