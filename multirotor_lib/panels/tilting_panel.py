@@ -115,6 +115,7 @@ class TiltingPanel(LivePanel):
     def _draw(self, flight, settings):
         t, step = flight.t, max(1, len(flight.t) // self.max_points)
         rpy, rpy_d = rpy_degrees(flight.R[::step]), rpy_degrees(flight.R_d[::step])
+        speeds, tilts = np.sqrt(flight.u_w[::step]), np.degrees(flight.alpha[::step])
         rpy_d[:, 2] += 360.0 * np.round((rpy[0, 2] - rpy_d[0, 2]) / 360.0)
         for i in range(3):
             self.lines["p", i].set_data(t[::step], flight.p[::step, i])
@@ -122,17 +123,17 @@ class TiltingPanel(LivePanel):
             self.lines["rpy", i].set_data(t[::step], rpy[:, i])
             self.lines["rpy_d", i].set_data(t[::step], rpy_d[:, i])
         for i in range(4):
-            self.lines["alpha", i].set_data(t[::step], np.degrees(flight.alpha[::step, i]))
-            self.lines["w", i].set_data(t[::step], flight.speeds[::step, i])
+            self.lines["alpha", i].set_data(t[::step], tilts[:, i])
+            self.lines["w", i].set_data(t[::step], speeds[:, i])
         limit = settings["alpha_max"]
         self.lines["limit+"].set_data([0.0, 30.0], [limit, limit])
         self.lines["limit-"].set_data([0.0, 30.0], [-limit, -limit])
-        for line, ax in zip(self.lines["stop"], self.axes.flat):
-            line.set_data(([t[-1], t[-1]], ax.get_ylim()) if not flight.completed else ([], []))
+        for line in self.lines["stop"]:
+            line.set_data([], [])
         self.live.fit_limits(self.axes[0, 0], "x", 0.0, 30.0, exact=True)
-        for ax, values in ((self.axes[0, 0], np.concatenate([flight.p.ravel(), flight.p_d.ravel()])),
+        for ax, values in ((self.axes[0, 0], np.concatenate([flight.p[::step].ravel(), flight.p_d[::step].ravel()])),
                            (self.axes[0, 1], np.concatenate([rpy.ravel(), rpy_d.ravel()])),
-                           (self.axes[1, 1], flight.speeds.ravel())):
+                           (self.axes[1, 1], speeds.ravel())):
             self.live.fit_limits(ax, "y", values.min(), values.max(), min_span=1.0)
         for line, ax in zip(self.lines["stop"], self.axes.flat):
             if not flight.completed:
