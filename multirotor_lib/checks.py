@@ -43,3 +43,26 @@ def finite_vector(value, name, size=3):
     if not np.all(np.isfinite(vector)):
         raise ValueError(f"{name} must be finite, got {vector}")
     return vector
+
+
+def check_flag(value, name):
+    """``value`` if it is a bool (numpy bools accepted), else a TypeError naming ``name``."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise TypeError(f"{name} must be True or False, got {value!r}")
+    return bool(value)
+
+
+def gain_matrix(K, name):
+    """A gain as a 3x3 symmetric positive-definite matrix from a scalar, 3 diagonal entries or 3x3."""
+    K = np.asarray(K, dtype=float)
+    if K.ndim == 0:
+        K = K * np.eye(3)
+    elif K.shape == (3,):
+        K = np.diag(K)
+    elif K.shape != (3, 3):
+        raise ValueError(f"{name} must be a scalar, 3 diagonal entries or a 3x3 matrix, got shape {K.shape}")
+    if not np.all(np.isfinite(K)):
+        raise ValueError(f"{name} must be finite, got {K.tolist()}")
+    if not np.allclose(K, K.T) or np.linalg.eigvalsh(K).min() <= 0.0:
+        raise ValueError(f"{name} must be positive (definite), got {K.tolist()}")
+    return K

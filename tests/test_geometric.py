@@ -215,3 +215,27 @@ def test_bad_mode_mass_inertia():
         GeometricController.course_template(inertia=(1.0, -1.0, 1.0))
     with pytest.raises(ValueError, match="initial_thrust"):
         GeometricController.course_template(initial_thrust=np.inf)
+
+
+def test_tuned_gains_give_the_chosen_characteristic_polynomials():
+    # linearised at hover: m s^2 + K_v s + K_p and I_b s^2 + K_w s + K_R per axis
+    I_b = np.diag([1.2416, 1.2416, 2.4832])
+    ctrl = GeometricController.tuned(mass=1.2, inertia=I_b, omega_p=2.0, zeta_p=0.8, omega_a=12.0, zeta_a=0.9)
+    for axis in range(3):
+        assert np.allclose(np.roots([1.2, ctrl.K_v[axis, axis], ctrl.K_p[axis, axis]]),
+                           np.roots([1.0, 2 * 0.8 * 2.0, 4.0]))
+        assert np.allclose(np.roots([I_b[axis, axis], ctrl.K_w[axis, axis], ctrl.K_R[axis, axis]]),
+                           np.roots([1.0, 2 * 0.9 * 12.0, 144.0]))
+    assert ctrl.mode == "ideal" and ctrl.initial_thrust == pytest.approx(1.2 * 9.81)
+    assert GeometricController.tuned(mass=1.2, inertia=I_b, mode="template").mode == "template"
+    with pytest.raises(ValueError, match="attitude loop natural frequency"):
+        GeometricController.tuned(mass=1.2, inertia=I_b, omega_a=-1.0)
+
+
+@pytest.mark.parametrize("kwargs, match", [({"mass": "1.2"}, "mass must be a positive finite number"),
+                                           ({"initial_thrust": -1.0}, r"initial_thrust .* \[N\]"),
+                                           ({"gravity": np.nan}, r"gravity .* \[m/s\^2\]")])
+def test_constructor_arguments_are_checked_by_the_shared_helpers(kwargs, match):
+    with pytest.raises((TypeError, ValueError), match=match):
+        GeometricController.course_template(**kwargs) if "gravity" not in kwargs else \
+            GeometricController(mass=1.2, inertia=(1.0, 1.0, 2.0), K_p=1.0, K_v=1.0, K_R=1.0, K_w=1.0, **kwargs)

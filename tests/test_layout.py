@@ -108,3 +108,13 @@ def test_no_numeric_offsets_into_params_memory_or_the_reference_in_the_controlle
         hits = [line.strip() for line in code if literal.search(line.split("#")[0]) and '"""' not in line
                 and "``" not in line]
         assert not hits, f"{name}: {hits}"
+
+
+def test_the_three_controllers_are_peers():
+    # passivity and hierarchical share rpy_cascade; neither imports the other
+    import ast
+    folder = pathlib.Path(geometric.__file__).parent
+    for name, other in (("passivity.py", "hierarchical"), ("hierarchical.py", "passivity")):
+        tree = ast.parse((folder / name).read_text())
+        imported = {node.module for node in ast.walk(tree) if isinstance(node, ast.ImportFrom) and node.module}
+        assert other not in imported and "rpy_cascade" in imported, (name, imported)

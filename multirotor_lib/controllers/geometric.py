@@ -41,11 +41,14 @@ Three ways to get ``w_d = (R_bd^T R_bd_dot)^v`` and ``w_d_dot``:
 import numpy as np
 from numba import njit
 
+from .. import course
+from ..checks import gain_matrix, non_negative_number, positive_number  # noqa: F401 (gain_matrix: old path)
 from ..dynamics import GRAVITY, inertia_matrix
 from ..layout import Layout
 from ..planning import REFERENCE_LAYOUT
 from ..simulation import controller_kernel
-from .kernel_math import matrix_at
+from .kernel_math import (add, columns_of, cross, dot, mat_vec, matrix_at, norm, rows_times, scale,  # noqa: F401
+                          sub, transpose_times, vec, vec_at, vee_of_skew_part)
 
 MODES = ("template", "ideal", "reference")
 
@@ -73,85 +76,6 @@ STATUS_MESSAGES = {
     STATUS_NO_HEADING: "z_bd is parallel to x_c = [cos psi_d, sin psi_d, 0]: the desired heading is undefined",
 }
 _TINY = 1e-9
-
-
-# Small 3-vector algebra on tuples: numba keeps tuples on the stack, so the kernel below
-# allocates nothing (a numpy temporary per operation would cost more than the arithmetic).
-
-@njit(cache=True)
-def vec(a):
-    """(3,) array -> tuple."""
-    return (a[0], a[1], a[2])
-
-
-@njit(cache=True)
-def vec_at(a, offset):
-    """``a[offset:offset + 3]`` as a tuple."""
-    return (a[offset], a[offset + 1], a[offset + 2])
-
-
-@njit(cache=True)
-def add(a, b):
-    return (a[0] + b[0], a[1] + b[1], a[2] + b[2])
-
-
-@njit(cache=True)
-def sub(a, b):
-    return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
-
-
-@njit(cache=True)
-def scale(c, a):
-    return (c * a[0], c * a[1], c * a[2])
-
-
-@njit(cache=True)
-def dot(a, b):
-    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-
-
-@njit(cache=True)
-def norm(a):
-    return np.sqrt(dot(a, a))
-
-
-@njit(cache=True)
-def cross(a, b):
-    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
-
-
-@njit(cache=True)
-def mat_vec(M, a):
-    """M a for a (3, 3) array M."""
-    return (M[0, 0] * a[0] + M[0, 1] * a[1] + M[0, 2] * a[2],
-            M[1, 0] * a[0] + M[1, 1] * a[1] + M[1, 2] * a[2],
-            M[2, 0] * a[0] + M[2, 1] * a[1] + M[2, 2] * a[2])
-
-
-@njit(cache=True)
-def columns_of(M):
-    """The columns of a (3, 3) array, as tuples."""
-    return ((M[0, 0], M[1, 0], M[2, 0]), (M[0, 1], M[1, 1], M[2, 1]), (M[0, 2], M[1, 2], M[2, 2]))
-
-
-@njit(cache=True)
-def transpose_times(A, B):
-    """``A^T B`` for matrices given by their columns: entry (i, j) is ``a_i . b_j``; rows as tuples."""
-    return ((dot(A[0], B[0]), dot(A[0], B[1]), dot(A[0], B[2])),
-            (dot(A[1], B[0]), dot(A[1], B[1]), dot(A[1], B[2])),
-            (dot(A[2], B[0]), dot(A[2], B[1]), dot(A[2], B[2])))
-
-
-@njit(cache=True)
-def rows_times(M, a):
-    """M a for M given by its rows."""
-    return (dot(M[0], a), dot(M[1], a), dot(M[2], a))
-
-
-@njit(cache=True)
-def vee_of_skew_part(M):
-    """``(1/2 (M - M^T))^v`` for M given by its rows (exactly ``M^v`` when M is skew)."""
-    return (0.5 * (M[2][1] - M[1][2]), 0.5 * (M[0][2] - M[2][0]), 0.5 * (M[1][0] - M[0][1]))
 
 
 @njit(cache=True)
@@ -276,22 +200,6 @@ def geometric_kernel(k, t, Ts, p, v, R, w, ref_row, u_prev, params, memory, out_
     return 0
 
 
-def gain_matrix(K, name):
-    """A gain as a 3x3 symmetric positive-definite matrix from a scalar, 3 diagonal entries or 3x3."""
-    K = np.asarray(K, dtype=float)
-    if K.ndim == 0:
-        K = K * np.eye(3)
-    elif K.shape == (3,):
-        K = np.diag(K)
-    elif K.shape != (3, 3):
-        raise ValueError(f"{name} must be a scalar, 3 diagonal entries or a 3x3 matrix, got shape {K.shape}")
-    if not np.all(np.isfinite(K)):
-        raise ValueError(f"{name} must be finite, got {K.tolist()}")
-    if not np.allclose(K, K.T) or np.linalg.eigvalsh(K).min() <= 0.0:
-        raise ValueError(f"{name} must be positive (definite), got {K.tolist()}")
-    return K
-
-
 class GeometricController:
     """Geometric controller of the course (see the module docstring).
 
@@ -308,14 +216,10 @@ class GeometricController:
                  gravity=GRAVITY):
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
-        mass = float(mass)
-        if not np.isfinite(mass) or mass <= 0.0:
-            raise ValueError(f"mass must be a positive number [kg], got {mass}")
-        initial_thrust = float(initial_thrust)
-        if not np.isfinite(initial_thrust) or initial_thrust < 0.0:
-            raise ValueError(f"initial_thrust must be a non-negative number [N], got {initial_thrust}")
+        mass = positive_number(mass, "mass", "kg")
+        initial_thrust = non_negative_number(initial_thrust, "initial_thrust", "N")
         self.mass, self.inertia, self.mode = mass, inertia_matrix(inertia), mode
-        self.gravity, self.initial_thrust = float(gravity), initial_thrust
+        self.gravity, self.initial_thrust = positive_number(gravity, "gravity", "m/s^2"), initial_thrust
         self.K_p, self.K_v = gain_matrix(K_p, "K_p"), gain_matrix(K_v, "K_v")
         self.K_R, self.K_w = gain_matrix(K_R, "K_R"), gain_matrix(K_w, "K_w")
         self.name = f"geometric ({mode})"
@@ -329,17 +233,38 @@ class GeometricController:
                                   w_d_prev=np.zeros(3))
 
     @classmethod
-    def course_template(cls, *, mode="template", mass=1.2, inertia=(1.2416, 1.2416, 2 * 1.2416),
-                        K_p=(50.0, 50.0, 100.0), K_v=5.0, K_R=(100.0, 100.0, 200.0), K_w=(30.0, 30.0, 5.0),
-                        initial_thrust=12.0):
-        """Exercise 5's vehicle (1.2 kg, I_b = diag(1.2416, 1.2416, 2.4832)) and the seed's gains."""
+    def course_template(cls, *, mode="template", mass=course.TEMPLATE_QUADROTOR.mass,
+                        inertia=course.TEMPLATE_QUADROTOR.inertia, K_p=course.SEED_GAINS.K_p,
+                        K_v=course.SEED_GAINS.K_v, K_R=course.SEED_GAINS.K_R, K_w=course.SEED_GAINS.K_w,
+                        initial_thrust=course.GEOMETRIC_TEMPLATE.initial_thrust):
+        """Exercise 5's vehicle (1.2 kg, I_b = diag(1.2416, 1.2416, 2.4832)) and the seed's gains
+        (:data:`multirotor_lib.course.GEOMETRIC_TEMPLATE`)."""
         return cls(mass=mass, inertia=inertia, K_p=K_p, K_v=K_v, K_R=K_R, K_w=K_w, mode=mode,
                    initial_thrust=initial_thrust)
 
     @classmethod
+    def tuned(cls, *, mass, inertia, omega_p=3.0, zeta_p=1.0, omega_a=15.0, zeta_a=1.0, **options):
+        """Gains for chosen closed loops, as :meth:`HierarchicalController.tuned`: linearised at hover,
+        ``m e_p_ddot + K_v e_p_dot + K_p e_p = 0`` and ``I_b e_R_ddot + K_w e_R_dot + K_R e_R = 0`` have the
+        characteristic polynomials ``s^2 + 2 zeta omega s + omega^2`` per axis, i.e.
+        ``K_p = m omega_p^2``, ``K_v = 2 m zeta_p omega_p``, ``K_R = I_b omega_a^2``,
+        ``K_w = 2 I_b zeta_a omega_a`` [rad/s]; other options as in the class (default mode "ideal",
+        whose feedforward makes the linearisation exact on the reference)."""
+        from .rpy_cascade import second_order_gains
+        mass, I_b = positive_number(mass, "mass", "kg"), inertia_matrix(inertia)
+        stiffness_p, damping_p = second_order_gains(omega_p, zeta_p, "position loop")
+        stiffness_a, damping_a = second_order_gains(omega_a, zeta_a, "attitude loop")
+        options.setdefault("mode", "ideal")
+        options.setdefault("initial_thrust", mass * options.get("gravity", GRAVITY))
+        return cls(mass=mass, inertia=I_b, K_p=mass * stiffness_p, K_v=mass * damping_p, K_R=I_b * stiffness_a,
+                   K_w=I_b * damping_a, **options)
+
+    @classmethod
     def lee_2010(cls, *, mode="ideal"):
         """Lee, Leok, McClamroch (CDC 2010) example: m = 4.34 kg, J = diag(0.0820, 0.0845, 0.1377),
-        k_x = 16 m, k_v = 5.6 m, k_R = 8.81, k_w = 2.54; template delay thrust = hover thrust."""
-        m = 4.34
-        return cls(mass=m, inertia=(0.0820, 0.0845, 0.1377), K_p=16.0 * m, K_v=5.6 * m, K_R=8.81,
-                   K_w=2.54, mode=mode, initial_thrust=m * GRAVITY)
+        k_x = 16 m, k_v = 5.6 m, k_R = 8.81, k_w = 2.54 (:data:`multirotor_lib.course.LEE_2010_VEHICLE`);
+        template delay thrust = hover thrust."""
+        vehicle = course.LEE_2010_VEHICLE
+        return cls(mass=vehicle.mass, inertia=vehicle.inertia, K_p=course.LEE_2010_K_X, K_v=course.LEE_2010_K_V,
+                   K_R=course.LEE_2010_K_R, K_w=course.LEE_2010_K_OMEGA, mode=mode,
+                   initial_thrust=vehicle.mass * GRAVITY)

@@ -30,7 +30,7 @@ Linear part, ``e_p = p - p_d``, ``sigma_p`` [1/s]::
 
 (closed loop ``m nu_p_dot + D_p nu_p + K_p e_p = f_e - f_e_hat`` when the attitude is tracked),
 then ``u_T`` and ``phi_d, theta_d`` as in the hierarchical controller
-(:func:`~multirotor_lib.controllers.hierarchical.thrust_and_attitude`), with the same
+(:func:`~multirotor_lib.controllers.rpy_cascade.thrust_and_attitude`), with the same
 differentiating filter and the same singularity reports.
 
 Estimator in the loop (optional): the momentum-based estimator of exercise 4 in the
@@ -48,19 +48,18 @@ so the compensation corrects the mass error too.
 import numpy as np
 from numba import njit
 
-from ..checks import positive_number
+from ..checks import check_flag, gain_matrix, positive_number
 from ..dynamics import GRAVITY, inertia_matrix
 from ..estimation import EstimatorFilter, euler_limits, observer_step
 from ..layout import Layout
 from ..planning import REFERENCE_LAYOUT
-from ..simulation import controller_kernel
-from .geometric import gain_matrix
-from .kernel_math import matrix_at, store_at, vector_at
-from .hierarchical import (ATTITUDE_LOG_LAYOUT, FILTER_MEMORY_LAYOUT, MU_Z_TOL, STATUS_MESSAGES,
-                           STATUS_PITCH_SINGULAR, C_times, C_transpose_times, M_times, R_from_rpy,
-                           attitude_reference, check_flag, filter_and_limits, log_attitude_tracking, measured_rpy,
-                           mtv, mv, rpy_Q, rpy_Q_dot, rpy_Q_inv, thrust_and_attitude,
-                           wrap_angle)
+from ..simulation import THRUST_TORQUE, controller_kernel
+from .kernel_math import (add, div, dot, mat_vec, matrix_at, rows_times, rows_transpose_times, scale, store_at,
+                          store_rows_at, sub, vec_at, vector_at)
+from .rpy_cascade import (ATTITUDE_LOG_LAYOUT, FILTER_MEMORY_LAYOUT, MU_Z_TOL, STATUS_MESSAGES, STATUS_PITCH_SINGULAR,
+                          C_times, C_transpose_times, M_times, R_from_rpy, angle_errors, attitude_reference,
+                          filter_and_limits, log_attitude_tracking, measured_rpy, rpy_Q, rpy_Q_dot, rpy_Q_inv,
+                          thrust_and_attitude)
 
 CORIOLIS_FORMS = ("skew", "course")
 
@@ -75,7 +74,7 @@ PARAMS_HEAD_LAYOUT = Layout(("mass", ()), ("gravity", ()), ("w_f", ()), ("zeta_f
 MEMORY_HEAD_LAYOUT = FILTER_MEMORY_LAYOUT + Layout(("estimator_started", ()), ("q_prev", (6,)),
                                                    ("L_prev", (6,)), ("residual_peak", ()))
 # offsets of the slots, frozen by numba as constants; the estimator gains and gamma follow the heads
-_P, _M, _REF = PARAMS_HEAD_LAYOUT.offsets, MEMORY_HEAD_LAYOUT.offsets, REFERENCE_LAYOUT.offsets
+_P, _M, _REF, _U = PARAMS_HEAD_LAYOUT.offsets, MEMORY_HEAD_LAYOUT.offsets, REFERENCE_LAYOUT.offsets, THRUST_TORQUE.offsets
 _HEAD = PARAMS_HEAD_LAYOUT.size
 _GAMMA = MEMORY_HEAD_LAYOUT.size
 
@@ -127,46 +126,28 @@ def attitude_torque(eta, eta_dot, eta_d, eta_d_dot, eta_d_ddot, I_b, K_0, D_0, s
     """``(tau_tilde, e_eta, e_eta_dot, nu_eta)``: the angular passivity-based law in eta space [N m].
 
     ``tau_tilde = M eta_r_ddot + C eta_r_dot - D_0 nu_eta - K_0 e_eta`` (module docstring); the
-    body torque is ``Q^-T tau_tilde``.  Angle errors are wrapped to [-pi, pi).
+    body torque is ``Q^-T tau_tilde``.  Angle errors are wrapped to [-pi, pi).  (Arrays, for
+    Python callers; the kernel uses the tuple form :func:`_attitude_torque`.)
     """
     Q = rpy_Q(eta)
-    return _attitude_torque(Q, rpy_Q_dot(eta, eta_dot), mv(Q, eta_dot), eta, eta_dot, eta_d, eta_d_dot,
-                            eta_d_ddot, I_b, K_0, D_0, sigma, course_form)
+    tau_tilde, e_eta, e_eta_dot, nu_eta = _attitude_torque(Q, rpy_Q_dot(eta, eta_dot), rows_times(Q, eta_dot), eta,
+                                                           eta_dot, eta_d, eta_d_dot, eta_d_ddot, I_b, K_0, D_0,
+                                                           sigma, course_form)
+    return np.array(tau_tilde), np.array(e_eta), np.array(e_eta_dot), np.array(nu_eta)
 
 
 @njit(cache=True)
 def _attitude_torque(Q, Q_dot, w, eta, eta_dot, eta_d, eta_d_dot, eta_d_ddot, I_b, K_0, D_0, sigma,
                      course_form):
     """:func:`attitude_torque` from ``Q``, ``Q_dot`` and ``w = Q eta_dot`` computed once per sample."""
-    e_eta = np.empty(3)
-    for i in range(3):
-        e_eta[i] = wrap_angle(eta[i] - eta_d[i])
-    e_eta_dot = eta_dot - eta_d_dot
-    eta_r_dot = eta_d_dot - sigma * e_eta
-    eta_r_ddot = eta_d_ddot - sigma * e_eta_dot
-    nu_eta = e_eta_dot + sigma * e_eta
-    tau_tilde = (M_times(Q, I_b, eta_r_ddot) + C_times(Q, Q_dot, I_b, w, eta_r_dot, course_form)
-                 - mv(D_0, nu_eta) - mv(K_0, e_eta))
+    e_eta = angle_errors(eta, eta_d)
+    e_eta_dot = sub(eta_dot, eta_d_dot)
+    eta_r_dot = sub(eta_d_dot, scale(sigma, e_eta))
+    eta_r_ddot = sub(eta_d_ddot, scale(sigma, e_eta_dot))
+    nu_eta = add(e_eta_dot, scale(sigma, e_eta))
+    tau_tilde = sub(sub(add(M_times(Q, I_b, eta_r_ddot), C_times(Q, Q_dot, I_b, w, eta_r_dot, course_form)),
+                        mat_vec(D_0, nu_eta)), mat_vec(K_0, e_eta))
     return tau_tilde, e_eta, e_eta_dot, nu_eta
-
-
-@njit(cache=True)
-def _momentum(m, I_b, v, Q, eta_dot):
-    """``q = [m v ; M eta_dot]`` (6,) of the estimator."""
-    q = np.empty(6)
-    q[0:3] = m * v
-    q[3:6] = M_times(Q, I_b, eta_dot)
-    return q
-
-
-@njit(cache=True)
-def _model_term(m, g, I_b, R, Q, Q_dot, w, eta_dot, u_T, tau_b):
-    """``L = [m g e3 - u_T R e3 ; C^T eta_dot + Q^T tau_b]`` (6,) of the estimator."""
-    L = np.empty(6)
-    L[0:3] = -u_T * R[:, 2]
-    L[2] += m * g
-    L[3:6] = C_transpose_times(Q, Q_dot, I_b, w, eta_dot) + mtv(Q, tau_b)
-    return L
 
 
 @njit(cache=True)
@@ -194,55 +175,60 @@ def passivity_kernel(k, t, Ts, p, v, R, w, ref_row, u_prev, params, memory, out_
     if not ok:
         return STATUS_PITCH_SINGULAR
 
-    # estimator of exercise 4 (course's discrete cascade): gamma(k) from q(k) - q(k-1) and L(k-1)
-    w_hat = np.zeros(6)
+    # estimator of exercise 4 (course's discrete cascade): gamma(k) from q(k) - q(k-1) and L(k-1),
+    # q = [m v ; M eta_dot]
     Q, Q_dot = rpy_Q(eta), rpy_Q_dot(eta, eta_dot)
-    q = _momentum(m, I_b, v, Q, eta_dot)
+    q_linear, q_angular = scale(m, v), M_times(Q, I_b, eta_dot)
+    f_hat, tau_hat = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
     if r > 0:
         gamma = memory[_GAMMA:_GAMMA + 6 * r].reshape((r, 6))
-        q_prev, L_prev = memory[_M.q_prev:_M.q_prev + 6], memory[_M.L_prev:_M.L_prev + 6]
+        q_prev, L_prev = vector_at(memory, _M.q_prev), memory[_M.L_prev:_M.L_prev + 6]
         if memory[_M.estimator_started] > 0.5:
-            delta_q = q - q_prev
+            delta_q = sub(q_linear, q_prev) + sub(q_angular, vector_at(memory, _M.q_prev + 3))
             gamma[:, :] = observer_step(gamma, params[_HEAD:_HEAD + r], Ts, delta_q, L_prev)
             for i in range(6):   # the momentum residual (q(k) - q(k-1))/Ts - L(k-1): the estimator's input
                 memory[_M.residual_peak] = max(memory[_M.residual_peak], abs(delta_q[i] / Ts - L_prev[i]))
-        w_hat[:] = gamma[r - 1]
+        w_hat = gamma[r - 1]
+        f_hat, tau_hat = vec_at(w_hat, 0), vec_at(w_hat, 3)
         limit = ESTIMATE_DIVERGENCE_FACTOR * (memory[_M.residual_peak] + 1.0)
         for i in range(6):
             if not abs(w_hat[i]) <= limit:     # also catches NaN
                 return STATUS_ESTIMATOR_DIVERGED
-    f_hat, tau_hat = w_hat[0:3], w_hat[3:6]
 
     # linear part: reference velocity, virtual acceleration, thrust and desired roll/pitch
-    e_p, e_p_dot = p - p_d, v - v_d
-    nu_p = e_p_dot + sigma_p * e_p
-    mu = a_d - sigma_p * e_p_dot - (mv(D_p, nu_p) + mv(K_p, e_p)) / m - f_hat / m
+    e_p, e_p_dot = sub(p, p_d), sub(v, v_d)
+    nu_p = add(e_p_dot, scale(sigma_p, e_p))
+    mu = sub(sub(sub(a_d, scale(sigma_p, e_p_dot)), div(add(mat_vec(D_p, nu_p), mat_vec(K_p, e_p)), m)),
+             div(f_hat, m))
     status, u_T, eta_d, eta_d_dot, eta_d_ddot = attitude_reference(
         mu, ref_row, m, g, max_pitch, w_f, zeta_f, Ts, memory, feedforward)
     if status != 0:
-        if r > 0 and _within_position_limits(mu + f_hat / m, ref_row[_REF.psi_d], m, g, max_pitch):
+        if r > 0 and _within_position_limits(add(mu, div(f_hat, m)), ref_row[_REF.psi_d], m, g, max_pitch):
             return STATUS_ESTIMATE_PAST_LIMIT
         return status
 
     # angular part
     tau_tilde, e_eta, e_eta_dot, nu_eta = _attitude_torque(Q, Q_dot, w, eta, eta_dot, eta_d, eta_d_dot,
                                                            eta_d_ddot, I_b, K_0, D_0, sigma, course_form)
-    tau = mtv(rpy_Q_inv(eta), tau_tilde - tau_hat)
+    tau = rows_transpose_times(rpy_Q_inv(eta), sub(tau_tilde, tau_hat))
 
-    if r > 0:   # keep q(k) and L(k) (from the command just issued) for the next update
-        store_at(memory, _M.q_prev, q)
-        store_at(memory, _M.L_prev, _model_term(m, g, I_b, R, Q, Q_dot, w, eta_dot, u_T, tau))
+    if r > 0:   # keep q(k) and L(k) = [m g e3 - u_T R e3 ; C^T eta_dot + Q^T tau_b] for the next update
+        store_at(memory, _M.q_prev, q_linear)
+        store_at(memory, _M.q_prev + 3, q_angular)
+        store_at(memory, _M.L_prev, (-u_T * R[0, 2], -u_T * R[1, 2], -u_T * R[2, 2] + m * g))
+        store_at(memory, _M.L_prev + 3, add(C_transpose_times(Q, Q_dot, I_b, w, eta_dot), rows_transpose_times(Q, tau)))
         memory[_M.estimator_started] = 1.0
 
-    out_cmd[0] = u_T
-    out_cmd[1:4] = tau
+    out_cmd[_U.u_T] = u_T
+    store_at(out_cmd, _U.tau, tau)
     log_attitude_tracking(out_log, eta, eta_d, eta_d_dot, eta_d_ddot, e_eta, e_eta_dot)
     store_at(out_log, _L.nu_eta, nu_eta)
     store_at(out_log, _L.mu, mu)
-    store_at(out_log, _L.R_d, R_from_rpy(eta_d).ravel())
-    store_at(out_log, _L.w_hat, w_hat)
-    out_log[_L.V_angular] = 0.5 * np.sum(nu_eta * M_times(Q, I_b, nu_eta)) + 0.5 * np.sum(e_eta * mv(K_0, e_eta))
-    out_log[_L.V_linear] = 0.5 * m * np.sum(nu_p * nu_p) + 0.5 * np.sum(e_p * mv(K_p, e_p))
+    store_rows_at(out_log, _L.R_d, R_from_rpy(eta_d))
+    store_at(out_log, _L.w_hat, f_hat)
+    store_at(out_log, _L.w_hat + 3, tau_hat)
+    out_log[_L.V_angular] = 0.5 * dot(nu_eta, M_times(Q, I_b, nu_eta)) + 0.5 * dot(e_eta, mat_vec(K_0, e_eta))
+    out_log[_L.V_linear] = 0.5 * m * dot(nu_p, nu_p) + 0.5 * dot(e_p, mat_vec(K_p, e_p))
     out_log[_L.u_T_now] = u_T
     store_at(out_log, _L.tau_now, tau)
     return 0
