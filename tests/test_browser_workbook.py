@@ -50,7 +50,7 @@ def _run_cell(nb_page, index, *, timeout=180.0):
     nb_page.page.wait_for_function(
         "([i, before]) => { const c = window.jupyterapp.shell.currentWidget.content.widgets[i];"
         " const p = c.node.querySelector('.jp-InputPrompt'); const t = p ? p.innerText : '';"
-        " return /\\[\\d+\\]/.test(t) && t !== before; }", [index, before], timeout=timeout * 1000)
+        " return /\\[\\d+\\]/.test(t) && t !== before; }", arg=[index, before], timeout=timeout * 1000)
     nb_page.wait_kernel_idle(timeout=timeout)
     nb_page.wait_for_stable_outputs(quiet=0.5)
     return nb_page.page.evaluate(_OUTPUT_TEXT, index)
