@@ -21,7 +21,7 @@ over samples), checked against the symbolic ones in the tests.
 import numpy as np
 import sympy as sp
 
-from .rotations import Q_matrix, Q_dot
+from .rotations import Q_matrix, Q_dot, hat
 
 GRAVITY = 9.81  #: [m/s^2], the course's value
 E3 = np.array([0.0, 0.0, 1.0])
@@ -65,9 +65,9 @@ def rpy_model_symbolic():
     I_b = sp.diag(Ixx, Iyy, Izz)
     eta_dot = sp.Matrix([dphi, dtheta, dpsi])
     w = Q * eta_dot
-    S_w = sp.Matrix([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]])
+    S_w = hat(w)
     h = I_b * w
-    S_h = sp.Matrix([[0, -h[2], h[1]], [h[2], 0, -h[0]], [-h[1], h[0], 0]])
+    S_h = hat(h)
     M = sp.simplify(Q.T * I_b * Q)
     C = Q.T * I_b * Qd - Q.T * S_h * Q
     C_course = Q.T * S_w * I_b * Q + Q.T * I_b * Qd
@@ -79,15 +79,6 @@ def M_matrix(eta, I_b):
     """Inertia matrix of the RPY model ``M(eta) = Q^T I_b Q`` [kg m^2]; eta (3,) or (N, 3)."""
     Q = Q_matrix(eta)
     return np.swapaxes(Q, -1, -2) @ inertia_matrix(I_b) @ Q
-
-
-def _skew_batch(v):
-    zero = np.zeros_like(v[..., 0])
-    return np.stack([
-        np.stack([zero, -v[..., 2], v[..., 1]], axis=-1),
-        np.stack([v[..., 2], zero, -v[..., 0]], axis=-1),
-        np.stack([-v[..., 1], v[..., 0], zero], axis=-1),
-    ], axis=-2)
 
 
 def C_matrix(eta, eta_dot, I_b, *, form="skew"):
@@ -105,8 +96,8 @@ def C_matrix(eta, eta_dot, I_b, *, form="skew"):
     w = (Q @ np.asarray(eta_dot, dtype=float)[..., None])[..., 0]
     QT = np.swapaxes(Q, -1, -2)
     if form == "course":
-        return QT @ _skew_batch(w) @ I_b @ Q + QT @ I_b @ Qd
-    return QT @ I_b @ Qd - QT @ _skew_batch(w @ I_b.T) @ Q
+        return QT @ hat(w) @ I_b @ Q + QT @ I_b @ Qd
+    return QT @ I_b @ Qd - QT @ hat(w @ I_b.T) @ Q
 
 
 def generalized_momentum(m, I_b, eta, p_dot, eta_dot):

@@ -35,9 +35,17 @@ def _vector3(v, name):
 
 
 def hat(v):
-    """Skew-symmetric matrix ``S(v)`` such that ``S(v) @ w = v x w``."""
-    x, y, z = _vector3(v, "v")
-    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+    """Skew-symmetric matrix ``S(v)`` such that ``S(v) @ w = v x w``: ``v`` (3,) -> (3, 3), or a stack
+    (N, 3) -> (N, 3, 3); a sympy 3-vector gives the sympy matrix (the one skew of the library)."""
+    if type(v).__module__.startswith("sympy"):
+        import sympy as sp
+        x, y, z = v
+        return sp.Matrix([[0, -z, y], [z, 0, -x], [-y, x, 0]])
+    v = _angles(v, "v")
+    x, y, z = v[..., 0], v[..., 1], v[..., 2]
+    zero = np.zeros_like(x)
+    return np.stack([np.stack([zero, -z, y], axis=-1), np.stack([z, zero, -x], axis=-1),
+                     np.stack([-y, x, zero], axis=-1)], axis=-2)
 
 
 def vee(S):
@@ -157,16 +165,32 @@ def check_not_singular(eta, name="eta"):
         )
 
 
-def Q_inv(eta):
-    """``Q(eta)^{-1}`` (RPY rates from body angular velocity); raises at theta = +-pi/2."""
-    check_not_singular(eta)
-    return np.linalg.inv(Q_matrix(eta))
+def Q_inv(eta, *, singular="raise"):
+    """``Q(eta)^{-1} = [[1, s_phi t_theta, c_phi t_theta], [0, c_phi, -s_phi], [0, s_phi/c_theta,
+    c_phi/c_theta]]`` (``det Q = c_theta``; RPY rates from body angular velocity); ``eta`` (3,) or
+    (N, 3) -> (..., 3, 3).  At theta = +-pi/2 it raises :class:`SingularAttitudeError`, or with
+    ``singular="nan"`` gives NaN for those samples."""
+    eta = _angles(eta, "eta")
+    near = np.abs(np.cos(eta[..., 1])) < SINGULARITY_TOL
+    if singular == "raise":
+        if np.any(near):
+            theta = np.degrees(np.atleast_1d(eta[..., 1])[np.atleast_1d(near)][0])
+            raise SingularAttitudeError(f"eta has theta = {theta:+.4f} deg, the RPY singularity: Q(eta) is not invertible")
+    elif singular != "nan":
+        raise ValueError(f"singular must be 'raise' or 'nan', got {singular!r}")
+    phi, theta = eta[..., 0], np.where(near, 0.0, eta[..., 1])
+    sp, cp, st, ct = np.sin(phi), np.cos(phi), np.sin(theta), np.cos(theta)
+    one, zero = np.ones_like(phi), np.zeros_like(phi)
+    inverse = np.stack([np.stack([one, sp * st / ct, cp * st / ct], axis=-1),
+                        np.stack([zero, cp, -sp], axis=-1),
+                        np.stack([zero, sp / ct, cp / ct], axis=-1)], axis=-2)
+    return np.where(near[..., None, None], np.nan, inverse)
 
 
 def omega_to_eta_dot(eta, omega_b):
     """``eta_dot = Q(eta)^{-1} omega_b``; raises :class:`SingularAttitudeError` at theta = +-pi/2."""
     check_not_singular(eta)
-    return np.linalg.solve(Q_matrix(eta), _vector3(omega_b, "omega_b"))
+    return Q_inv(eta) @ _vector3(omega_b, "omega_b")
 
 
 def attitude_error_angle(R, R_d):

@@ -117,7 +117,7 @@ from .dynamics import GRAVITY, inertia_matrix
 from .checks import finite_vector, positive_number
 from .layout import Layout, as_layout
 from .planning import REFERENCE_LAYOUT, Reference
-from .rotations import Q_matrix, SINGULARITY_TOL
+from .rotations import Q_inv
 
 _f8_1d = types.float64[::1]
 _f8_2d = types.float64[:, ::1]
@@ -705,12 +705,7 @@ class SimulationResult:
     @property
     def eta_dot(self):
         """RPY rates ``Q(eta)^-1 w`` [rad/s]; NaN where theta is at +-pi/2 (Q singular)."""
-        eta = self.eta
-        singular = np.abs(np.cos(eta[:, 1])) < SINGULARITY_TOL
-        Q = Q_matrix(np.where(singular[:, None], 0.0, eta))
-        rates = np.linalg.solve(Q, self.w[..., None])[..., 0]
-        rates[singular] = np.nan
-        return rates
+        return (Q_inv(self.eta, singular="nan") @ self.w[..., None])[..., 0]
 
     @property
     def a(self):

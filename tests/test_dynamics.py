@@ -120,3 +120,28 @@ def test_coriolis_form_difference_is_the_gyroscopic_torque_in_eta_space():
     etas, rates = RNG.uniform(-1, 1, (4, 3)), RNG.normal(size=(4, 3))
     batch = dynamics.coriolis_form_difference(etas, rates, I_B)
     assert batch.shape == (4, 3) and np.allclose(batch[1], dynamics.coriolis_form_difference(etas[1], rates[1], I_B))
+
+
+def test_each_rotation_helper_matches_the_symbolic_model(symbolic):
+    # one numpy version (arrays of samples) and one numba version (one sample) of Q, Q_dot, Q^-1, skew
+    from multirotor_lib import rotations
+    from multirotor_lib.controllers import kernel_math, rpy_cascade
+    model, f = symbolic
+    args = list(model["eta"]) + list(model["eta_dot"]) + list(model["I"])
+    Q_inv = sp.lambdify(args, model["Q"].inv(), "numpy")
+    eta, eta_dot = RNG.uniform(-1.4, 1.4, (6, 3)), RNG.normal(size=(6, 3))
+    symbolic_values = {name: np.array([fn(*e, *d, *I_B) for e, d in zip(eta, eta_dot)])
+                       for name, fn in (("Q", f["Q"]), ("Q_dot", f["Q_dot"]), ("Q_inv", Q_inv))}
+    numpy_values = {"Q": rotations.Q_matrix(eta), "Q_dot": rotations.Q_dot(eta, eta_dot), "Q_inv": rotations.Q_inv(eta)}
+    numba_values = {"Q": [rpy_cascade.rpy_Q(e) for e in eta],
+                    "Q_dot": [rpy_cascade.rpy_Q_dot(e, d) for e, d in zip(eta, eta_dot)],
+                    "Q_inv": [rpy_cascade.rpy_Q_inv(e) for e in eta]}
+    for name, expected in symbolic_values.items():
+        np.testing.assert_allclose(numpy_values[name], expected, atol=1e-12, err_msg=name)
+        np.testing.assert_allclose(np.array(numba_values[name]), expected, atol=1e-12, err_msg=name)
+    # the skew matrix: numpy stack, sympy, and the numba cross product it stands for
+    w, x = RNG.normal(size=(6, 3)), RNG.normal(size=(6, 3))
+    np.testing.assert_allclose((rotations.hat(w) @ x[..., None])[..., 0], np.cross(w, x), atol=1e-14)
+    np.testing.assert_allclose([kernel_math.cross(a, b) for a, b in zip(w, x)], np.cross(w, x), atol=1e-14)
+    a, b, c = sp.symbols("a b c")
+    assert rotations.hat(sp.Matrix([a, b, c])) * sp.Matrix([1, 2, 3]) == sp.Matrix([a, b, c]).cross(sp.Matrix([1, 2, 3]))

@@ -5,32 +5,32 @@ Outer loop (position), with ``e_p = p - p_d``, ``e_v = v - v_d``::
     A    = -K_p e_p - K_v e_v - m g e3 + m p_ddot_d        (desired force, world)
     u_T  = -A^T R e3 = |A| z_bd^T z_b                     (shrinks with the attitude error)
     z_bd = -A / |A|,  x_c = [cos psi_d, sin psi_d, 0]
-    y_bd = S(z_bd) x_c / |S(z_bd) x_c|,  R_bd = [S(y_bd) z_bd, y_bd, z_bd]
+    y_bd = S(z_bd) x_c / |S(z_bd) x_c|,  R_d = [S(y_bd) z_bd, y_bd, z_bd]   (the template's R_bd)
 
 Inner loop (attitude)::
 
-    e_R = 1/2 (R_bd^T R - R^T R_bd)^v,   e_w = w - R^T R_bd w_d
-    tau = -K_R e_R - K_w e_w + S(w) I w - I (S(w) R^T R_bd w_d - R^T R_bd w_d_dot)
+    e_R = 1/2 (R_d^T R - R^T R_d)^v,   e_w = w - R^T R_d w_d
+    tau = -K_R e_R - K_w e_w + S(w) I w - I (S(w) R^T R_d w_d - R^T R_d w_d_dot)
 
 (Lee et al. 2010's position-tracking controller, written for z down and thrust along -z_b.)
 
-Three ways to get ``w_d = (R_bd^T R_bd_dot)^v`` and ``w_d_dot``:
+Three ways to get ``w_d = (R_d^T R_d_dot)^v`` and ``w_d_dot``:
 
-* ``mode="template"`` -- the course's Simulink template: ``R_bd_dot`` and ``w_d_dot`` are
-  backward differences through a one-step delay, ``R_bd_dot(k) = (R_bd(k) - R_bd(k-1)) / Ts``
-  with ``R_bd(-1) = I``, ``w_d = (R_bd^T R_bd_dot)^v``, ``w_d_dot(k) = (w_d(k) - w_d(k-1)) / Ts``
+* ``mode="template"`` -- the course's Simulink template: ``R_d_dot`` and ``w_d_dot`` are
+  backward differences through a one-step delay, ``R_d_dot(k) = (R_d(k) - R_d(k-1)) / Ts``
+  with ``R_d(-1) = I``, ``w_d = (R_d^T R_d_dot)^v``, ``w_d_dot(k) = (w_d(k) - w_d(k-1)) / Ts``
   with ``w_d(-1) = 0``; and the outputs go through one-step delays starting at
-  ``u_T = initial_thrust`` (12 N in the template) and ``tau = 0``.  (Because ``R_bd(-1) = I``,
-  a flight must start where ``R_bd(0)`` is close to I -- on the trajectory, level, yaw 0 --
+  ``u_T = initial_thrust`` (12 N in the template) and ``tau = 0``.  (Because ``R_d(-1) = I``,
+  a flight must start where ``R_d(0)`` is close to I -- on the trajectory, level, yaw 0 --
   or the first difference is a huge ``w_d``.)
-* ``mode="ideal"`` -- analytic feedforward: ``R_bd_dot`` and ``R_bd_ddot`` are the time
+* ``mode="ideal"`` -- analytic feedforward: ``R_d_dot`` and ``R_d_ddot`` are the time
   derivatives of the construction above along the flight, from the trajectory's derivatives
   (``p_ddot_d``, jerk, snap, ``psi_d_dot``, ``psi_d_ddot``) and the model's acceleration
   ``g e3 - (u_T/m) R e3`` and jerk (``A_dot = -K_p e_v - K_v (a - a_d) + m j_d``, ...);
   no output delay.  Exact for a perfect model; a model error (mass, external force)
   enters the feedforward and biases the equilibrium (see the tests).
 * ``mode="reference"`` -- feedforward from the reference alone (``A_dot = m j_d``,
-  ``A_ddot = m s_d``): it ignores the rate of ``R_bd`` caused by the feedback terms.
+  ``A_ddot = m s_d``): it ignores the rate of ``R_d`` caused by the feedback terms.
   With the template's gains this destabilises the loop (the attitude loop then damps
   the very rotation it should follow) -- kept to show why ``w_d`` matters.
 
@@ -57,7 +57,7 @@ MODES = ("template", "ideal", "reference")
 PARAMS_LAYOUT = Layout(("mass", ()), ("gravity", ()), ("mode", ()), ("initial_thrust", ()), ("I_b", (3, 3)),
                        ("K_p", (3, 3)), ("K_v", (3, 3)), ("K_R", (3, 3)), ("K_w", (3, 3)))
 PARAMS_SIZE = PARAMS_LAYOUT.size
-#: The kernel's memory: the template's delayed command, R_bd(k-1) row-major, w_d(k-1).
+#: The kernel's memory: the template's delayed command, R_d(k-1) row-major, w_d(k-1).
 MEMORY_LAYOUT = Layout(("command", (4,)), ("R_d_prev", (3, 3)), ("w_d_prev", (3,)))
 MEMORY_SIZE = MEMORY_LAYOUT.size
 
@@ -116,7 +116,7 @@ def geometric_kernel(k, t, Ts, p, v, R, w, ref_row, u_prev, params, memory, out_
     z_b = R_cols[2]
     u_T = -dot(A, z_b)
 
-    # desired attitude R_bd = [x_bd, y_bd, z_bd]: z_bd = -A/|A|, y_bd = z_bd x x_c / |.|
+    # desired attitude R_d = [x_bd, y_bd, z_bd]: z_bd = -A/|A|, y_bd = z_bd x x_c / |.|
     x_c = (np.cos(psi_d), np.sin(psi_d), 0.0)
     minus_A = scale(-1.0, A)
     n = cross(minus_A, x_c)
@@ -156,16 +156,16 @@ def geometric_kernel(k, t, Ts, p, v, R, w, ref_row, u_prev, params, memory, out_
         z_bd = scale(1.0 / norm(A), minus_A)
         y_bd = scale(1.0 / norm(n), n)
         R_d = (cross(y_bd, z_bd), y_bd, z_bd)
-        # backward differences through one-step delays (R_bd(-1) = I, w_d(-1) = 0)
+        # backward differences through one-step delays (R_d(-1) = I, w_d(-1) = 0)
         R_d_prev = columns_of(matrix_at(memory, _M.R_d_prev))
         R_d_dot = (scale(1.0 / Ts, sub(R_d[0], R_d_prev[0])), scale(1.0 / Ts, sub(R_d[1], R_d_prev[1])),
                    scale(1.0 / Ts, sub(R_d[2], R_d_prev[2])))
-        D = transpose_times(R_d, R_d_dot)                  # R_bd^T R_bd_dot
+        D = transpose_times(R_d, R_d_dot)                  # R_d^T R_d_dot
         w_d = (D[2][1], D[0][2], D[1][0])                  # its vee, as in the template
         w_d_dot = scale(1.0 / Ts, sub(w_d, vec_at(memory, _M.w_d_prev)))
         for i in range(3):
             for j in range(3):
-                memory[_M.R_d_prev + 3 * i + j] = R_d[j][i]   # store R_bd(k) row-major
+                memory[_M.R_d_prev + 3 * i + j] = R_d[j][i]   # store R_d(k) row-major
             memory[_M.w_d_prev + i] = w_d[i]
 
     # inner loop: e_R = 1/2 (R_d^T R - R^T R_d)^v, e_w = w - R^T R_d w_d
@@ -212,7 +212,8 @@ class GeometricController:
     log_layout = LOG_LAYOUT
     status_messages = STATUS_MESSAGES
 
-    def __init__(self, *, mass, inertia, K_p, K_v, K_R, K_w, mode="template", initial_thrust=12.0,
+    def __init__(self, *, mass, inertia, K_p, K_v, K_R, K_w, mode="template",
+                 initial_thrust=course.GEOMETRIC_TEMPLATE.initial_thrust,
                  gravity=GRAVITY):
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
@@ -228,7 +229,7 @@ class GeometricController:
             I_b=self.inertia, K_p=self.K_p, K_v=self.K_v, K_R=self.K_R, K_w=self.K_w)
 
     def initial_memory(self):
-        """Template delays: command ``[initial_thrust, 0, 0, 0]``, ``R_bd(-1) = I``, ``w_d(-1) = 0``."""
+        """Template delays: command ``[initial_thrust, 0, 0, 0]``, ``R_d(-1) = I``, ``w_d(-1) = 0``."""
         return MEMORY_LAYOUT.pack(command=[self.initial_thrust, 0.0, 0.0, 0.0], R_d_prev=np.eye(3),
                                   w_d_prev=np.zeros(3))
 

@@ -32,7 +32,8 @@ The RPY model in numba, the outer-loop inversion, the filter and the status code
 :mod:`~multirotor_lib.controllers.rpy_cascade`, shared with the passivity-based controller (their
 names are also reachable from this module).
 
->>> ctrl = HierarchicalController.tuned(mass=1.2, inertia=(1.2416, 1.2416, 2.4832))
+>>> from multirotor_lib.course import TEMPLATE_QUADROTOR as vehicle
+>>> ctrl = HierarchicalController.tuned(mass=vehicle.mass, inertia=vehicle.inertia)
 >>> ctrl.name, round(float(ctrl.K_p[0, 0]), 3), round(float(ctrl.K_e[0, 0]), 3)
 ('hierarchical', 9.0, 225.0)
 """

@@ -41,7 +41,8 @@ built from the controller's own model and its last command; its estimate
 With a wrong model mass the force estimate also absorbs ``(m - m_true)(p_ddot - g e3)``,
 so the compensation corrects the mass error too.
 
->>> ctrl = PassivityController.tuned(mass=1.2, inertia=(1.2416, 1.2416, 2.4832))
+>>> from multirotor_lib.course import TEMPLATE_QUADROTOR as vehicle
+>>> ctrl = PassivityController.tuned(mass=vehicle.mass, inertia=vehicle.inertia)
 >>> ctrl.name, ctrl.sigma, ctrl.estimator is None
 ('passivity', 7.5, True)
 """
@@ -327,8 +328,9 @@ class PassivityController:
         :func:`multirotor_lib.estimation.euler_limits`).  The test is on ``Ts``, not on a rounded
         ``|1 + p Ts|``.
 
-        >>> from multirotor_lib import estimation
-        >>> PassivityController.tuned(mass=1.2, inertia=(1.2416, 1.2416, 2.4832),
+        >>> from multirotor_lib import course, estimation
+        >>> vehicle = course.TEMPLATE_QUADROTOR
+        >>> PassivityController.tuned(mass=vehicle.mass, inertia=vehicle.inertia,
         ...     estimator=estimation.butterworth(2, 1500.0)).check_sample_time(1e-3)  # doctest: +ELLIPSIS
         Traceback (most recent call last):
             ...
