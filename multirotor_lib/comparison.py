@@ -33,7 +33,6 @@ from . import course, estimation
 from .controllers.geometric import GeometricController
 from .controllers.hierarchical import HierarchicalController
 from .controllers.passivity import PassivityController
-from .dynamics import GRAVITY
 from .rotations import attitude_error_angles, rpy_to_R
 from .simulation import SimulationDiverged, simulate
 
@@ -78,8 +77,9 @@ class LoopDesign:
 
 def make_controller(kind, *, mass=VEHICLE.mass, inertia=VEHICLE.inertia, tuning=None, **options):
     """The controller ``kind`` (one of :data:`CONTROLLERS`) for a model of ``mass`` [kg] and
-    ``inertia`` [kg m^2], with the gains of ``tuning`` (:class:`LoopDesign`, default ``LoopDesign()``);
-    ``options`` go to an RPY-based controller's constructor (e.g. ``max_pitch`` [rad])."""
+    ``inertia`` [kg m^2], with the gains of ``tuning`` (:class:`LoopDesign`, default ``LoopDesign()``):
+    every controller is built by its ``tuned(...)`` from the same loops. ``options`` go to an
+    RPY-based controller's constructor (e.g. ``max_pitch`` [rad])."""
     tuning = LoopDesign() if tuning is None else tuning
     if not isinstance(tuning, LoopDesign):
         raise TypeError(f"tuning must be a comparison.LoopDesign, got {type(tuning).__name__}")
@@ -98,12 +98,7 @@ def make_controller(kind, *, mass=VEHICLE.mass, inertia=VEHICLE.inertia, tuning=
         return PassivityController.tuned(mass=mass, inertia=inertia, **loops, sigma_ratio=tuning.sigma_ratio,
                                          estimator=estimator, **rpy_filter)
     if kind == "geometric":
-        I_b = np.diag(inertia) if np.ndim(inertia) == 1 else np.asarray(inertia, dtype=float)
-        return GeometricController(
-            mass=mass, inertia=I_b, K_p=mass * tuning.omega_p ** 2,
-            K_v=2.0 * tuning.zeta_p * tuning.omega_p * mass, K_R=tuning.omega_a ** 2 * I_b,
-            K_w=2.0 * tuning.zeta_a * tuning.omega_a * I_b, mode=tuning.geometric_mode,
-            initial_thrust=mass * GRAVITY)
+        return GeometricController.tuned(mass=mass, inertia=inertia, **loops, mode=tuning.geometric_mode)
     raise ValueError(f"kind must be one of {CONTROLLERS}, got {kind!r}")
 
 
