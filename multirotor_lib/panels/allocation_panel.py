@@ -15,6 +15,7 @@ True
 """
 import ipywidgets
 import numpy as np
+from matplotlib.legend import Legend
 
 from .. import airframe as airframes
 from .. import allocation, drawing
@@ -51,10 +52,24 @@ class AirframePanel(LivePanel):
         result = allocation.analyse(frame, 1.0, self.kappa)
         self.matrix.value = r"$$A = " + allocation.matrix_latex(allocation.allocation_matrix(frame, 1.0, self.kappa)) + "$$"
         self.status.value = f"<code>{result} | smallest singular value {result.singular_values[-1]:.3g}</code>"
-        # a new airframe changes every artist: the whole figure is drawn again
-        self.axes.clear()
+        # the airframe's artists are the live ones: a new tilt keeps the axes (same preset, same
+        # limits, labels, legend and title) and redraws only them over the saved background; a new
+        # preset or labelling draws the whole figure again
+        shape = (s["name"], s["labelling"])
+        live = self.live
+        if shape == getattr(self, "_shape", None):
+            for artist in live.live_artists:
+                artist.remove()
+            full = False
+        else:
+            self.axes.clear()
+            full = True
+        live.live_artists = []
+        before = set(self.axes.get_children())
         drawing.draw_airframe(frame, ax=self.axes)
-        self.live.show(full=True)
+        live.track(*(a for a in self.axes.get_children() if a not in before and not isinstance(a, Legend)))
+        live.show(full=full)
+        self._shape = shape
         return result
 
 

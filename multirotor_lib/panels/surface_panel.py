@@ -82,7 +82,13 @@ class SurfacePanel(LivePanel):
         for line, ratio in zip(self.curves.values(), gains):
             line.set_data(heights, 100.0 * (ratio - 1.0))
         all_gains = 100.0 * (np.concatenate(gains) - 1.0)
-        self.live.fit_limits(self.curves_axis, "y", max(all_gains.min(), 1e-3), all_gains.max() * 3.0, exact=True)
+        # whole decades on the log axis, kept while the curves fit and leave at most 30x spare
+        # each side: a new ρ or k1 keeps them (and the quick redraw) unless the curves move a lot
+        low, high = max(all_gains.min(), 1e-3), all_gains.max() * 3.0
+        current = self.curves_axis.get_ylim()
+        if not (low / 30.0 <= current[0] <= low and high <= current[1] <= 30.0 * high):
+            self.live.fit_limits(self.curves_axis, "y", 10.0 ** np.floor(np.log10(low)),
+                                 10.0 ** np.ceil(np.log10(high)), exact=True)
         low, high = self.curves_axis.get_ylim()
         self.marker.set_data([height, height], [low, high])
 
