@@ -3,8 +3,8 @@ memory or report a diverged estimator as something else.
 
 The compiled loop checks no bounds: a controller whose sizes disagree with its kernel used to abort
 the process (``free(): invalid pointer``, rc 134, or a segfault, rc 139).  Each such case runs here in
-a subprocess, which must end with a Python exception (exit code 1 and the exception's line), never a
-signal.
+a subprocess (all of them in one interpreter, one after the other), which must end with a Python
+exception, never a signal.
 """
 import subprocess
 import sys
@@ -162,14 +162,67 @@ simulate(c, PLAN, t_final=1.0)
 }
 
 
+RUNNER = """
+import json, runpy, sys, traceback
+for name, path in json.loads(sys.argv[1]):
+    print(json.dumps({"start": name}), flush=True)
+    try:
+        runpy.run_path(path, run_name="__main__")
+    except BaseException as error:   # what the interpreter would print last for an uncaught exception
+        last = traceback.format_exception_only(type(error), error)[-1].strip()
+    else:
+        last = None
+    print(json.dumps({"case": name, "last": last}), flush=True)
+"""
+
+
+@pytest.fixture(scope="module")
+def bad_case_outcomes(tmp_path_factory):
+    """Every bad case run in a subprocess, all in one interpreter (one start-up and library import
+    instead of one per case): ``case -> (last line of the exception, or None; exit status)``.
+
+    Each case is its own file (so that inspect.getsource sees its kernels), run by runpy one after the
+    other. A case that kills the interpreter by a signal ends that subprocess: it is recorded with the
+    exit status, and the cases after it run in a fresh one.
+    """
+    import json
+    folder = tmp_path_factory.mktemp("bad_cases")
+    files = []
+    for index, (case, (code, _, _)) in enumerate(BAD_CASES.items()):
+        path = folder / f"bad_case_{index}.py"
+        path.write_text(PRELUDE + textwrap.dedent(code))
+        files.append((case, str(path)))
+    (folder / "runner.py").write_text(RUNNER)
+    outcomes, remaining = {}, files
+    while remaining:
+        run = subprocess.run([sys.executable, str(folder / "runner.py"), json.dumps(remaining)],
+                             capture_output=True, text=True, timeout=1200, cwd=folder)
+        started = None
+        for line in run.stdout.splitlines():
+            if not line.startswith("{"):
+                continue
+            record = json.loads(line)
+            if "start" in record:
+                started = record["start"]
+            else:
+                outcomes[record["case"]] = (record["last"], 0)
+                started = None
+        if started is not None:     # the interpreter died inside this case
+            outcomes[started] = (run.stderr.strip().splitlines()[-1] if run.stderr.strip() else None,
+                                 run.returncode or -1)
+        elif run.returncode != 0:
+            pytest.fail(f"the bad-case runner ended with status {run.returncode} outside any case:\n"
+                        f"{run.stderr[-2000:]}")
+        remaining = [(case, path) for case, path in remaining if case not in outcomes]
+    return outcomes
+
+
 @pytest.mark.parametrize("case", list(BAD_CASES))
-def test_bad_controller_raises_a_python_exception_not_a_signal(case, tmp_path):
-    code, exception, message = BAD_CASES[case]
-    script = tmp_path / "bad_case.py"     # a file, so that inspect.getsource sees the kernels
-    script.write_text(PRELUDE + textwrap.dedent(code))
-    run = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=600, cwd=tmp_path)
-    assert run.returncode == 1, f"{case}: exit code {run.returncode} (a signal is negative, 134 an abort)\n{run.stderr[-2000:]}"
-    last = run.stderr.strip().splitlines()[-1]
+def test_bad_controller_raises_a_python_exception_not_a_signal(case, bad_case_outcomes):
+    _, exception, message = BAD_CASES[case]
+    last, status = bad_case_outcomes[case]
+    assert status == 0, f"{case}: the interpreter ended with status {status} (a signal is negative, 134 an abort): {last}"
+    assert last is not None, f"{case}: no exception was raised"
     assert last.startswith(exception + ":"), last
     assert __import__("re").search(message, last), last
 
