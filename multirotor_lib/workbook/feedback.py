@@ -142,8 +142,9 @@ def compare_plot(x, curves, *, xlabel, ylabels, title, labels=("yours", "referen
 
 def show(fig, plot):
     """Show ``fig`` in the notebook when ``plot`` (the checks' default), else close it."""
+    import matplotlib
     import matplotlib.pyplot as plt
     if plot:
         plt.show()
-    else:
+    if not plot or matplotlib.get_backend().lower() == "agg":   # nothing shows it (the grader's kernels): free it
         plt.close(fig)
