@@ -18,9 +18,6 @@ LIBRARY = Path(__file__).resolve().parents[1] / "multirotor_lib"
 #: the quadrotor's inertia, the tilting quadrotor's vehicle, Lee 2010's vehicle and gains.
 COURSE_NUMBERS = {1.2416, 2.4832, 1.32, 0.0154, 0.0263, 1.65776e-5, 2.1792e-7,
                   4.34, 0.0820, 0.0845, 0.1377, 0.315, 8.004e-4, 8.81, 2.54}
-#: Modules that still type some of these numbers (their owners switch them to course.py);
-#: remove a module's name here once it reads them from course.py.
-NOT_YET_SWITCHED = {"controllers/geometric.py"}
 
 
 def literal_course_numbers(path):
@@ -42,7 +39,7 @@ def test_the_course_numbers_are_typed_once_in_the_library():
     offenders = {}
     for path in sorted(LIBRARY.rglob("*.py")):
         name = path.relative_to(LIBRARY).as_posix()
-        if name == "course.py" or name in NOT_YET_SWITCHED:
+        if name == "course.py":
             continue
         if literal_course_numbers(path):
             offenders[name] = literal_course_numbers(path)
