@@ -179,3 +179,15 @@ def test_the_filter_writes_files_as_git_s_stdin_filter_does(filtered_copies):
 def test_gitattributes_route_notebooks_through_the_filter():
     attributes = (REPO / ".gitattributes").read_text()
     assert "*.ipynb filter=nbstripout" in attributes and "*.ipynb diff=ipynb" in attributes
+
+
+def test_readme_layout_names_every_module():
+    """The README's module map (its Layout section) names every module of the library."""
+    readme = (REPO / "README.md").read_text()
+    layout = readme[readme.index("## Layout"):]
+    package = REPO / "multirotor_lib"
+    modules = sorted({path.stem for path in package.rglob("*.py")
+                      if path.stem != "__init__" and not any(part.startswith("_") for part in
+                                                             path.relative_to(package).parts)})
+    missing = [name for name in modules if not re.search(rf"`{name}`", layout)]
+    assert not missing, f"README.md's Layout section does not name these modules: {missing}"
