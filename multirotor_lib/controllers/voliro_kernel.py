@@ -32,9 +32,8 @@ from ..layout import Layout
 from ..simulation import ActuatorMap, actuator_map, controller_kernel
 from ..tilting import MODELS, TEMPLATE_VEHICLE, check_vehicle
 from ..voliro import VoliroGains, component_matrix
-from .geometric import (add, columns_of, cross, dot, mat_vec, rows_times, scale, sub, transpose_times, vec, vec_at,
-                        vee_of_skew_part)
-from .kernel_math import matrix_at
+from .kernel_math import (add, columns_of, cross, dot, mat_vec, matrix_at, rows_times, scale, sub, transpose_times,
+                          vec, vec_at, vee_of_skew_part)
 
 #: The law's parameters. ``A_pinv`` (2n x 6 = 8 x 6, row-major) is the pseudo-inverse of the component
 #: map of the model the controller assumes; a limit of ``inf`` (or ``w_min = 0``) means none.
