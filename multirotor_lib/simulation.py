@@ -102,6 +102,7 @@ import ast
 import contextlib
 import inspect
 import math
+import sys
 import textwrap
 from dataclasses import dataclass, field
 from types import FunctionType as _PyFunction
@@ -1143,9 +1144,15 @@ def simulate(controller, reference, *, t_final=30.0, Ts=1e-3, substeps=1,
     budget = positive_number(memory_budget, "memory_budget", "bytes")
     if not hasattr(reference, "sample"):
         raise TypeError("reference must be a plan with a sample(t) method, e.g. planning.course_trajectory()")
-    from .function_controller import FunctionController, as_controller
-    controller = as_controller(controller, params=params, memory=memory, compile=compile)
-    interpreted = isinstance(controller, FunctionController) and not controller.compiled
+    function_controller = sys.modules.get(f"{__package__}.function_controller")
+    if function_controller is None and (any(option is not None for option in (params, memory, compile))
+                                        or (callable(controller) and not hasattr(controller, "kernel"))):
+        from . import function_controller       # imported (and its call-back kernel loaded) when first needed
+    is_function = function_controller is not None
+    if is_function:
+        controller = function_controller.as_controller(controller, params=params, memory=memory, compile=compile)
+        is_function = isinstance(controller, function_controller.FunctionController)
+    interpreted = is_function and not controller.compiled
     checked = controller.checked() if interpreted else check_controller(controller, jit=jit)
     params, memory, layout, log_width = checked.params, checked.memory, checked.log_layout, checked.log_width
     samples = t_final / Ts + 1.0
@@ -1241,7 +1248,7 @@ def simulate(controller, reference, *, t_final=30.0, Ts=1e-3, substeps=1,
                               result=flight(k, 0, f"{type(error).__name__} at t = {k * Ts:.4f} s")) from error
     status, n_valid = int(status), int(n_valid)
 
-    if status != 0 and isinstance(controller, FunctionController):
+    if status != 0 and is_function:
         failure = controller.failure(status, out_cmd[n_valid], n_valid, Ts, interpreted_flight)
         if failure is not None:
             message, cause = failure
