@@ -35,4 +35,5 @@ __getattr__, __dir__ = lazy_submodules(globals())
 # say so while numba compiles on a cold cache (a fresh clone): see first_compile
 from . import first_compile as _first_compile  # noqa: E402
 
+_first_compile.drop_stale_caches()   # numba does not see a change in a called module's source
 _first_compile.install(__name__)
