@@ -50,8 +50,6 @@ class AirframePanel(LivePanel):
         frame = airframes.preset(s["name"], self.arm_length, labelling=s["labelling"], tilt=np.radians(s["tilt_deg"]))
         self.airframe = frame
         result = allocation.analyse(frame, 1.0, self.kappa)
-        self.matrix.value = r"$$A = " + allocation.matrix_latex(allocation.allocation_matrix(frame, 1.0, self.kappa)) + "$$"
-        self.status.value = f"<code>{result} | smallest singular value {result.singular_values[-1]:.3g}</code>"
         # the airframe's artists are the live ones: a new tilt keeps the axes (same preset, same
         # limits, labels, legend and title) and redraws only them over the saved background; a new
         # preset or labelling draws the whole figure again
@@ -70,6 +68,9 @@ class AirframePanel(LivePanel):
         live.track(*(a for a in self.axes.get_children() if a not in before and not isinstance(a, Legend)))
         live.show(full=full)
         self._shape = shape
+        # the texts after the picture: the browser shows the new top view before it typesets the matrix
+        self.matrix.value = r"$$A = " + allocation.matrix_latex(allocation.allocation_matrix(frame, 1.0, self.kappa)) + "$$"
+        self.status.value = f"<code>{result} | smallest singular value {result.singular_values[-1]:.3g}</code>"
         return result
 
 

@@ -88,7 +88,7 @@ class SurfacePanel(LivePanel):
         current = self.curves_axis.get_ylim()
         if not (low / 30.0 <= current[0] <= low and high <= current[1] <= 30.0 * high):
             self.live.fit_limits(self.curves_axis, "y", 10.0 ** np.floor(np.log10(low)),
-                                 10.0 ** np.ceil(np.log10(high)), exact=True)
+                                 10.0 ** np.ceil(np.log10(3.0 * high)), exact=True)   # room to grow
         low, high = self.curves_axis.get_ylim()
         self.marker.set_data([height, height], [low, high])
 
@@ -101,7 +101,7 @@ class SurfacePanel(LivePanel):
             values = [0.0] + [v for name, v in forces.items() if kind in name]
             low, high = min(values), max(values)
             span = max(high - low, 1e-6)
-            self.live.fit_limits(axis, "y", low - 0.15 * span, high + 0.25 * span, margin=0.05)
+            self.live.fit_limits(axis, "y", low - 0.15 * span, high + 0.25 * span, margin=0.25)
         for name, bar in self.bars.items():
             value, label = forces[name], self.values[name]
             label.set_text(f"{value:+.3f}" if "moment" in name else f"{value:+.2f}")
