@@ -101,7 +101,7 @@ class SurfacePanel(LivePanel):
             values = [0.0] + [v for name, v in forces.items() if kind in name]
             low, high = min(values), max(values)
             span = max(high - low, 1e-6)
-            self.live.fit_limits(axis, "y", low - 0.15 * span, high + 0.25 * span, margin=0.25)
+            self.live.fit_limits(axis, "y", low - 0.15 * span, high + 0.25 * span, margin=0.15)
         for name, bar in self.bars.items():
             value, label = forces[name], self.values[name]
             label.set_text(f"{value:+.3f}" if "moment" in name else f"{value:+.2f}")
