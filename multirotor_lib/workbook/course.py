@@ -62,6 +62,11 @@ def _nbgrader(args, cwd, *, env=None, timeout=None, limits=None):
         if limits is not None:
             import resource
             resource.setrlimit(resource.RLIMIT_AS, (limits, limits))
+    # nbgrader runs the ``alembic`` command of its own environment by name: put this Python's
+    # scripts first on PATH, so grading works from a venv that was not activated
+    env = dict(os.environ if env is None else env)
+    scripts = os.path.dirname(sys.executable)
+    env["PATH"] = os.pathsep.join([scripts, env.get("PATH", "")]) if env.get("PATH") else scripts
     process = subprocess.Popen([sys.executable, "-m", "nbgrader", *args], cwd=cwd, env=env,
                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, preexec_fn=set_limits)
     try:
