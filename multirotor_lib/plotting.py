@@ -21,7 +21,9 @@ COLORS = ("tab:red", "tab:green", "tab:blue")
 ROTATIONS = ("roll φ", "pitch θ", "yaw ψ")
 
 
-def _grid(rows, cols, *, title, figsize=None, sharex=True):
+def time_grid(rows, cols, *, title, figsize=None, sharex=True):
+    """A ``rows`` x ``cols`` grid of time plots sharing t [s]: titled, gridded, t labelled on the
+    bottom row; ``(fig, axes)`` with ``axes`` always 2-D."""
     fig, axes = plt.subplots(rows, cols, figsize=figsize or (4.2 * cols, 2.6 * rows), sharex=sharex,
                              squeeze=False, constrained_layout=True)
     fig.suptitle(title)
@@ -51,7 +53,7 @@ def _desired_rpy(result):
 
 def plot_position_and_attitude(result):
     """Position ``p`` and roll-pitch-yaw ``eta`` against their references (dashed)."""
-    fig, axes = _grid(2, 3, title="Position and attitude (dashed: reference)")
+    fig, axes = time_grid(2, 3, title="Position and attitude (dashed: reference)")
     t, eta, eta_d = result.t, np.degrees(result.eta), np.degrees(_desired_rpy(result))
     for i in range(3):
         axes[0, i].plot(t, result.p[:, i], color=COLORS[i])
@@ -66,7 +68,7 @@ def plot_position_and_attitude(result):
 
 def plot_tracking_errors(result):
     """Position error ``e_p = p - p_d`` and velocity error ``e_v = v - v_d``."""
-    fig, axes = _grid(2, 1, title="Position and velocity errors", figsize=(8, 5))
+    fig, axes = time_grid(2, 1, title="Position and velocity errors", figsize=(8, 5))
     _three(axes[0, 0], result.t, result.e_p, label="e_p", unit="m")
     _three(axes[1, 0], result.t, result.e_v, label="e_v", unit="m/s")
     return fig
@@ -74,7 +76,7 @@ def plot_tracking_errors(result):
 
 def plot_attitude_errors(result):
     """Attitude error ``e_R`` and angular-velocity error ``e_w`` (body frame)."""
-    fig, axes = _grid(2, 1, title="Attitude and angular-velocity errors", figsize=(8, 5))
+    fig, axes = time_grid(2, 1, title="Attitude and angular-velocity errors", figsize=(8, 5))
     _three(axes[0, 0], result.t, result.e_R, label="e_R", unit="-")
     _three(axes[1, 0], result.t, result.e_w, label="e_ω", unit="rad/s")
     return fig
@@ -82,7 +84,7 @@ def plot_attitude_errors(result):
 
 def plot_inputs(result):
     """Thrust ``u_T`` and body torques ``tau`` (controller output; dotted: applied, if different)."""
-    fig, axes = _grid(2, 1, title="Thrust and torques", figsize=(8, 5))
+    fig, axes = time_grid(2, 1, title="Thrust and torques", figsize=(8, 5))
     axes[0, 0].plot(result.t, result.u_T, color="k", label="u_T")
     if not np.allclose(result.u_applied, result.u_cmd):
         axes[0, 0].plot(result.t, result.u_T_applied, color="tab:orange", linestyle=":", label="applied")
@@ -96,7 +98,7 @@ def plot_inputs(result):
 
 def plot_velocities(result):
     """Linear velocity ``v`` (world) and angular velocity ``w`` (body)."""
-    fig, axes = _grid(2, 1, title="Linear and angular velocities", figsize=(8, 5))
+    fig, axes = time_grid(2, 1, title="Linear and angular velocities", figsize=(8, 5))
     _three(axes[0, 0], result.t, result.v, label="v", unit="m/s", reference=result.v_d)
     _three(axes[1, 0], result.t, result.w, label="ω", unit="rad/s")
     return fig
@@ -104,7 +106,7 @@ def plot_velocities(result):
 
 def plot_accelerations(result):
     """Linear acceleration (world, dashed: reference) and angular acceleration (body), from the plant model."""
-    fig, axes = _grid(2, 1, title="Linear and angular accelerations", figsize=(8, 5))
+    fig, axes = time_grid(2, 1, title="Linear and angular accelerations", figsize=(8, 5))
     _three(axes[0, 0], result.t, result.a, label="a", unit="m/s²", reference=result.a_d)
     _three(axes[1, 0], result.t, result.w_dot, label="ω̇", unit="rad/s²")
     return fig
@@ -112,7 +114,7 @@ def plot_accelerations(result):
 
 def plot_attitude_error_function(result):
     """``Psi = 1/2 tr(I - R_d^T R)`` (0 aligned, 2 for any half turn: upside down, or a 180° yaw error) on a log scale."""
-    fig, axes = _grid(1, 1, title="Attitude error function Ψ = ½ tr(I − R_dᵀ R)", figsize=(8, 3))
+    fig, axes = time_grid(1, 1, title="Attitude error function Ψ = ½ tr(I − R_dᵀ R)", figsize=(8, 3))
     ax = axes[0, 0]
     ax.semilogy(result.t, np.maximum(result.Psi, 1e-18), color="k")
     ax.axhline(2.0, color="tab:red", linestyle="--", linewidth=0.8, label="Ψ = 2 (any 180° rotation)")

@@ -11,6 +11,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from multirotor_lib.plotting import time_grid
 from multirotor_lib.tilting import rotor_axes
 
 AXES = ("x", "y", "z")
@@ -63,14 +64,8 @@ def envelope(t, values, max_points=MAX_POINTS):
 
 
 def _grid(rows, cols, title, figsize=None):
-    fig, axes = plt.subplots(rows, cols, figsize=figsize or (4.3 * cols, 2.7 * rows), sharex=True,
-                             squeeze=False, constrained_layout=True)
-    fig.suptitle(title)
-    for ax in axes[-1]:
-        ax.set_xlabel("t [s]")
-    for ax in axes.flat:
-        ax.grid(True, alpha=0.3)
-    return fig, axes
+    """:func:`plotting.time_grid` at this module's panel size."""
+    return time_grid(rows, cols, title=title, figsize=figsize or (4.3 * cols, 2.7 * rows))
 
 
 def plot_pose(flight):
