@@ -521,6 +521,7 @@ class NotebookPage:
             raise ValueError(f"kind must be 'lab' or 'voila', got {kind!r}")
         self.page = page
         self.kind = kind
+        self.server = None      # the JupyterLab server, once a notebook is open (for stall reports)
 
     def _js(self, expression, arg=None):
         self.page.evaluate(_JS_HELPERS)
@@ -566,6 +567,7 @@ class NotebookPage:
     def open_in_lab(self, server, relpath, *, timeout=90.0):
         # ``reset``: start from an empty workspace, so notebooks opened by earlier tests are not
         # reopened (each reopened tab would start a kernel again)
+        self.server = server
         self.page.goto(server.url(f"lab/tree/{relpath}", reset=""))
         self.page.wait_for_selector(".jp-NotebookPanel .jp-Notebook .jp-Cell", state="attached",
                                     timeout=timeout * 1000)
@@ -585,9 +587,33 @@ class NotebookPage:
                 if not unrun or self._js("() => window.__e2e.errors()"):
                     break
             if time.monotonic() > deadline:
-                raise AssertionError(f"Run All did not finish within {timeout:.0f} s; prompts {prompts}")
+                raise AssertionError(f"Run All did not finish within {timeout:.0f} s; prompts {prompts}; "
+                                     f"{self._stall_report()}")
             self.page.wait_for_timeout(250)
         self.wait_for_stable_outputs()
+
+    def _stall_report(self):
+        """What the page and the server say about the kernel, for a run that did not finish: tells a
+        busy kernel (CPU time growing) from one that stopped reading requests (idle, no CPU)."""
+        parts = [f"page's kernel status {self.kernel_status()!r}"]
+        server = self.server
+        if server is not None:
+            try:
+                kernels = server.api("GET", "api/kernels")
+                parts.append("server's kernels " + ", ".join(
+                    f"{k['id'][:8]} {k.get('execution_state')} (last activity {k.get('last_activity')})"
+                    for k in kernels))
+            except (urllib.error.URLError, ConnectionError, OSError) as exc:
+                parts.append(f"server's kernels: no answer ({exc})")
+            for pid, _ in sorted(process_tree(server.proc.pid)) if server.proc else []:
+                try:
+                    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+                    cpu = (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+                except (OSError, IndexError, ValueError):
+                    continue
+                parts.append(f"pid {pid} state {fields[0]} cpu {cpu:.1f} s: {_cmdline(pid)[:80]}")
+            parts.append(f"server log (tail):\n{server.log_tail(15)}")
+        return "; ".join(parts)
 
     # -- both
     def wait_for_stable_outputs(self, *, quiet=0.6, timeout=60.0):
