@@ -208,16 +208,88 @@ def test_dof_held_count_when_flying():
     assert "planar formula" in message(dof.check_degrees_of_freedom, lambda n, held: n if held else n + 3)
 
 
-def test_voliro_slips():
-    def speeds(wrench, l, c_f, c_m):
-        u_w, alpha = selftest.reference_answers()["voliro_allocation"](wrench, l, c_f, c_m)
-        return np.sqrt(u_w), alpha
-    assert "SQUARED speeds" in message(voliro.check_voliro_allocation, speeds, plot=False)
+def voliro_numpy(mistake=None):
+    """A student's Voliro allocation in plain numpy, with one of the usual slips (``mistake``), or none."""
+    def voliro_allocation(wrench, l, c_f, c_m):
+        k = c_m / c_f
+        A_v = np.array([[0, 0, 0, 0], [0, 0, 0, 0], [-1, -1, -1, -1],
+                        [0, -l, 0, l], [l, 0, -l, 0], [-k, k, -k, k]], dtype=float)     # per newton of F_v,i
+        A_l = np.array([[0, -1, 0, 1], [1, 0, -1, 0], [0, 0, 0, 0],
+                        [0, k, 0, -k], [k, 0, -k, 0], [l, l, l, l]], dtype=float)       # per newton of F_l,i
+        if mistake == "lateral sign":
+            A_l = -A_l
+        if mistake == "y-arm tangent":
+            A_l[:, [1, 3]] *= -1
+        if mistake == "template matrix":
+            A_l[3:, [1, 3]] *= -1
+        if mistake == "counter-clockwise rotors":
+            A_v, A_l = A_v[:, [0, 3, 2, 1]], A_l[:, [0, 3, 2, 1]]
+        A = np.hstack([A_v, A_l])
+        if mistake == "interleaved columns":
+            A = np.column_stack([A[:, j] for i in range(4) for j in (i, 4 + i)])
+        if mistake == "c_f twice":
+            A = c_f * A                  # G(0), G(pi/2) per rad^2/s^2, then u_w = |F| / c_f still divides
+        x = np.linalg.pinv(A) @ wrench
+        F_v, F_l = (x[4:], x[:4]) if mistake == "swapped components" else (x[:4], x[4:])
+        u_w = np.sqrt(F_v ** 2 + F_l ** 2) / c_f
+        alpha = np.arctan2(F_l, F_v)
+        if mistake == "no c_f":
+            u_w = np.sqrt(F_v ** 2 + F_l ** 2)
+        if mistake == "no square root":
+            u_w = (F_v ** 2 + F_l ** 2) / c_f
+        if mistake == "speeds":
+            u_w = np.sqrt(u_w)
+        if mistake == "degrees":
+            alpha = np.degrees(alpha)
+        if mistake == "atan2 arguments":
+            alpha = np.arctan2(F_v, F_l)
+        if mistake == "arctan":
+            alpha = np.arctan(F_l / F_v)
+        return u_w, alpha
+    return voliro_allocation
 
-    def degrees(wrench, l, c_f, c_m):
-        u_w, alpha = selftest.reference_answers()["voliro_allocation"](wrench, l, c_f, c_m)
-        return u_w, np.degrees(alpha)
-    assert "degrees" in message(voliro.check_voliro_allocation, degrees, plot=False)
+
+def test_voliro_numpy_answer_is_the_pseudo_inverse_one(capsys):
+    voliro.check_voliro_allocation(voliro_numpy(), plot=False)
+    assert capsys.readouterr().out.count("minimum-norm components") == 5
+    voliro.check_scaling(voliro_numpy())
+    for mistake in ("lateral sign", "arctan"):   # each wrench but the one that shows it passes
+        with pytest.raises(CheckFailed):
+            voliro.check_voliro_allocation(voliro_numpy(mistake), plot=False)
+
+
+@pytest.mark.parametrize("mistake, words", [
+    ("speeds", ["SQUARED speeds"]),
+    ("degrees", ["degrees", "radians"]),
+    ("no c_f", ["rotor forces |F_i| in newtons", "divide by c_f"]),
+    ("c_f twice", ["divided out twice"]),
+    ("no square root", ["square root is missing"]),
+    ("swapped components", ["90 deg - alpha", "F_v and F_l are swapped"]),
+    ("atan2 arguments", ["90 deg - alpha", "atan2(F_l,i, F_v,i)"]),
+    ("arctan", ["hover upside down", "rotors 1, 2, 3 and 4", "off by 180 deg", "np.arctan2(F_l, F_v)"]),
+    ("lateral sign", ["hover plus 2 N to the right", "rotors 1, 2, 3 and 4: the tilt has the wrong sign", "t_i = e3 x r_i"]),
+    ("y-arm tangent", ["hover plus a yaw torque", "rotors 2 and 4: the tilt has the wrong sign"]),
+    ("interleaved columns", ["right numbers in the wrong places", "not interleaved"]),
+    ("counter-clockwise rotors", ["rotor 4's at rotor 2", "check A's column order"]),
+    ("template matrix", ["TEMPLATE's plant matrix"]),
+])
+def test_voliro_slip_gets_its_message(mistake, words):
+    text = message(voliro.check_voliro_allocation, voliro_numpy(mistake), plot=False)
+    for word in words:
+        assert word in text, f"{mistake}: expected {word!r} in {text!r}"
+
+
+def test_voliro_allocation_flies_like_the_library_and_a_slip_leaves_the_flight():
+    voliro.check_voliro_flight(voliro_numpy(), t_final=1.0, plot=False)
+    text = message(voliro.check_voliro_flight, voliro_numpy("y-arm tangent"), t_final=1.0, plot=False)
+    assert "your flight leaves the companion's from t = " in text or "diverges at t = " in text, text
+
+    def fragile(wrench, l, c_f, c_m):
+        if wrench[0] > 0.05:
+            raise ValueError("my bug")
+        return voliro_numpy()(wrench, l, c_f, c_m)
+    text = message(voliro.check_voliro_flight, fragile, t_final=3.0, plot=False)
+    assert "fragile raised ValueError: my bug" in text, text
 
 
 def test_stub_exception_and_shapes_are_explained():

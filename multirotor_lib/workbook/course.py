@@ -31,7 +31,7 @@ ASSIGNMENT = "workbook"
 COURSE_ID = "multirotor-workbook"
 #: The notebooks with workbook exercises, in course order.
 NOTEBOOKS = ("01_dof_and_allocation", "02_controller_comparison", "03_ground_and_ceiling_effect",
-             "04_wrench_estimator", "05_geometric_control")
+             "04_wrench_estimator", "05_geometric_control", "06_tilting_quadrotor")
 #: Default limits of one submission: whole process [s], one cell [s], address space [bytes].
 TIME_LIMIT = 600.0
 CELL_TIME_LIMIT = 300

@@ -49,3 +49,4 @@ def run_reference_checks(*, plot=False, flight=True):
         if flight:
             geometric.check_geometric_controller(geometric.reference_command, t_final=0.2, plot=plot)
             estimator.check_estimate(answers["estimator_step"], flight=estimator.course_flight(2.0), plot=plot)
+            voliro.check_voliro_flight(answers["voliro_allocation"], t_final=0.2, plot=plot)
