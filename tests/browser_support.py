@@ -9,6 +9,7 @@ read as a list of checks:
 - :class:`JupyterLabServer` and :class:`VoilaServer` — start, wait until ready,
   shut down, and report any server or kernel process left behind;
 - :func:`chromium_context` — a headless Chromium with an empty profile;
+  :func:`refuse_outside_requests` — a page kept off the network, its outside requests listed;
 - :class:`NotebookPage` — Run All, read errors, move a slider and time the redraw.
 
 Every wait waits for something visible (a prompt number, new image bytes, the
@@ -324,18 +325,23 @@ class JupyterLabServer(_Server):
 
 
 class VoilaServer(_Server):
-    """Voila serving one notebook as an app, on 127.0.0.1 with a token; stopped with SIGTERM."""
+    """Voila serving one notebook as an app, on 127.0.0.1 with a token; stopped with SIGTERM.
+
+    ``app`` is a notebook (served by ``voila NOTEBOOK``) or a Python script that starts Voila with
+    the options it is given (``apps/serve.py``: the instructor view with its offline template).
+    """
 
     name = "voila"
 
-    def __init__(self, notebook, *, workdir):
+    def __init__(self, app, *, workdir):
         super().__init__(workdir=workdir)
-        self.notebook = Path(notebook)
+        self.app = Path(app)
 
     def command(self):
-        return [sys.executable, "-m", "voila", str(self.notebook), "--no-browser",
-                "--Voila.ip=127.0.0.1", f"--port={self.port}", f"--Voila.token={self.token}",
-                "--show_tracebacks=True"]
+        start = [sys.executable, str(self.app)] if self.app.suffix == ".py" else \
+            [sys.executable, "-m", "voila", str(self.app)]
+        return [*start, "--no-browser", "--Voila.ip=127.0.0.1", f"--port={self.port}",
+                f"--Voila.token={self.token}", "--show_tracebacks=True"]
 
     def _probe(self):
         # Voila has no /api/status and every GET / executes the notebook: ask for a
@@ -390,6 +396,25 @@ def chromium_context(*, viewport=(1400, 1000)):
         finally:
             _open_context = None
             context.close()
+
+
+#: Addresses a page of the tests may fetch from: the test's own servers, on 127.0.0.1.
+_LOCAL_URL = re.compile(r"^(https?|wss?)://127\.0\.0\.1[:/]")
+
+
+def refuse_outside_requests(page):
+    """Take ``page`` off the network: every request for an address outside 127.0.0.1 is refused
+    (as with no network at all) and, like any outside web socket, recorded in the returned list."""
+    outside = []
+
+    def refuse(route):
+        outside.append(route.request.url)
+        route.abort()
+
+    page.route(lambda url: re.match(r"^(https?|wss?|ftp)://", url) is not None and not _LOCAL_URL.match(url),
+               refuse)
+    page.on("websocket", lambda socket: None if _LOCAL_URL.match(socket.url) else outside.append(socket.url))
+    return outside
 
 
 # JavaScript run in the page. ``root`` is the notebook panel (JupyterLab) or the document (Voila).

@@ -10,7 +10,8 @@ widget changes the plot's image bytes and the shown text. Screenshots go to
 
 Two small harness notebooks made here (one with a slider, one that raises)
 prove that the checks can fail. The instructor view ``apps/instructor.ipynb``
-is served with Voila, exactly as the README's command does, and tested the same way.
+is served with Voila, exactly as the README's command does (``apps/serve.py``: the project's
+offline template), and tested the same way, with the page kept off the network.
 
 Needs Debian's ``chromium`` and the ``playwright`` package; without them the
 tests skip, except under ``CI=1`` where they fail.
@@ -29,10 +30,12 @@ import nbformat
 import pytest
 
 from browser_support import (ARTIFACTS, REPO, JupyterLabServer, NotebookPage, VoilaServer,
-                             chromium_context, image_digests, require_chromium)
+                             chromium_context, image_digests, refuse_outside_requests, require_chromium)
 
 NOTEBOOKS = sorted((REPO / "notebooks").glob("[0-9]*.ipynb"))
 INSTRUCTOR_APP = REPO / "apps" / "instructor.ipynb"
+#: How the README serves the instructor view: Voila with the project's offline template.
+INSTRUCTOR_SERVE = REPO / "apps" / "serve.py"
 SHOTS = ARTIFACTS / "browser"
 
 #: The most expensive widget: the geometric controller's gain tuning (exercise 5).
@@ -328,7 +331,9 @@ MIN_FIGURE_SCALE = 0.85
 
 def _check_projector_layout(nb_page, group, width, height):
     """At ``width`` x ``height``, scrolled to the top: every slider and the whole figure are on the
-    screen together, and the figure is not shrunk below :data:`MIN_FIGURE_SCALE`; screenshot."""
+    screen together, the figure is not shrunk below :data:`MIN_FIGURE_SCALE`, no label, readout
+    or button text is cut short (its text wider than its box) and no box is wider than its
+    column; screenshot."""
     page = nb_page.page
     page.set_viewport_size({"width": width, "height": height})
     page.evaluate("() => window.scrollTo(0, 0)")
@@ -341,6 +346,12 @@ def _check_projector_layout(nb_page, group, width, height):
                 readouts: [...root.querySelectorAll('.widget-readout')].map(box),
                 img: img ? box(img) : null,
                 scale: img ? img.clientWidth / img.naturalWidth : null,
+                clipped: [...document.querySelectorAll('.widget-label, .widget-readout, .widget-button')]
+                    .filter(e => e.textContent.trim() && e.scrollWidth > e.clientWidth)
+                    .map(e => `${e.textContent.trim()} (${e.scrollWidth} px in ${e.clientWidth} px)`),
+                overflowing: [...document.querySelectorAll('.widget-container, .widget-inline-hbox')]
+                    .filter(e => e.scrollWidth > e.clientWidth)
+                    .map(e => `${e.className.match(/widget-[a-z]+$/) || e.className} (${e.scrollWidth} px in ${e.clientWidth} px)`),
                 scroll: window.scrollY};
     }""", group)
     page.screenshot(path=str(SHOTS / f"voila-instructor-{width}x{height}.png"))
@@ -352,13 +363,17 @@ def _check_projector_layout(nb_page, group, width, height):
     assert low <= height + 1, f"{width}x{height}: the last slider ends at {low:.0f} px, below the screen"
     assert boxes["scale"] >= MIN_FIGURE_SCALE, (
         f"{width}x{height}: the figure is shown at {boxes['scale']:.2f} of its size: its labels become too small")
+    assert not boxes["clipped"], f"{width}x{height}: texts cut short: {boxes['clipped']}"
+    assert not boxes["overflowing"], f"{width}x{height}: widgets wider than their box: {boxes['overflowing']}"
 
 def test_instructor_view_in_voila(chromium, latency_log, tmp_path, capsys):
-    """``voila apps/instructor.ipynb``: loads, sliders redraw plots, SIGTERM ends everything."""
+    """``python apps/serve.py`` (Voila, the offline template): loads with no network, requests
+    nothing outside 127.0.0.1, sliders redraw plots, SIGTERM ends everything."""
     require_chromium()
     assert INSTRUCTOR_APP.is_file(), f"missing {INSTRUCTOR_APP.relative_to(REPO)}"
-    server = VoilaServer(INSTRUCTOR_APP, workdir=tmp_path / "voila").start()
+    server = VoilaServer(INSTRUCTOR_SERVE, workdir=tmp_path / "voila").start()
     page = chromium.new_page()
+    outside = refuse_outside_requests(page)
     try:
         nb_page = NotebookPage(page, kind="voila")
         page.goto(server.url(), timeout=180_000)
@@ -379,6 +394,7 @@ def test_instructor_view_in_voila(chromium, latency_log, tmp_path, capsys):
         nb_page.screenshot_group(timed, SHOTS / "voila-instructor-after-slider.png")
         for width, height in PROJECTOR_SIZES:
             _check_projector_layout(nb_page, timed, width, height)
+        assert not outside, f"the instructor view requests outside addresses (it must work offline): {sorted(set(outside))}"
         timed_group = next(g for g in groups if g["group"] == timed)
         with capsys.disabled():
             for index in _two_sliders(timed_group):

@@ -168,6 +168,11 @@ _PROJECTOR_CSS = """<style>
 </style>"""
 
 
+#: Width of the instructor panel's labels: its longest, "z_end [m, NED]", is about 117 px at 15 px in
+#: DejaVu Sans (Debian's default sans-serif, among the widest), so every label reads in full with room.
+LABEL_WIDTH = "135px"
+
+
 def _log_axis(ax, low, high, *, every=1, labelsize=None):
     """A log axis with fixed decades and plain labels (mathtext tick labels are slow to draw)."""
     ax.set_yscale("log")
@@ -194,13 +199,14 @@ class InstructorPanel(TuningPanel):
         self.max_points, self.font = int(max_points), font
         self.sliders = sliders()
         for control in self.sliders.values():
-            control.layout = ipywidgets.Layout(width="100%")
-            control.style.description_width = "115px"
+            # "auto": as wide as the column less the widget's margins (100% overflowed it by 4 px)
+            control.layout = ipywidgets.Layout(width="auto")
+            control.style.description_width = LABEL_WIDTH
         self.sliders["z_end"].description = "z_end [m, NED]"
         self.scenario = ipywidgets.Dropdown(options=[(sc.title, name) for name, sc in SCENARIOS.items()],
                                             value=scenario, description="scenario",
-                                            style={"description_width": "115px"},
-                                            layout=ipywidgets.Layout(width="100%"))
+                                            style={"description_width": LABEL_WIDTH},
+                                            layout=ipywidgets.Layout(width="auto"))
         self.note = ipywidgets.HTML()
         self.estimator = ipywidgets.HTML()
         self.reset_button = ipywidgets.Button(description="reset gains", tooltip="the seed's gains",
@@ -209,8 +215,8 @@ class InstructorPanel(TuningPanel):
                                             layout=ipywidgets.Layout(width="49%"))
         self.ghost_mode = ipywidgets.Dropdown(options=[("off", "off"), ("the previous setting", "previous"),
                                                        ("the pinned flight", "pinned")], value="previous",
-                                              description="ghost", style={"description_width": "115px"},
-                                              layout=ipywidgets.Layout(width="100%"))
+                                              description="ghost", style={"description_width": LABEL_WIDTH},
+                                              layout=ipywidgets.Layout(width="auto"))
         self.flight = self.metrics = None
         self.ghost = self.pinned = self._previous = None
         self._describe(scenario)
@@ -227,7 +233,8 @@ class InstructorPanel(TuningPanel):
 
     def _layout(self):
         """Controls in a left column, the status, metrics and figure on the right, filling its width."""
-        self.live.image.layout = ipywidgets.Layout(width="100%", height="auto")
+        # no margin: with the widgets' 2 px each side, 100% overflowed the column by 4 px
+        self.live.image.layout = ipywidgets.Layout(width="100%", height="auto", margin="0")
         gains = [self.sliders[name] for name in DEFAULTS if name.startswith("K_")]
         path = [self.sliders[name] for name in DEFAULTS if not name.startswith("K_")]
         left = ipywidgets.VBox([self.scenario, self.note, *gains, *path,
