@@ -249,6 +249,17 @@ def voliro_numpy(mistake=None):
     return voliro_allocation
 
 
+def test_voliro_reference_allocation_is_the_librarys():
+    """The solution notebook's fast answer (pseudo-inverse cached per vehicle) against voliro.allocate."""
+    from multirotor_lib import voliro as library
+    rng = np.random.default_rng(16)
+    for l, c_f, c_m in ((0.45, 1.65776e-05, 2.1792e-07), (0.2, 3.0e-6, 8.0e-8)):
+        for wrench in rng.normal(scale=[2, 2, 10, 0.2, 0.2, 0.1], size=(20, 6)):
+            mine = voliro.reference_allocation(wrench, l, c_f, c_m)
+            theirs = library.allocate(wrench, voliro.vehicle_for(l, c_f, c_m))
+            assert np.allclose(mine[0], theirs.u_w, rtol=1e-10) and np.allclose(mine[1], theirs.alpha, atol=1e-12)
+
+
 def test_voliro_numpy_answer_is_the_pseudo_inverse_one(capsys):
     voliro.check_voliro_allocation(voliro_numpy(), plot=False)
     assert capsys.readouterr().out.count("minimum-norm components") == 5

@@ -68,6 +68,13 @@ PLANTED = {
                            "    tau = -params.K_R @ e_R - params.K_w @ (w - R.T @ R_d @ w_d) + np.cross(w, params.I_b @ w)\n"
                            "    return [-A @ R @ e3, *tau]",
                            ["lacks the omega_d feedforward"]),
+    "voliro-solution": ("k = c_m / c_f\n"
+                        "    A = np.array([[0, 0, 0, 0, 0, -1, 0, 1], [0, 0, 0, 0, 1, 0, -1, 0], [-1, -1, -1, -1, 0, 0, 0, 0],\n"
+                        "                  [0, -l, 0, l, 0, k, 0, -k], [l, 0, -l, 0, k, 0, -k, 0], [-k, k, -k, k, l, l, l, l]])\n"
+                        "    x = np.linalg.pinv(A) @ wrench\n"
+                        "    F_v, F_l = x[:4], x[4:]\n"
+                        "    return np.sqrt(F_v ** 2 + F_l ** 2) / c_f, np.arctan(F_l / F_v)",
+                        ["hover upside down", "off by 180 deg where F_v,i < 0", "np.arctan2(F_l, F_v)"]),
     "step-solution": ("gamma[0] = gamma[0] + K[0] * ((q_k1 - q_k) - Ts * (w_hat + L_k))\n"
                       "    for i in range(1, len(K)):\n"
                       "        gamma[i] = gamma[i] + K[i] * Ts * (gamma[i - 1] - w_hat)\n"
@@ -215,7 +222,7 @@ def test_class_csv_and_reports(graded):
     assert "non-skew" in report and "off by a factor 2" in report
 
 
-def test_misbehaving_submissions_get_a_score_and_a_message(edition, tmp_path):
+def test_misbehaving_submissions_get_a_score_and_a_message(edition, graded, tmp_path):
     """A notebook that hangs, one that raises and one that reads the hidden checks; grading goes on."""
     root, notebooks = edition
     subs = tmp_path / "submissions"
@@ -236,8 +243,8 @@ def test_misbehaving_submissions_get_a_score_and_a_message(edition, tmp_path):
     (subs / "garbled").mkdir()
     (subs / "garbled" / "01_dof_and_allocation.ipynb").write_text("{not json")
     results = {r.student: r for r in course.grade(subs, tmp_path / "graded", jobs=2, course_dir=root / "course",
-                                                   cell_time_limit=20, warm=False,
-                                                   memory_limit=3 * 2 ** 30)}
+                                                   cell_time_limit=20, warm=False, memory_limit=3 * 2 ** 30,
+                                                   grading_course=graded[0] / "course")}
     assert set(results) == set(cases) | {"garbled"}
 
     def scores(student):

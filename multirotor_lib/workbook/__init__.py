@@ -14,7 +14,7 @@ module                        the student's function                            
 :mod:`.ground_effect`         ``ground_effect_ratio(z, rho)``                        03
 :mod:`.estimator`             ``butterworth_gains(r, wc)``, ``estimator_step(...)``  04
 :mod:`.geometric`             ``geometric_controller(t, state, reference, ...)``     05
-:mod:`.voliro`                ``voliro_allocation(wrench, l, c_f, c_m)``             (tilting)
+:mod:`.voliro`                ``voliro_allocation(wrench, l, c_f, c_m)``             06
 ============================  ==================================================  =========
 
 A failed check raises :class:`~.feedback.CheckFailed` (an AssertionError) whose message says what

@@ -4,11 +4,14 @@ The solution notebooks in ``notebooks/`` are the single source. Their workbook c
 cell metadata (``solution`` cells with ``### BEGIN SOLUTION`` regions, locked ``grade`` cells with
 points, hidden checks between ``### BEGIN HIDDEN TESTS`` markers). :func:`make_student_edition` copies
 the notebooks into an nbgrader course directory and runs ``nbgrader generate_assignment``, which
-replaces each solution by a stub and removes the hidden checks. :func:`grade` runs
+replaces each solution by a stub and removes the hidden checks. :func:`grade` makes a grading course
+whose one notebook holds every notebook's workbook cells (:func:`set_up_grading_course`) and runs
 ``nbgrader autograde`` once per submission, each in its own process with a time limit and a memory
-limit, on a private copy of the course (the gradebook restores the check cells a student may have
-changed or deleted), reads each check's score from that gradebook and writes a report per student
-and a class CSV.
+limit, on a private copy of that course (the gradebook restores the check cells a student may have
+changed or deleted). A submission's notebooks are joined into one notebook (:func:`combine`, a
+namespace reset between two notebooks), so one kernel starts and the library is imported once per
+submission. It reads each check's score from the gradebook and writes a report per student and a
+class CSV.
 
 A submission's kernel runs with an audit hook (:mod:`.guard`) that refuses to open the hidden checks
 (the solution notebooks, the course's ``source/`` and gradebook, other submissions); a submission
@@ -197,25 +200,94 @@ def _error_message(cell):
     return ""
 
 
-def _read_scores(course_dir, student, expected):
-    """Scores per grade cell from the student's gradebook, messages from the autograded notebooks."""
+#: The grader's cell between two notebooks of a combined submission: a fresh namespace, as in a kernel of its own
+#: (the imported modules stay loaded, which is what makes one kernel per submission fast), and no figures left open.
+RESET_SOURCE = ("# the grader: the next notebook starts from an empty namespace, as in a kernel of its own\n"
+                "import sys as _sys\n"
+                "if 'matplotlib.pyplot' in _sys.modules:\n"
+                "    _sys.modules['matplotlib.pyplot'].close('all')\n"
+                "get_ipython().run_line_magic('reset', '-f')")
+#: The one notebook a submission is graded as (its notebooks' cells in course order).
+COMBINED = ASSIGNMENT
+
+
+def _code_cell(source, cell_id, **metadata):
+    return {"cell_type": "code", "execution_count": None, "id": cell_id, "metadata": metadata, "outputs": [],
+            "source": source}
+
+
+def combine(parts):
+    """One notebook from ``parts`` = [(name, notebook dict), ...]: their cells in order, a reset cell
+    (:data:`RESET_SOURCE`) before each part but the first, cell ids made unique; metadata of the first part."""
+    cells, seen = [], set()
+    for index, (name, nb) in enumerate(parts):
+        if index:
+            cells.append(_code_cell(RESET_SOURCE, f"grader-reset-{index}", workbook_part=name))
+        for cell in nb["cells"]:
+            cell = dict(cell)
+            cell_id = str(cell.get("id") or f"cell-{len(cells)}")
+            while cell_id in seen:
+                cell_id = f"{cell_id[:56]}-{len(cells)}"
+            seen.add(cell_id)
+            cell["id"] = cell_id
+            cells.append(cell)
+    first = parts[0][1] if parts else {}
+    return {"cells": cells, "metadata": first.get("metadata", {}), "nbformat": 4,
+            "nbformat_minor": max(int(first.get("nbformat_minor", 5)), 5)}
+
+
+def workbook_cells(nb):
+    """The notebook with only its workbook cells (nbgrader metadata)."""
+    out = dict(nb)
+    out["cells"] = [c for c in nb["cells"] if "nbgrader" in c.get("metadata", {})]
+    return out
+
+
+def set_up_grading_course(course_dir, source_notebooks, *, cell_timeout=CELL_TIME_LIMIT):
+    """The course submissions are graded in: ONE source notebook (:data:`COMBINED`) holding the workbook cells of
+    every notebook of ``source_notebooks`` (paths, course order), and its gradebook (nbgrader generate_assignment).
+
+    A submission is graded as one notebook too (:func:`grade_submission`): one kernel start and one import of
+    the library per submission instead of one per notebook.
+    """
+    course_dir = Path(course_dir)
+    if course_dir.exists():
+        shutil.rmtree(course_dir)
+    (course_dir / "source" / ASSIGNMENT).mkdir(parents=True)
+    parts = [(Path(p).stem, workbook_cells(json.loads(Path(p).read_text(encoding="utf-8")))) for p in source_notebooks]
+    (course_dir / "source" / ASSIGNMENT / f"{COMBINED}.ipynb").write_text(json.dumps(combine(parts)), encoding="utf-8")
+    (course_dir / "nbgrader_config.py").write_text(_config_text(cell_timeout), encoding="utf-8")
+    done = _nbgrader(["generate_assignment", ASSIGNMENT, "--force", "--create"], course_dir, timeout=600)
+    if done.returncode != 0:
+        raise RuntimeError(f"nbgrader generate_assignment failed:\n{done.stdout[-4000:]}")
+    return course_dir
+
+
+def _read_scores(course_dir, student, expected, missing=()):
+    """Scores per grade cell from the student's gradebook, messages from the autograded notebook.
+
+    ``expected`` {notebook: [(grade_id, points)]} names each check's notebook; ``missing`` the notebooks not
+    submitted (their checks say so)."""
     from nbgrader.api import Gradebook
     checks = []
+    messages = {}
+    autograded = course_dir / "autograded" / student / ASSIGNMENT / f"{COMBINED}.ipynb"
+    if autograded.is_file():
+        nb = json.loads(autograded.read_text(encoding="utf-8"))
+        for cell in nb["cells"]:
+            meta = cell.get("metadata", {}).get("nbgrader", {})
+            if meta.get("grade"):
+                messages[meta["grade_id"]] = _error_message(cell)
     db = f"sqlite:///{course_dir / 'gradebook.db'}"
     with Gradebook(db, COURSE_ID) as gb:
         for notebook, cells in expected.items():
-            autograded = course_dir / "autograded" / student / ASSIGNMENT / f"{notebook}.ipynb"
-            messages = {}
-            if autograded.is_file():
-                nb = json.loads(autograded.read_text(encoding="utf-8"))
-                for cell in nb["cells"]:
-                    meta = cell.get("metadata", {}).get("nbgrader", {})
-                    if meta.get("grade"):
-                        messages[meta["grade_id"]] = _error_message(cell)
             for grade_id, points in cells:
                 exercise, check = split_grade_id(grade_id)
+                if notebook in missing:
+                    checks.append(CheckScore(notebook, grade_id, exercise, check, 0.0, points, "not submitted"))
+                    continue
                 try:
-                    grade = gb.find_grade(grade_id, notebook, ASSIGNMENT, student)
+                    grade = gb.find_grade(grade_id, COMBINED, ASSIGNMENT, student)
                     score = float(grade.score or 0.0)
                 except Exception:   # not graded (the process stopped before it)
                     score = 0.0
@@ -230,42 +302,58 @@ def _zero(expected, message):
 
 
 def grade_submission(student, files, template, work_dir, *, time_limit=TIME_LIMIT, memory_limit=MEMORY_LIMIT,
-                     whole_notebooks=False, fast=True, protected=()):
-    """Grade one student's notebooks (``files``: name -> path) on a private copy of the ``template`` course."""
+                     whole_notebooks=False, fast=True, protected=(), sources=None):
+    """Grade one student's notebooks (``files``: name -> path) on a private copy of the grading course ``template``
+    (:func:`set_up_grading_course`); ``sources``: {name: solution notebook path}, the notebooks it was made from.
+
+    The submitted notebooks (only their workbook cells and the student's own, unless ``whole_notebooks``) are
+    joined into one notebook (:func:`combine`), run by one ``nbgrader autograde`` process in one kernel.
+    """
     from . import guard
     started = time.perf_counter()
     course = Path(work_dir) / "course"
     if course.exists():
         shutil.rmtree(course)
     shutil.copytree(template, course, ignore=shutil.ignore_patterns("release", "submitted", "autograded", "feedback"))
-    expected = {p.stem: grade_cells(p) for p in sorted((course / "source" / ASSIGNMENT).glob("*.ipynb"))}
+    sources = sources or {}
+    expected = {name: grade_cells(path) for name, path in sources.items()}
     result = SubmissionResult(student)
-    submitted = course / "submitted" / student / ASSIGNMENT
-    submitted.mkdir(parents=True)
     for name, path in files.items():
         if name not in expected:
             result.messages.append(f"{Path(path).name}: not a workbook notebook, ignored")
-            continue
-        try:
-            nb = json.loads(Path(path).read_text(encoding="utf-8"))
-            if not isinstance(nb, dict) or "cells" not in nb:
-                raise ValueError("no cells")
-        except (ValueError, UnicodeDecodeError) as error:
-            result.messages.append(f"{name}.ipynb is not a readable notebook ({error}): its checks score 0")
-            continue
-        if not whole_notebooks:
-            released = json.loads((Path(template) / "release" / ASSIGNMENT / f"{name}.ipynb").read_text(encoding="utf-8"))
-            nb = trim_to_exercises(nb, released)
-        (submitted / f"{name}.ipynb").write_text(json.dumps(nb), encoding="utf-8")
+    parts, missing = [], set()
     for name in expected:
         if name not in files:
             result.messages.append(f"{name}.ipynb was not submitted: its checks score 0")
+            missing.add(name)
+            continue
+        try:
+            nb = json.loads(Path(files[name]).read_text(encoding="utf-8"))
+            if not isinstance(nb, dict) or not isinstance(nb.get("cells"), list):
+                raise ValueError("no cells")
+        except (ValueError, UnicodeDecodeError) as error:
+            result.messages.append(f"{name}.ipynb is not a readable notebook ({error}): its checks score 0")
+            missing.add(name)
+            continue
+        if not whole_notebooks:
+            nb = trim_to_exercises(nb, json.loads(Path(sources[name]).read_text(encoding="utf-8")))
+        parts.append((name, nb))
+    if not parts:
+        result.checks = [CheckScore(nb, gid, *split_grade_id(gid), 0.0, pts, "not submitted or not readable")
+                         for nb, cells in expected.items() for gid, pts in cells]
+        result.seconds = time.perf_counter() - started
+        return result
+    submitted = course / "submitted" / student / ASSIGNMENT
+    submitted.mkdir(parents=True)
+    (submitted / f"{COMBINED}.ipynb").write_text(json.dumps(combine(parts)), encoding="utf-8")
     flag = Path(work_dir) / "guard.log"
     flag.unlink(missing_ok=True)
     env = guard.environment(dict(os.environ), protected=[*protected, course / "source", course / "gradebook.db"],
                             allowed=[course / "autograded" / student], flag=flag)
     env["MULTIROTOR_FAST"] = "1" if fast else "0"
     env["MPLBACKEND"] = "Agg"
+    from .feedback import FIGURES
+    env[FIGURES] = "0"   # nothing shows the grader's figures: the checks draw none (and matplotlib is not imported)
     done = _nbgrader(["autograde", ASSIGNMENT, "--student", student, "--force", "--create"], course, env=env,
                      timeout=time_limit, limits=memory_limit)
     (Path(work_dir) / "autograde.log").write_text(done.stdout or "", encoding="utf-8")
@@ -285,7 +373,7 @@ def grade_submission(student, files, template, work_dir, *, time_limit=TIME_LIMI
         result.messages.append(("the grading process ran out of memory or its kernel died (memory limit "
                                 f"{memory_limit / 2 ** 30:g} GiB)" if killed else
                                 f"nbgrader autograde exited with status {done.returncode}") + f": {tail[-600:]}")
-    result.checks = _read_scores(course, student, expected)
+    result.checks = _read_scores(course, student, expected, missing)
     return result
 
 
@@ -313,13 +401,16 @@ def _grade_one(arguments):
         return result
 
 
-def grade(submissions, out_dir, *, jobs=None, source=SOLUTION_NOTEBOOKS, course_dir=None, warm=True, **options):
+def grade(submissions, out_dir, *, jobs=None, source=SOLUTION_NOTEBOOKS, course_dir=None, warm=True,
+          grading_course=None, **options):
     """Grade every student folder of ``submissions`` into ``out_dir``; returns the list of SubmissionResult.
 
     Writes ``out_dir/grades.csv`` (one row per student: total, then each exercise) ,
     ``out_dir/checks.csv`` (one row per student and check) and ``out_dir/reports/<student>.txt``.
-    ``course_dir``: the course :func:`make_student_edition` made (default: generate the assignment again from
-    ``source``). ``warm``: run the checks once first, so that numba's cache is filled before the kernels start.
+    ``course_dir``: the course :func:`make_student_edition` made (its ``source/`` holds the notebooks the edition
+    was made from; default: the solution notebooks in ``source``). ``warm``: run the checks once first, so that
+    numba's cache is filled before the kernels start. ``grading_course``: the ``course`` folder of an earlier
+    grade() of the same notebooks, used again instead of generating it (its gradebook holds no students).
     ``options``: time_limit, cell_time_limit, memory_limit, whole_notebooks, fast (see :func:`grade_submission`).
     """
     from concurrent.futures import ThreadPoolExecutor
@@ -327,26 +418,37 @@ def grade(submissions, out_dir, *, jobs=None, source=SOLUTION_NOTEBOOKS, course_
     out_dir.mkdir(parents=True, exist_ok=True)
     template = out_dir / "course"
     cell_timeout = options.pop("cell_time_limit", CELL_TIME_LIMIT)
-    if course_dir is None:
-        set_up_course(template, source=source, cell_timeout=cell_timeout)
-        done = _nbgrader(["generate_assignment", ASSIGNMENT, "--force", "--create"], template, timeout=600)
-        if done.returncode != 0:
-            raise RuntimeError(f"nbgrader generate_assignment failed:\n{done.stdout[-4000:]}")
-    else:   # the course make_student_edition left: its release and gradebook are the edition handed out
+    if course_dir is not None:   # the course make_student_edition left: the notebooks the edition was made from
         if not (Path(course_dir) / "release" / ASSIGNMENT).is_dir():
             raise ValueError(f"course_dir must be a course made by make_student_edition (with release/{ASSIGNMENT}/), "
                              f"got {course_dir}")
+        notebooks = workbook_notebooks(Path(course_dir) / "source" / ASSIGNMENT)
+    else:
+        notebooks = workbook_notebooks(source)
+    sources = {p.stem: p.resolve() for p in notebooks}
+    students = collect_submissions(submissions)
+    if grading_course is not None:
         if template.exists():
             shutil.rmtree(template)
-        shutil.copytree(course_dir, template, ignore=shutil.ignore_patterns("submitted", "autograded", "feedback"))
+        shutil.copytree(grading_course, template, ignore=shutil.ignore_patterns("submitted", "autograded", "feedback"))
         (template / "nbgrader_config.py").write_text(_config_text(cell_timeout), encoding="utf-8")
-    students = collect_submissions(submissions)
-    if warm:
-        warm_up()
+        if warm:
+            warm_up()
+    elif warm:   # while nbgrader builds the grading course (a process of its own)
+        from concurrent.futures import ThreadPoolExecutor as _Pool
+        with _Pool(max_workers=1) as pool:
+            building = pool.submit(set_up_grading_course, template, notebooks, cell_timeout=cell_timeout)
+            warm_up()
+            building.result()
+    else:
+        set_up_grading_course(template, notebooks, cell_timeout=cell_timeout)
     protected = [Path(source).resolve(), Path(submissions).resolve(), template.resolve(), (out_dir / "work").resolve(),
-                 (out_dir / "reports").resolve()]
+                 (out_dir / "reports").resolve(), *(p.parent for p in sources.values())]
+    if course_dir is not None:
+        protected.append(Path(course_dir).resolve())
     jobs = jobs or max(1, os.cpu_count() or 1)
-    tasks = [(s, f, template, out_dir / "work" / s, dict(options, protected=protected)) for s, f in students.items()]
+    tasks = [(s, f, template, out_dir / "work" / s, dict(options, protected=protected, sources=sources))
+             for s, f in students.items()]
     with ThreadPoolExecutor(max_workers=jobs) as pool:   # each task waits on its own nbgrader process
         results = list(pool.map(_grade_one, tasks))
     write_reports(results, out_dir)

@@ -6,9 +6,19 @@ first failure's message.  Messages name the student's function, the input that s
 what to look at; they never print the reference's code.  Matrix entries are named as in the lecture,
 1-based ``(row, column)``, with the Python index beside them (``A[2, 1]``).
 """
+import os
 from dataclasses import dataclass, field
 
 import numpy as np
+
+#: Environment variable: ``0`` switches the checks' figures off (the grader's kernels: nothing shows them, and
+#: not importing matplotlib saves seconds per submission); any other value, or unset, draws them.
+FIGURES = "MULTIROTOR_WORKBOOK_FIGURES"
+
+
+def figures_on():
+    """Whether the checks draw their figures (not in the grader's kernels, :data:`FIGURES`)."""
+    return os.environ.get(FIGURES, "1").strip() != "0"
 
 
 class CheckFailed(AssertionError):
@@ -121,7 +131,10 @@ def relative_error(student, reference):
 
 def compare_plot(x, curves, *, xlabel, ylabels, title, labels=("yours", "reference"), axes=None):
     """Student's and reference's curves on the same axes: ``curves`` a list of (student, reference) pairs,
-    one subplot per pair (``ylabels``). Returns the figure (matplotlib, drawn by the notebook)."""
+    one subplot per pair (``ylabels``). Returns the figure (matplotlib, drawn by the notebook), or None when
+    figures are off (:func:`figures_on`)."""
+    if not figures_on():
+        return None
     import matplotlib.pyplot as plt
     if axes is None:
         fig, axes = plt.subplots(len(curves), 1, figsize=(7, 1.9 + 1.6 * len(curves)), sharex=True, squeeze=False)
@@ -141,7 +154,9 @@ def compare_plot(x, curves, *, xlabel, ylabels, title, labels=("yours", "referen
 
 
 def show(fig, plot):
-    """Show ``fig`` in the notebook when ``plot`` (the checks' default), else close it."""
+    """Show ``fig`` in the notebook when ``plot`` (the checks' default), else close it (None: nothing drawn)."""
+    if fig is None:
+        return
     import matplotlib
     import matplotlib.pyplot as plt
     if plot:

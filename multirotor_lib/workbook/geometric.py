@@ -13,6 +13,7 @@ same axes and, when they differ, feeds the reference flight's states to the stud
 sample and names the term that differs (a missing ``omega_d`` in ``e_omega`` or in the feedforward, the
 gyroscopic term, a sign of ``e_R``); a flight that diverges is reported with its time and cause.
 """
+import functools
 from types import SimpleNamespace
 
 import numpy as np
@@ -49,6 +50,12 @@ def with_template_delays(geometric_controller, initial_thrust=12.0):
     return template
 
 
+@functools.lru_cache(maxsize=1)
+def _course_template():
+    """``GeometricController.course_template()``, built once (building it checks every gain: ms per call)."""
+    return GeometricController.course_template()
+
+
 def reference_command(t, state, reference, params, memory):
     """The library's template controller as such a function: its undelayed ``[u_T, tau]`` for this sample.
 
@@ -56,7 +63,7 @@ def reference_command(t, state, reference, params, memory):
     ``memory["kernel"]``); ``params`` is not read (the template's own constants).
     """
     from ..controllers.geometric import LOG_LAYOUT
-    c = GeometricController.course_template()
+    c = _course_template()
     if "kernel" not in memory:
         memory["kernel"] = c.initial_memory()
     row = _planning.REFERENCE_LAYOUT.pack(**{name: getattr(reference, name) for name, _ in _planning.REFERENCE_LAYOUT})

@@ -21,6 +21,7 @@ controller (the wrench from ``voliro.pose_errors``, ``desired_accelerations`` an
 ``body_wrench_command``, the template's one-step delays) with ``simulate`` (interpreted), flies the
 library's compiled controller alongside (``fly_tilting``) and plots both flights on the same axes.
 """
+import functools
 from dataclasses import replace
 from itertools import permutations
 
@@ -37,6 +38,23 @@ EXERCISE = "Voliro allocation"
 def vehicle_for(l, c_f, c_m):
     """The template's tilting quadrotor with these arm length and rotor coefficients."""
     return replace(_tilting.TEMPLATE_VEHICLE, arm_length=l, c_f=c_f, c_m=c_m)
+
+
+@functools.lru_cache(maxsize=8)
+def _component_pinv(l, c_f, c_m):
+    return np.linalg.pinv(_voliro.component_matrix(vehicle_for(l, c_f, c_m)))
+
+
+def reference_allocation(wrench, l, c_f, c_m):
+    """The library's Voliro allocation as the student's function: ``(u_w, alpha)`` for ``wrench`` (6,).
+
+    ``voliro.allocate_into`` with the pseudo-inverse of ``voliro.component_matrix`` computed once per vehicle
+    (the same numbers as ``voliro.allocate``, fast enough to fly sample by sample).
+    """
+    u_w, alpha = np.empty(4), np.empty(4)
+    _voliro.allocate_into(u_w, alpha, np.asarray(wrench, dtype=float), _component_pinv(float(l), float(c_f), float(c_m)),
+                          float(c_f))
+    return u_w, alpha
 
 
 def _tilting_final_attitude():
@@ -254,7 +272,7 @@ def check_voliro_flight(voliro_allocation, *, t_final=None, plot=True):
     """Fly ``voliro_allocation`` inside the template's controller; compare with the library's flight, say what differs."""
     from .. import simulation
     from ..controllers.voliro_kernel import fly_tilting
-    t_final = (3.0 if FAST_MODE else 30.0) if t_final is None else t_final
+    t_final = (2.0 if FAST_MODE else 30.0) if t_final is None else t_final
     report = Report(f"{EXERCISE} in flight ({t_final:g} s of the template's plan)")
     flight = fly_tilting(t_final=t_final)
     mine, problem = None, None
