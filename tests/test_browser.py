@@ -351,7 +351,8 @@ def _check_projector_layout(nb_page, group, width, height):
                     .map(e => `${e.textContent.trim()} (${e.scrollWidth} px in ${e.clientWidth} px)`),
                 overflowing: [...document.querySelectorAll('.widget-container, .widget-inline-hbox')]
                     .filter(e => e.scrollWidth > e.clientWidth)
-                    .map(e => `${e.className.match(/widget-[a-z]+$/) || e.className} (${e.scrollWidth} px in ${e.clientWidth} px)`),
+                    .map(e => `${e.className.match(/widget-[a-z]+$/) || e.className}`
+                              + ` (${e.scrollWidth} px in ${e.clientWidth} px)`),
                 scroll: window.scrollY};
     }""", group)
     page.screenshot(path=str(SHOTS / f"voila-instructor-{width}x{height}.png"))
@@ -365,6 +366,25 @@ def _check_projector_layout(nb_page, group, width, height):
         f"{width}x{height}: the figure is shown at {boxes['scale']:.2f} of its size: its labels become too small")
     assert not boxes["clipped"], f"{width}x{height}: texts cut short: {boxes['clipped']}"
     assert not boxes["overflowing"], f"{width}x{height}: widgets wider than their box: {boxes['overflowing']}"
+
+
+def _check_button_icons(page):
+    """Every button icon (Font Awesome, from Voila's own bundle, no network) is drawn with its font."""
+    icons = page.evaluate("""async () => {
+        await document.fonts.ready;
+        return [...document.querySelectorAll('.widget-button i.fa')].map(i => {
+            const glyph = getComputedStyle(i, '::before'), family = glyph.fontFamily;
+            const faces = [...document.fonts].filter(f => family.includes(f.family) && f.status === 'loaded'
+                                                         && String(f.weight) === glyph.fontWeight);
+            return {icon: i.className, font: `${glyph.fontWeight} ${family}`, glyph: glyph.content,
+                    box: i.getBoundingClientRect().width,
+                    loaded: /Font Awesome/.test(family) && glyph.content !== 'none' && faces.length > 0};
+        });
+    }""")
+    assert icons, "the instructor view's buttons show no icon"
+    bad = [i for i in icons if not i["loaded"] or i["box"] < 8]
+    assert not bad, f"button icons drawn without their icon font (offline?): {bad}"
+
 
 def test_instructor_view_in_voila(chromium, latency_log, tmp_path, capsys):
     """``python apps/serve.py`` (Voila, the offline template): loads with no network, requests
@@ -394,7 +414,9 @@ def test_instructor_view_in_voila(chromium, latency_log, tmp_path, capsys):
         nb_page.screenshot_group(timed, SHOTS / "voila-instructor-after-slider.png")
         for width, height in PROJECTOR_SIZES:
             _check_projector_layout(nb_page, timed, width, height)
-        assert not outside, f"the instructor view requests outside addresses (it must work offline): {sorted(set(outside))}"
+        assert not outside, (f"the instructor view requests outside addresses (it must work offline): "
+                             f"{sorted(set(outside))}")
+        _check_button_icons(page)
         timed_group = next(g for g in groups if g["group"] == timed)
         with capsys.disabled():
             for index in _two_sliders(timed_group):

@@ -209,10 +209,11 @@ class InstructorPanel(TuningPanel):
                                             layout=ipywidgets.Layout(width="auto"))
         self.note = ipywidgets.HTML()
         self.estimator = ipywidgets.HTML()
+        # icons from Font Awesome 5, which Voila's own bundle carries (no network needed)
         self.reset_button = ipywidgets.Button(description="reset gains", tooltip="the seed's gains",
-                                              layout=ipywidgets.Layout(width="49%"))
+                                              icon="undo", layout=ipywidgets.Layout(width="49%"))
         self.pin_button = ipywidgets.Button(description="pin as ghost", tooltip="draw this flight faintly",
-                                            layout=ipywidgets.Layout(width="49%"))
+                                            icon="thumbtack", layout=ipywidgets.Layout(width="49%"))
         self.ghost_mode = ipywidgets.Dropdown(options=[("off", "off"), ("the previous setting", "previous"),
                                                        ("the pinned flight", "pinned")], value="previous",
                                               description="ghost", style={"description_width": LABEL_WIDTH},
