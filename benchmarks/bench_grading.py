@@ -6,12 +6,14 @@
 Makes the student edition, then N submissions cycling through the solution notebooks, the blank edition
 and an edition with one planted mistake per exercise (the test suite's), grades them with
 tools/grade_workbook.py's code (fast mode, as many at once as there are cores) and prints the wall time,
-the CPU time the grading processes used, the machine's load, and the time per submission. Not a timed
+the CPU time grading used (this process's warm-up and gradebook reading, nbgrader and the kernels it starts), the
+machine and its load, and the time per submission. Not a timed
 test: a busy machine shares its cores, so the CPU time per submission is the figure to extrapolate from.
 """
 import argparse
 import json
 import os
+import platform
 import resource
 import shutil
 import sys
@@ -25,9 +27,22 @@ from test_workbook_grading import PLANTED, fill  # noqa: E402
 from multirotor_lib.workbook import course  # noqa: E402
 
 
-def children_cpu():
-    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return usage.ru_utime + usage.ru_stime
+def machine():
+    """CPU model and count, Python version: the line that says where the figures come from."""
+    model = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as f:
+            model = next(line.split(":", 1)[1].strip() for line in f if line.startswith("model name"))
+    except (OSError, StopIteration):
+        pass
+    return f"{model}, {os.cpu_count()} cores, Python {platform.python_version()}"
+
+
+def cpu_used():
+    """CPU seconds of this process (the warm-up, reading the gradebooks) and of its finished children (nbgrader
+    and the kernels it starts)."""
+    return sum(u.ru_utime + u.ru_stime for u in (resource.getrusage(resource.RUSAGE_SELF),
+                                                 resource.getrusage(resource.RUSAGE_CHILDREN)))
 
 
 def main(argv=None):
@@ -39,7 +54,7 @@ def main(argv=None):
     root = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="bench_grading_"))
     cores = os.cpu_count() or 1
     jobs = args.jobs or cores
-    print(f"{cores} cores, load average {os.getloadavg()[0]:.1f} at the start; grading {args.n} submissions, "
+    print(f"{machine()}; load average {os.getloadavg()[0]:.1f} at the start; grading {args.n} submissions, "
           f"{jobs} at once")
 
     started = time.perf_counter()
@@ -63,17 +78,21 @@ def main(argv=None):
                 nb = fill(json.loads(path.read_text()), {k: v[0] for k, v in PLANTED.items()})
                 (folder / path.name).write_text(json.dumps(nb))
 
-    cpu0, load0, t0 = children_cpu(), os.getloadavg()[0], time.perf_counter()
+    cpu0, load0, t0 = cpu_used(), os.getloadavg()[0], time.perf_counter()
     results = course.grade(subs, root / "graded", jobs=jobs, course_dir=root / "course")
-    wall, cpu = time.perf_counter() - t0, children_cpu() - cpu0
+    wall, cpu = time.perf_counter() - t0, cpu_used() - cpu0
     load = (load0 + os.getloadavg()[0]) / 2
 
+    for kind in kinds:
+        mine = [r.seconds for r in results if r.student.endswith(kind)]
+        if mine:
+            print(f"  {kind:8s}: {len(mine)} submissions, {min(mine):.0f}-{max(mine):.0f} s wall each")
     full = [r for r in results if r.student.endswith("solution")]
     assert all(r.score == r.max_score for r in full), [(r.student, r.score, r.messages) for r in full]
     per = [r.seconds for r in results]
     print(f"graded {len(results)} submissions in {wall:.0f} s wall ({wall / len(results):.1f} s per submission "
           f"with {jobs} at once); each took {min(per):.0f}-{max(per):.0f} s in its own process")
-    print(f"CPU time of the grading processes: {cpu:.0f} s ({cpu / len(results):.1f} s per submission); "
+    print(f"CPU time of grading (this process, nbgrader and its kernels): {cpu:.0f} s ({cpu / len(results):.1f} s per submission); "
           f"load average during the run about {load:.1f} on {cores} cores")
     idle_estimate = cpu / len(results) * 30 / cores
     print(f"30 submissions: {wall / len(results) * 30 / 60:.1f} min at this run's pace; "

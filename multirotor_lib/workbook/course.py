@@ -231,7 +231,7 @@ def combine(parts):
             seen.add(cell_id)
             cell["id"] = cell_id
             cells.append(cell)
-    first = parts[0][1] if parts else {}
+    first = next((nb for _, nb in parts if nb.get("metadata")), parts[0][1] if parts else {})
     return {"cells": cells, "metadata": first.get("metadata", {}), "nbformat": 4,
             "nbformat_minor": max(int(first.get("nbformat_minor", 5)), 5)}
 
@@ -240,6 +240,38 @@ def workbook_cells(nb):
     """The notebook with only its workbook cells (nbgrader metadata)."""
     out = dict(nb)
     out["cells"] = [c for c in nb["cells"] if "nbgrader" in c.get("metadata", {})]
+    return out
+
+
+def restore_workbook_cells(submitted, source):
+    """``submitted`` with a placeholder for each workbook cell of ``source`` it lacks (deleted, or the notebook was
+    not submitted: pass ``{"cells": []}``), after the source's previous workbook cell.
+
+    A placeholder has the cell's nbgrader metadata and no code: nbgrader puts the locked checks back from its
+    gradebook, and a missing solution stays missing (its checks score 0). nbgrader itself cannot restore a
+    check whose solution cell is gone, and would fail the whole submission.
+    """
+    cells = list(submitted["cells"])
+
+    def position(grade_id):
+        return next((i for i, c in enumerate(cells) if c.get("metadata", {}).get("nbgrader", {}).get("grade_id")
+                     == grade_id), None)
+
+    previous = None
+    for cell in source["cells"]:
+        meta = cell.get("metadata", {}).get("nbgrader")
+        if not meta:
+            continue
+        if position(meta["grade_id"]) is None:
+            after = position(previous) if previous is not None else None
+            placeholder = {"cell_type": cell["cell_type"], "id": f"restored-{meta['grade_id']}"[:64],
+                           "metadata": {"nbgrader": dict(meta)}, "source": ""}
+            if cell["cell_type"] == "code":
+                placeholder.update(execution_count=None, outputs=[])
+            cells.insert(0 if after is None else after + 1, placeholder)
+        previous = meta["grade_id"]
+    out = dict(submitted)
+    out["cells"] = cells
     return out
 
 
@@ -284,7 +316,8 @@ def _read_scores(course_dir, student, expected, missing=()):
             for grade_id, points in cells:
                 exercise, check = split_grade_id(grade_id)
                 if notebook in missing:
-                    checks.append(CheckScore(notebook, grade_id, exercise, check, 0.0, points, "not submitted"))
+                    checks.append(CheckScore(notebook, grade_id, exercise, check, 0.0, points,
+                                              "not submitted, or not a readable notebook"))
                     continue
                 try:
                     grade = gb.find_grade(grade_id, COMBINED, ASSIGNMENT, student)
@@ -323,22 +356,24 @@ def grade_submission(student, files, template, work_dir, *, time_limit=TIME_LIMI
             result.messages.append(f"{Path(path).name}: not a workbook notebook, ignored")
     parts, missing = [], set()
     for name in expected:
+        source = json.loads(Path(sources[name]).read_text(encoding="utf-8"))
+        nb = {"cells": [], "metadata": source.get("metadata", {})}
         if name not in files:
             result.messages.append(f"{name}.ipynb was not submitted: its checks score 0")
             missing.add(name)
-            continue
-        try:
-            nb = json.loads(Path(files[name]).read_text(encoding="utf-8"))
-            if not isinstance(nb, dict) or not isinstance(nb.get("cells"), list):
-                raise ValueError("no cells")
-        except (ValueError, UnicodeDecodeError) as error:
-            result.messages.append(f"{name}.ipynb is not a readable notebook ({error}): its checks score 0")
-            missing.add(name)
-            continue
-        if not whole_notebooks:
-            nb = trim_to_exercises(nb, json.loads(Path(sources[name]).read_text(encoding="utf-8")))
-        parts.append((name, nb))
-    if not parts:
+        else:
+            try:
+                nb = json.loads(Path(files[name]).read_text(encoding="utf-8"))
+                if not isinstance(nb, dict) or not isinstance(nb.get("cells"), list):
+                    raise ValueError("no cells")
+            except (ValueError, UnicodeDecodeError) as error:
+                result.messages.append(f"{name}.ipynb is not a readable notebook ({error}): its checks score 0")
+                missing.add(name)
+                nb = {"cells": [], "metadata": source.get("metadata", {})}
+        if name not in missing and not whole_notebooks:
+            nb = trim_to_exercises(nb, source)
+        parts.append((name, restore_workbook_cells(nb, source)))
+    if missing == set(expected):
         result.checks = [CheckScore(nb, gid, *split_grade_id(gid), 0.0, pts, "not submitted or not readable")
                          for nb, cells in expected.items() for gid, pts in cells]
         result.seconds = time.perf_counter() - started
