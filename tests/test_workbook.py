@@ -409,3 +409,44 @@ def test_geometric_controller_divergence_and_exception_are_reported():
         return geometric_numpy()(t, state, reference, params, memory)
     text = message(geometric.check_geometric_controller, fragile, t_final=1.0, plot=False)
     assert "fragile raised ZeroDivisionError" in text and "t = 0.1" in text, text
+
+
+# ------------------------------------------------------------------ the grader's joined submission
+
+def _cell(source, cell_id, **nbgrader):
+    meta = {"nbgrader": dict(nbgrader, schema_version=3)} if nbgrader else {}
+    return {"cell_type": "code", "execution_count": None, "id": cell_id, "metadata": meta, "outputs": [],
+            "source": source}
+
+
+def test_joined_submission_gives_each_notebook_a_fresh_namespace():
+    """course.combine: one notebook per submission, a namespace reset between two notebooks, ids kept unique."""
+    from IPython.core.interactiveshell import InteractiveShell
+    from multirotor_lib.workbook import course
+    first = {"cells": [_cell("import numpy as np\nx = np.ones(3)", "same-id")], "metadata": {"kernelspec": {"name": "python3"}}}
+    second = {"cells": [_cell("assert 'x' not in dir() and 'np' not in dir(), dir()", "same-id"),
+                        _cell("import numpy as np\nassert np.ones(2).sum() == 2", "other")]}
+    nb = course.combine([("01", first), ("02", second)])
+    ids = [c["id"] for c in nb["cells"]]
+    assert len(ids) == len(set(ids)) == 4 and nb["metadata"] == first["metadata"]
+    assert nb["cells"][1]["source"] == course.RESET_SOURCE and nb["cells"][1]["metadata"] == {"workbook_part": "02"}
+    shell = InteractiveShell.instance()
+    for cell in nb["cells"]:
+        outcome = shell.run_cell(cell["source"], silent=True)
+        assert outcome.success, (cell["source"], outcome.error_in_exec)
+
+
+def test_missing_workbook_cells_get_placeholders_in_order():
+    """A deleted solution or check (or a notebook not submitted) gets a placeholder after its predecessor, no code."""
+    from multirotor_lib.workbook import course
+    source = {"cells": [_cell("narrative", "n1"), _cell("def f(): ...  # solution", "s", grade_id="a-solution", solution=True),
+                        _cell("check(f)", "c", grade_id="a-public", grade=True, points=1),
+                        _cell("### BEGIN HIDDEN TESTS\nhidden(f)\n### END HIDDEN TESTS", "h", grade_id="a-hidden",
+                              grade=True, points=1)]}
+    submitted = {"cells": [_cell("my own cell", "mine"), _cell("check(f)", "c", grade_id="a-public", grade=True, points=1)]}
+    restored = course.restore_workbook_cells(submitted, source)
+    order = [(c["metadata"].get("nbgrader", {}).get("grade_id"), c["source"]) for c in restored["cells"]]
+    assert order == [("a-solution", ""), (None, "my own cell"), ("a-public", "check(f)"), ("a-hidden", "")], order
+    empty = course.restore_workbook_cells({"cells": []}, source)
+    assert [c["metadata"]["nbgrader"]["grade_id"] for c in empty["cells"]] == ["a-solution", "a-public", "a-hidden"]
+    assert all(c["source"] == "" for c in empty["cells"]), "no solution or hidden check is copied in"

@@ -223,7 +223,8 @@ def test_class_csv_and_reports(graded):
 
 
 def test_misbehaving_submissions_get_a_score_and_a_message(edition, graded, tmp_path):
-    """A notebook that hangs, one that raises and one that reads the hidden checks; grading goes on."""
+    """A notebook that hangs, one that raises (and deletes a check), one that reads the hidden checks, one that
+    allocates too much, one that is not JSON, the other notebooks not submitted; grading goes on."""
     root, notebooks = edition
     subs = tmp_path / "submissions"
     right = {"dof-solution": "return n_rotors if held else n_rotors + 6"}
@@ -239,6 +240,8 @@ def test_misbehaving_submissions_get_a_score_and_a_message(edition, graded, tmp_
     for student, answers in cases.items():
         (subs / student).mkdir(parents=True)
         nb = fill(json.loads(notebooks["01_dof_and_allocation"].read_text()), answers)
+        if student == "raises":   # and deletes a check: the grader puts it back
+            nb["cells"] = [c for c in nb["cells"] if c.get("id") != "wb-dof-hidden"]
         (subs / student / "01_dof_and_allocation.ipynb").write_text(json.dumps(nb))
     (subs / "garbled").mkdir()
     (subs / "garbled" / "01_dof_and_allocation.ipynb").write_text("{not json")
@@ -255,6 +258,7 @@ def test_misbehaving_submissions_get_a_score_and_a_message(edition, graded, tmp_
     assert hangs["allocation-public"][0] == 2, "after the hanging cell is interrupted, grading goes on"
     raises = scores("raises")
     assert raises["dof-public"][0] == 1 and raises["allocation-public"][0] == 0
+    assert raises["dof-hidden"][0] == 1, "a deleted check is put back from the gradebook and graded"
     assert "ZeroDivisionError" in raises["allocation-public"][1]
     peeks = results["peeks"]
     assert peeks.score == 0 and any("hidden checks" in m for m in peeks.messages), peeks.messages
