@@ -4,7 +4,8 @@
                                    [--cell-time-limit 300] [--memory-limit-gb 4] [--whole-notebooks] [--full]
 
 SUBMISSIONS holds one folder per student (its name is the student id) with that student's notebooks.
-Each submission is graded in its own process (nbgrader autograde) with the time and memory limits;
+Each submission is graded in its own process (nbgrader autograde) with the time and memory limits, its
+notebooks' workbook cells joined into one notebook (one kernel, a fresh namespace for each notebook);
 the report is OUT/grades.csv (one row per student, a column per exercise), OUT/checks.csv (one row
 per check, with the message of a failed check) and OUT/reports/<student>.txt.
 """
