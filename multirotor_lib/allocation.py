@@ -27,6 +27,7 @@ array([[ 1.  ,  1.  ,  1.  ,  1.  ],
 (True, array([5., 5., 5., 5.]))
 """
 from dataclasses import dataclass
+from fractions import Fraction
 from functools import lru_cache
 from numbers import Integral, Real
 
@@ -393,14 +394,21 @@ class AllocationDerivation:
         return lines
 
 
+#: The exact values a regular layout's unit vectors take: ±cos(k π/12), k = 0..12 (0, 1/2,
+#: sqrt(2)/2, sqrt(3)/2, (sqrt(6) ± sqrt(2))/4, 1 and their negatives).
+_SURDS = tuple((float(v), v) for v in {sp.cos(k * sp.pi / 12) * sign for k in range(13) for sign in (1, -1)})
+
+
 @lru_cache(maxsize=512)
 def _exact(value):
-    """A float as an exact sympy number when it is a simple surd (sqrt(2)/2, ...), else a Float."""
-    if abs(value) < 1e-14:
-        return sp.Integer(0)
-    guess = sp.nsimplify(value, [sp.sqrt(2), sp.sqrt(3)], tolerance=1e-12)
-    if abs(float(guess) - value) < 1e-12 and sp.count_ops(guess) < 12:
-        return guess
+    """A float as an exact sympy number when it is ±cos(k π/12) (0, 1/2, sqrt(2)/2, ...) or a
+    fraction with a denominator up to 64, to 1e-12; else a Float (a tilted rotor's sin 20°, say)."""
+    for number, exact in _SURDS:
+        if abs(number - value) < 1e-12:
+            return exact
+    fraction = Fraction(value).limit_denominator(64)
+    if abs(float(fraction) - value) < 1e-12:
+        return sp.Rational(fraction.numerator, fraction.denominator)
     return sp.Float(value)
 
 

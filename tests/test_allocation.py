@@ -434,3 +434,18 @@ def test_allocation_uses_only_airframe_s_public_names():
     private = [alias.name for node in ast.walk(tree) if isinstance(node, ast.ImportFrom)
                for alias in node.names if alias.name.startswith("_")]
     assert not private, f"allocation imports private names: {private}"
+
+
+def test_exact_geometry_values_are_the_surds_of_a_regular_layout_and_floats_otherwise():
+    """The sympy derivation of an Airframe turns its unit vectors into exact numbers where they
+    are ±cos(k π/12) or simple fractions, and keeps other values (a 20° tilt's sine) as Floats."""
+    from multirotor_lib.allocation import _exact
+    for k in range(13):
+        for sign in (1, -1):
+            exact = sign * sp.cos(k * sp.pi / 12)
+            got = _exact(float(exact))
+            assert not got.has(sp.Float) and sp.simplify(got - exact) == 0, (k, sign, got)
+    assert _exact(1 / 3) == sp.Rational(1, 3) and _exact(-0.25) == sp.Rational(-1, 4)
+    tilt = float(sp.sin(sp.pi / 9))     # sin 20°: no surd of the layout
+    assert isinstance(_exact(tilt), sp.Float) and float(_exact(tilt)) == tilt
+    assert isinstance(_exact(0.1 + 1e-9), sp.Float), "1e-9 away from 1/10 is not 1/10"
