@@ -283,7 +283,7 @@ def test_notebook_in_jupyterlab(notebook, lab, chromium, latency_log, capsys):
     try:
         nb_page = NotebookPage(page, kind="lab")
         nb_page.open_in_lab(lab, f"notebooks/{notebook.name}")
-        nb_page.run_all(timeout=300)
+        nb_page.run_all(timeout=600)   # a hang guard only: a busy 2-core machine takes up to 6 min for 02
         lab.remember_processes()
         _check_rendered_without_errors(nb_page, notebook.name)
         groups = nb_page.slider_groups()
