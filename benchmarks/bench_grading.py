@@ -78,8 +78,16 @@ def main(argv=None):
                 nb = fill(json.loads(path.read_text()), {k: v[0] for k, v in PLANTED.items()})
                 (folder / path.name).write_text(json.dumps(nb))
 
+    # the fixed cost of a grading run (the warm-up and the grading course), then the submissions
+    cpu0, t0 = cpu_used(), time.perf_counter()
+    notebooks = course.workbook_notebooks(root / "course" / "source" / course.ASSIGNMENT)
+    course.warm_up()
+    grading_course = course.set_up_grading_course(root / "grading-course", notebooks)
+    set_up_wall, set_up_cpu = time.perf_counter() - t0, cpu_used() - cpu0
+    print(f"set-up (warm-up and grading course): {set_up_wall:.0f} s wall, {set_up_cpu:.0f} s CPU")
     cpu0, load0, t0 = cpu_used(), os.getloadavg()[0], time.perf_counter()
-    results = course.grade(subs, root / "graded", jobs=jobs, course_dir=root / "course")
+    results = course.grade(subs, root / "graded", jobs=jobs, course_dir=root / "course", grading_course=grading_course,
+                           warm=False)
     wall, cpu = time.perf_counter() - t0, cpu_used() - cpu0
     load = (load0 + os.getloadavg()[0]) / 2
 
@@ -94,9 +102,10 @@ def main(argv=None):
           f"with {jobs} at once); each took {min(per):.0f}-{max(per):.0f} s in its own process")
     print(f"CPU time of grading (this process, nbgrader and its kernels): {cpu:.0f} s ({cpu / len(results):.1f} s per submission); "
           f"load average during the run about {load:.1f} on {cores} cores")
-    idle_estimate = cpu / len(results) * 30 / cores
-    print(f"30 submissions: {wall / len(results) * 30 / 60:.1f} min at this run's pace; "
-          f"{idle_estimate / 60:.1f} min on an otherwise idle {cores}-core machine (CPU time / cores); goal < 10 min")
+    idle_estimate = (set_up_cpu + cpu / len(results) * 30) / cores
+    print(f"30 submissions: {(set_up_wall + wall / len(results) * 30) / 60:.1f} min at this run's pace; "
+          f"{idle_estimate / 60:.1f} min on an otherwise idle {cores}-core machine ((set-up CPU + 30 x CPU per "
+          f"submission) / cores); goal < 10 min")
     print(f"report: {root / 'graded' / 'grades.csv'}")
     if not args.keep:
         shutil.rmtree(root, ignore_errors=True)
