@@ -442,15 +442,27 @@ def observer_step(gamma, K, Ts, delta_q, L_k):
     In a control loop at step k+1: measure q(k+1), update with the q(k), L(k)
     kept from step k, use ``w_hat(k+1)`` in the control law, then form L(k+1)
     from the torque and thrust just commanded and keep it for the next step.
+    (:func:`observer_update` is the same step in place, for a loop that allocates nothing.)
+    """
+    out = gamma.copy()
+    observer_update(out, K, Ts, delta_q, L_k)
+    return out
+
+
+@njit(cache=True)
+def observer_update(gamma, K, Ts, delta_q, L_k):
+    """:func:`observer_step` in place: ``gamma`` (r, n) becomes ``gamma(k+1)``; allocates nothing.
+
+    ``delta_q`` and ``L_k`` may be (n,) arrays or n-tuples.  Within each channel the last stage is
+    updated first, so that ``gamma_{i-1}(k)`` is still in place when ``gamma_i`` reads it (the same
+    arithmetic as :func:`observer_step`, to the last bit).
     """
     r, n = gamma.shape
-    out = np.empty_like(gamma)
     for j in range(n):
         w = gamma[r - 1, j]
-        out[0, j] = gamma[0, j] + K[0] * (delta_q[j] - Ts * (w + L_k[j]))
-        for i in range(1, r):
-            out[i, j] = gamma[i, j] + K[i] * Ts * (gamma[i - 1, j] - w)
-    return out
+        for i in range(r - 1, 0, -1):
+            gamma[i, j] = gamma[i, j] + K[i] * Ts * (gamma[i - 1, j] - w)
+        gamma[0, j] = gamma[0, j] + K[0] * (delta_q[j] - Ts * (w + L_k[j]))
 
 
 @njit(cache=True)

@@ -11,7 +11,11 @@ A multirotor whose rotors all push along ``-z_b`` has ``f_b = [0, 0, -u_T]`` and
 ``tau_b = tau``: ``p_ddot = g e3 - (u_T / m) R e3 + f_e / m``.  ``f_e`` is an external force
 in the WORLD frame [N], ``tau_e`` an external torque in the BODY frame [N m].  The plant is
 integrated with classical RK4 (``substeps`` steps per sample) and ``R`` is put back on SO(3)
-after every step (:func:`orthonormalise`, the matrix ``U diag(1, 1, det(U V^T)) V^T`` of the SVD).
+after every step: its polar factor ``U V^T`` (the closest rotation, ``U diag(1, 1, det(U V^T)) V^T``
+of the SVD) by a Newton-Schulz step (:func:`newton_schulz`), which squares the step's drift
+``max |R^T R - I|`` (below 1e-8 after one RK4 step) down to round-off.  Inside the loop the state
+and the plant's constants are tuples (:func:`state_rates`, :func:`rk4_state`): a sample allocates
+nothing and counts no references, whatever the controller.
 
 Sampling: the controller runs at ``t_k = k Ts``; it sees the state sampled at
 ``t_k`` (zero-order hold on p, v, R, w) and its command is held over
@@ -122,6 +126,7 @@ from .rotations import Q_inv
 
 _f8_1d = types.float64[::1]
 _f8_2d = types.float64[:, ::1]
+_f8_2d_readonly = types.Array(types.float64, 2, "C", readonly=True)
 
 #: Type of a controller kernel (see the module docstring).
 KERNEL_SIGNATURE = types.int64(
@@ -282,7 +287,8 @@ class PlantModel(NamedTuple):
 
 
 class RK4Work(NamedTuple):
-    """Scratch arrays of one RK4 step (each (18,)): the four stage rates and the stage state."""
+    """Scratch arrays of one RK4 step (each (18,)), kept for callers of :func:`rk4_step` (which no
+    longer needs them: the stages are tuples)."""
     k1: np.ndarray
     k2: np.ndarray
     k3: np.ndarray
@@ -291,105 +297,213 @@ class RK4Work(NamedTuple):
 
 
 @njit(cache=True)
-def plant_rates(x, f_b, tau_b, f_e, tau_e, plant, dx):
-    """Time derivative ``dx`` of the state ``x = [p, v, R (row-major), w]`` (18,) under the body wrench.
+def rows_of(M):
+    """A (3, 3) array by rows, as a tuple of 3-tuples."""
+    return ((M[0, 0], M[0, 1], M[0, 2]), (M[1, 0], M[1, 1], M[1, 2]), (M[2, 0], M[2, 1], M[2, 2]))
+
+
+@njit(cache=True)
+def state_rates(x, f_b, tau_b, f_e, tau_e, mass, gravity, inertia, inertia_inv):
+    """Time derivative of the state ``x = (p, v, R (row-major), w)`` (an 18-tuple) under the body wrench.
 
     ``p_dot = v``; ``v_dot = g e3 + (R f_b + f_e)/m``; ``R_dot = R S(w)``, i.e. each row
     ``r_i`` of R obeys ``r_i_dot = r_i x w``; ``w_dot = I^-1 (-w x I w + tau_b + tau_e)``.
-    ``f_b``, ``tau_b`` (3,) body frame; ``f_e`` (3,) world, ``tau_e`` (3,) body; ``plant`` a
-    :class:`PlantModel`.  (Written out component by component: no temporary arrays.)
+    ``f_b``, ``tau_b`` body frame, ``f_e`` world, ``tau_e`` body (3-tuples or (3,) arrays);
+    ``inertia`` and ``inertia_inv`` by rows (tuples).  Returns an 18-tuple: tuples stay in
+    registers, so an RK4 step allocates and reference-counts nothing.
     """
-    inertia, inertia_inv = plant.inertia, plant.inertia_inv
-    w0, w1, w2 = x[15], x[16], x[17]
+    (p0, p1, p2, v0, v1, v2, r00, r01, r02, r10, r11, r12, r20, r21, r22, w0, w1, w2) = x
     f0, f1, f2 = f_b[0], f_b[1], f_b[2]
-    for i in range(3):
-        dx[i] = x[3 + i]                                            # p_dot = v
-        r0, r1, r2 = x[6 + 3 * i], x[7 + 3 * i], x[8 + 3 * i]       # row i of R
-        dx[3 + i] = (r0 * f0 + r1 * f1 + r2 * f2 + f_e[i]) / plant.mass   # (R f_b + f_e)/m
-        dx[6 + 3 * i] = r1 * w2 - r2 * w1                           # r_i x w
-        dx[7 + 3 * i] = r2 * w0 - r0 * w2
-        dx[8 + 3 * i] = r0 * w1 - r1 * w0
-    dx[5] += plant.gravity                                          # + g e3
-    Iw0 = inertia[0, 0] * w0 + inertia[0, 1] * w1 + inertia[0, 2] * w2
-    Iw1 = inertia[1, 0] * w0 + inertia[1, 1] * w1 + inertia[1, 2] * w2
-    Iw2 = inertia[2, 0] * w0 + inertia[2, 1] * w1 + inertia[2, 2] * w2
+    I0, I1, I2 = inertia
+    J0, J1, J2 = inertia_inv
+    Iw0 = I0[0] * w0 + I0[1] * w1 + I0[2] * w2
+    Iw1 = I1[0] * w0 + I1[1] * w1 + I1[2] * w2
+    Iw2 = I2[0] * w0 + I2[1] * w1 + I2[2] * w2
     net0 = tau_b[0] + tau_e[0] - (w1 * Iw2 - w2 * Iw1)              # tau_b + tau_e - w x I w
     net1 = tau_b[1] + tau_e[1] - (w2 * Iw0 - w0 * Iw2)
     net2 = tau_b[2] + tau_e[2] - (w0 * Iw1 - w1 * Iw0)
-    for i in range(3):
-        dx[15 + i] = inertia_inv[i, 0] * net0 + inertia_inv[i, 1] * net1 + inertia_inv[i, 2] * net2
+    return (v0, v1, v2,                                             # p_dot = v
+            (r00 * f0 + r01 * f1 + r02 * f2 + f_e[0]) / mass,       # (R f_b + f_e)/m + g e3
+            (r10 * f0 + r11 * f1 + r12 * f2 + f_e[1]) / mass,
+            (r20 * f0 + r21 * f1 + r22 * f2 + f_e[2]) / mass + gravity,
+            r01 * w2 - r02 * w1, r02 * w0 - r00 * w2, r00 * w1 - r01 * w0,     # r_i x w
+            r11 * w2 - r12 * w1, r12 * w0 - r10 * w2, r10 * w1 - r11 * w0,
+            r21 * w2 - r22 * w1, r22 * w0 - r20 * w2, r20 * w1 - r21 * w0,
+            J0[0] * net0 + J0[1] * net1 + J0[2] * net2,            # I^-1 (...)
+            J1[0] * net0 + J1[1] * net1 + J1[2] * net2,
+            J2[0] * net0 + J2[1] * net1 + J2[2] * net2)
 
 
 @njit(cache=True)
-def _orthonormality_drift(R):
-    """``max |R^T R - I|``."""
-    drift = 0.0
-    for i in range(3):
-        for j in range(3):
-            g = R[0, i] * R[0, j] + R[1, i] * R[1, j] + R[2, i] * R[2, j]
-            drift = max(drift, abs(g - (1.0 if i == j else 0.0)))
-    return drift
+def plant_rates(x, f_b, tau_b, f_e, tau_e, plant, dx):
+    """Time derivative ``dx`` (18,) of the state ``x = [p, v, R (row-major), w]`` (18,) under the body
+    wrench: :func:`state_rates` on arrays, ``plant`` a :class:`PlantModel`."""
+    rates = state_rates(load_state(x), f_b, tau_b, f_e, tau_e, plant.mass, plant.gravity,
+                        rows_of(plant.inertia), rows_of(plant.inertia_inv))
+    store_state(rates, dx)
 
 
 @njit(cache=True)
-def _det3(R):
-    return (R[0, 0] * (R[1, 1] * R[2, 2] - R[1, 2] * R[2, 1])
-            - R[0, 1] * (R[1, 0] * R[2, 2] - R[1, 2] * R[2, 0])
-            + R[0, 2] * (R[1, 0] * R[2, 1] - R[1, 1] * R[2, 0]))
+def load_state(x):
+    """The state array (18,) as an 18-tuple."""
+    return (x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7], x[8], x[9], x[10], x[11], x[12], x[13], x[14],
+            x[15], x[16], x[17])
+
+
+@njit(cache=True)
+def store_state(state, x):
+    """Write the 18-tuple ``state`` into the array ``x`` (18,)."""
+    for i in range(STATE_SIZE):
+        x[i] = state[i]
+
+
+@njit(cache=True)
+def _plus_times(x, c, k):
+    """``x + c k`` for 18-tuples (an RK4 stage)."""
+    return (
+            x[0] + c * k[0],
+            x[1] + c * k[1],
+            x[2] + c * k[2],
+            x[3] + c * k[3],
+            x[4] + c * k[4],
+            x[5] + c * k[5],
+            x[6] + c * k[6],
+            x[7] + c * k[7],
+            x[8] + c * k[8],
+            x[9] + c * k[9],
+            x[10] + c * k[10],
+            x[11] + c * k[11],
+            x[12] + c * k[12],
+            x[13] + c * k[13],
+            x[14] + c * k[14],
+            x[15] + c * k[15],
+            x[16] + c * k[16],
+            x[17] + c * k[17],
+    )
+
+
+@njit(cache=True)
+def _rk4_combination(x, c, k1, k2, k3, k4):
+    """``x + c (k1 + 2 k2 + 2 k3 + k4)`` for 18-tuples (``c = h/6``)."""
+    return (
+            x[0] + c * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
+            x[1] + c * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
+            x[2] + c * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2]),
+            x[3] + c * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3]),
+            x[4] + c * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4]),
+            x[5] + c * (k1[5] + 2.0 * k2[5] + 2.0 * k3[5] + k4[5]),
+            x[6] + c * (k1[6] + 2.0 * k2[6] + 2.0 * k3[6] + k4[6]),
+            x[7] + c * (k1[7] + 2.0 * k2[7] + 2.0 * k3[7] + k4[7]),
+            x[8] + c * (k1[8] + 2.0 * k2[8] + 2.0 * k3[8] + k4[8]),
+            x[9] + c * (k1[9] + 2.0 * k2[9] + 2.0 * k3[9] + k4[9]),
+            x[10] + c * (k1[10] + 2.0 * k2[10] + 2.0 * k3[10] + k4[10]),
+            x[11] + c * (k1[11] + 2.0 * k2[11] + 2.0 * k3[11] + k4[11]),
+            x[12] + c * (k1[12] + 2.0 * k2[12] + 2.0 * k3[12] + k4[12]),
+            x[13] + c * (k1[13] + 2.0 * k2[13] + 2.0 * k3[13] + k4[13]),
+            x[14] + c * (k1[14] + 2.0 * k2[14] + 2.0 * k3[14] + k4[14]),
+            x[15] + c * (k1[15] + 2.0 * k2[15] + 2.0 * k3[15] + k4[15]),
+            x[16] + c * (k1[16] + 2.0 * k2[16] + 2.0 * k3[16] + k4[16]),
+            x[17] + c * (k1[17] + 2.0 * k2[17] + 2.0 * k3[17] + k4[17]),
+    )
+
+
+@njit(cache=True)
+def rk4_state(x, h, f_b, tau_b, f_e, tau_e, mass, gravity, inertia, inertia_inv):
+    """One classical Runge-Kutta step of :func:`state_rates` over ``h`` [s] (inputs held): the new 18-tuple."""
+    k1 = state_rates(x, f_b, tau_b, f_e, tau_e, mass, gravity, inertia, inertia_inv)
+    k2 = state_rates(_plus_times(x, 0.5 * h, k1), f_b, tau_b, f_e, tau_e, mass, gravity, inertia, inertia_inv)
+    k3 = state_rates(_plus_times(x, 0.5 * h, k2), f_b, tau_b, f_e, tau_e, mass, gravity, inertia, inertia_inv)
+    k4 = state_rates(_plus_times(x, h, k3), f_b, tau_b, f_e, tau_e, mass, gravity, inertia, inertia_inv)
+    return _rk4_combination(x, h / 6.0, k1, k2, k3, k4)
+
+
+@njit(cache=True)
+def rk4_step(x, h, f_b, tau_b, f_e, tau_e, plant, work=None):
+    """One classical Runge-Kutta step of :func:`plant_rates` (inputs held), in place on ``x`` (18,).
+
+    ``plant`` a :class:`PlantModel`; ``work`` (an :class:`RK4Work`) is not needed any more.
+    """
+    store_state(rk4_state(load_state(x), h, f_b, tau_b, f_e, tau_e, plant.mass, plant.gravity,
+                          rows_of(plant.inertia), rows_of(plant.inertia_inv)), x)
+
+
+#: Drift ``max |R^T R - I|`` below which R counts as a rotation (a few units of round-off).
+ROTATION_TOLERANCE = 1e-15
+#: Largest drift that the Newton-Schulz iteration corrects; beyond it (or det R <= 0) the SVD is used.
+NEWTON_SCHULZ_RANGE = 1e-2
+#: Most Newton-Schulz steps per projection (each squares the drift: 1e-2 -> 1e-4 -> 1e-8 -> 1e-16).
+NEWTON_SCHULZ_STEPS = 8
+
+
+@njit(cache=True)
+def newton_schulz(R):
+    """Polar factor of a near-rotation ``R`` (a row-major 9-tuple): ``(R, near)``.
+
+    The Newton-Schulz iteration ``R <- R (3 I - R^T R) / 2`` until ``max |R^T R - I|`` is below
+    :data:`ROTATION_TOLERANCE` (at most :data:`NEWTON_SCHULZ_STEPS` steps; one after an RK4 step, whose
+    drift is far below 1e-8).  Each step maps ``R = U (I + E) V^T`` (E diagonal, small) to
+    ``U (I - 3/2 E^2 - 1/2 E^3) V^T``: the polar factor ``U V^T`` is kept, the drift squared, and
+    ``det R`` stays positive.  ``near`` is False, and R returned unchanged, when the drift exceeds
+    :data:`NEWTON_SCHULZ_RANGE` or ``det R <= 0``: the caller then takes the SVD.
+    """
+    for step in range(NEWTON_SCHULZ_STEPS + 1):
+        (r00, r01, r02, r10, r11, r12, r20, r21, r22) = R
+        # Gram matrix R^T R (symmetric): column i of R dotted with column j
+        g00 = r00 * r00 + r10 * r10 + r20 * r20
+        g01 = r00 * r01 + r10 * r11 + r20 * r21
+        g02 = r00 * r02 + r10 * r12 + r20 * r22
+        g11 = r01 * r01 + r11 * r11 + r21 * r21
+        g12 = r01 * r02 + r11 * r12 + r21 * r22
+        g22 = r02 * r02 + r12 * r12 + r22 * r22
+        drift = max(abs(g00 - 1.0), abs(g11 - 1.0), abs(g22 - 1.0), abs(g01), abs(g02), abs(g12))
+        if step == 0 and (drift > NEWTON_SCHULZ_RANGE or _det3_rows(R) <= 0.0):
+            return R, False             # a reflection, or far from SO(3)
+        if drift < ROTATION_TOLERANCE:
+            return R, True
+        if step == NEWTON_SCHULZ_STEPS:
+            break
+        # G = (3 I - R^T R) / 2, then R <- R G row by row
+        h00, h11, h22 = -0.5 * g00 + 1.5, -0.5 * g11 + 1.5, -0.5 * g22 + 1.5
+        h01, h02, h12 = -0.5 * g01, -0.5 * g02, -0.5 * g12
+        R = (r00 * h00 + r01 * h01 + r02 * h02, r00 * h01 + r01 * h11 + r02 * h12, r00 * h02 + r01 * h12 + r02 * h22,
+             r10 * h00 + r11 * h01 + r12 * h02, r10 * h01 + r11 * h11 + r12 * h12, r10 * h02 + r11 * h12 + r12 * h22,
+             r20 * h00 + r21 * h01 + r22 * h02, r20 * h01 + r21 * h11 + r22 * h12, r20 * h02 + r21 * h12 + r22 * h22)
+    return R, True
+
+
+@njit(cache=True)
+def _det3_rows(R):
+    """``det R`` of a row-major 9-tuple."""
+    return (R[0] * (R[4] * R[8] - R[5] * R[7]) - R[1] * (R[3] * R[8] - R[5] * R[6])
+            + R[2] * (R[3] * R[7] - R[4] * R[6]))
 
 
 @njit(cache=True)
 def orthonormalise(R):
     """Closest rotation ``U diag(1, 1, det(U V^T)) V^T`` to a near-rotation ``R`` (3, 3), in place.
 
-    For the tiny drift of one integration step the same matrix (the polar factor
-    ``U V^T``) is reached faster by the Newton-Schulz iteration
-    ``X <- X (3 I - X^T X) / 2``; far from SO(3) the SVD itself is used.
+    For a small drift (``max |R^T R - I| <= 1e-2``, ``det R > 0``) the same matrix, the polar factor
+    ``U V^T``, is reached faster by :func:`newton_schulz`; farther from SO(3) the SVD itself is used.
     """
-    drift = _orthonormality_drift(R)
-    if drift < 1e-15:
-        return
-    if drift > 1e-2 or _det3(R) <= 0.0:
-        U, _, Vt = np.linalg.svd(R)
-        D = np.eye(3)
-        D[2, 2] = np.linalg.det(U @ Vt)
-        R[:, :] = U @ D @ Vt
-        return
-    G = np.empty((3, 3))
-    for _ in range(8):
+    projected, near = newton_schulz((R[0, 0], R[0, 1], R[0, 2], R[1, 0], R[1, 1], R[1, 2],
+                                     R[2, 0], R[2, 1], R[2, 2]))
+    if near:
         for i in range(3):
-            for j in range(3):     # G = (3 I - R^T R) / 2
-                G[i, j] = -0.5 * (R[0, i] * R[0, j] + R[1, i] * R[1, j] + R[2, i] * R[2, j])
-            G[i, i] += 1.5
-        for i in range(3):         # R <- R G, row by row
-            r0, r1, r2 = R[i, 0], R[i, 1], R[i, 2]
             for j in range(3):
-                R[i, j] = r0 * G[0, j] + r1 * G[1, j] + r2 * G[2, j]
-        drift = _orthonormality_drift(R)
-        if drift < 1e-15:
-            break
+                R[i, j] = projected[3 * i + j]
+        return
+    U, _, Vt = np.linalg.svd(R)
+    D = np.eye(3)
+    D[2, 2] = np.linalg.det(U @ Vt)
+    R[:, :] = U @ D @ Vt
 
 
 @njit(cache=True)
-def rk4_step(x, h, f_b, tau_b, f_e, tau_e, plant, work):
-    """One classical Runge-Kutta step of :func:`plant_rates` (inputs held), in place on ``x``.
-
-    ``plant`` a :class:`PlantModel`, ``work`` an :class:`RK4Work`.
-    """
-    k1, k2, k3, k4, xs = work.k1, work.k2, work.k3, work.k4, work.xs
-    n = x.shape[0]
-    plant_rates(x, f_b, tau_b, f_e, tau_e, plant, k1)
-    for i in range(n):
-        xs[i] = x[i] + 0.5 * h * k1[i]
-    plant_rates(xs, f_b, tau_b, f_e, tau_e, plant, k2)
-    for i in range(n):
-        xs[i] = x[i] + 0.5 * h * k2[i]
-    plant_rates(xs, f_b, tau_b, f_e, tau_e, plant, k3)
-    for i in range(n):
-        xs[i] = x[i] + h * k3[i]
-    plant_rates(xs, f_b, tau_b, f_e, tau_e, plant, k4)
-    for i in range(n):
-        x[i] += (h / 6.0) * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+def _projected_state(x):
+    """The 18-tuple state with its R put back on SO(3) by :func:`newton_schulz`: ``(state, near)``."""
+    R, near = newton_schulz((x[6], x[7], x[8], x[9], x[10], x[11], x[12], x[13], x[14]))
+    return (x[0], x[1], x[2], x[3], x[4], x[5], R[0], R[1], R[2], R[3], R[4], R[5], R[6], R[7], R[8],
+            x[15], x[16], x[17]), near
 
 
 @njit(ROTOR_GAIN_SIGNATURE, cache=True)
@@ -447,7 +561,7 @@ OUTPUT_THRUST_TORQUE, OUTPUT_BODY_WRENCH, OUTPUT_ACTUATOR = 0, 1, 2
 
 _LOOP_SIGNATURE = types.UniTuple(types.int64, 2)(
     types.FunctionType(KERNEL_SIGNATURE), _f8_1d, _f8_1d,      # kernel, params, memory
-    _f8_2d, _f8_2d,                                             # reference table, wrench table
+    _f8_2d_readonly, _f8_2d,                                    # reference table (read only), wrench table
     _f8_1d, _f8_1d, types.int64[::1],                           # state x, u_prev (both carried), progress
     types.int64, types.int64, types.float64, types.int64,       # k_begin, k_end, Ts, substeps
     types.float64, _f8_2d, types.float64, _f8_1d,               # mass, inertia, gravity, limits
@@ -470,41 +584,46 @@ def _closed_loop(kernel, params, memory, reference, wrench, x, u_prev, progress,
     wrench as it is; rotor-level commands through the actuator map), held over the sample.
     """
     n_samples = reference.shape[0]
-    plant = PlantModel(mass, inertia, np.linalg.inv(inertia), gravity)
-    work = RK4Work(np.empty(STATE_SIZE), np.empty(STATE_SIZE), np.empty(STATE_SIZE), np.empty(STATE_SIZE),
-                   np.empty(STATE_SIZE))
+    # the plant's constants and the state as tuples: the step allocates and reference-counts nothing
+    I_b, I_b_inv = rows_of(inertia), rows_of(np.linalg.inv(inertia))
     p, v, w = np.empty(3), np.empty(3), np.empty(3)
     R = np.empty((3, 3))
+    ref_row = np.empty(reference.shape[1])   # the kernel's copy of the reference row
     thrust_torque = np.empty(4)
     h = Ts / substeps
     for k in range(k_begin, k_end):
         progress[0] = k
         t = k * Ts
-        out_state[k] = x                     # zero-order hold: the controller sees x(t_k)
-        p[:] = x[0:3]
-        v[:] = x[3:6]
-        R[:, :] = x[6:15].reshape((3, 3))
-        w[:] = x[15:18]
+        state = out_state[k]
+        for i in range(STATE_SIZE):          # zero-order hold: the controller sees x(t_k)
+            state[i] = x[i]
+        for i in range(3):
+            p[i], v[i], w[i] = x[i], x[3 + i], x[15 + i]
+            R[i, 0], R[i, 1], R[i, 2] = x[6 + 3 * i], x[7 + 3 * i], x[8 + 3 * i]
+        for i in range(ref_row.shape[0]):
+            ref_row[i] = reference[k, i]
         cmd = out_cmd[k]
-        status = kernel(k, t, Ts, p, v, R, w, reference[k], u_prev, params, memory, cmd, out_log[k])
+        status = kernel(k, t, Ts, p, v, R, w, ref_row, u_prev, params, memory, cmd, out_log[k])
         if status != 0:
             return status, k
         for i in range(cmd.shape[0]):
             if not np.isfinite(cmd[i]):
                 return -5, k
-        u_prev[:] = cmd
+            u_prev[i] = cmd[i]
         applied = out_wrench[k]
         if output_kind == OUTPUT_THRUST_TORQUE:
             if use_rotors:
                 if not _actuate(cmd, p, R, rotor_positions, allocation, allocation_pinv, rotor_gain,
                                 rotor_params, thrust_torque):
                     return -6, k
+                u_T, tau_x, tau_y, tau_z = thrust_torque[0], thrust_torque[1], thrust_torque[2], thrust_torque[3]
             else:
-                thrust_torque[:] = cmd
-            applied[0], applied[1], applied[2] = 0.0, 0.0, -thrust_torque[0]     # f_b = [0, 0, -u_T]
-            applied[3], applied[4], applied[5] = thrust_torque[1], thrust_torque[2], thrust_torque[3]
+                u_T, tau_x, tau_y, tau_z = cmd[0], cmd[1], cmd[2], cmd[3]
+            applied[0], applied[1], applied[2] = 0.0, 0.0, -u_T                  # f_b = [0, 0, -u_T]
+            applied[3], applied[4], applied[5] = tau_x, tau_y, tau_z
         elif output_kind == OUTPUT_BODY_WRENCH:
-            applied[:] = cmd
+            for i in range(6):
+                applied[i] = cmd[i]
         else:
             if actuator(cmd, actuator_params, applied) != 0:
                 return -7, k
@@ -513,11 +632,16 @@ def _closed_loop(kernel, params, memory, reference, wrench, x, u_prev, progress,
                     return -7, k
         if k == n_samples - 1:
             break
-        f_b, tau_b = applied[0:3], applied[3:6]
-        f_e, tau_e = wrench[k, 0:3], wrench[k, 3:6]
+        f_b, tau_b = (applied[0], applied[1], applied[2]), (applied[3], applied[4], applied[5])
+        f_e, tau_e = (wrench[k, 0], wrench[k, 1], wrench[k, 2]), (wrench[k, 3], wrench[k, 4], wrench[k, 5])
+        xt = load_state(x)
         for _ in range(substeps):
-            rk4_step(x, h, f_b, tau_b, f_e, tau_e, plant, work)
-            orthonormalise(x[6:15].reshape((3, 3)))
+            xt, near = _projected_state(rk4_state(xt, h, f_b, tau_b, f_e, tau_e, mass, gravity, I_b, I_b_inv))
+            if not near:                     # far from SO(3) (never after one RK4 step of a bounded rate)
+                store_state(xt, x)
+                orthonormalise(x[6:15].reshape((3, 3)))
+                xt = load_state(x)
+        store_state(xt, x)
         code = _divergence_code(x, limits)
         if code != 0:
             return code, k + 1
@@ -735,6 +859,14 @@ class SimulationResult:
 def _loop_array(value, dtype=float):
     """A private, writable, C-contiguous copy for the compiled loop (numba refuses read-only arrays)."""
     return np.array(value, dtype=dtype, order="C")
+
+
+def _read_only(table):
+    """``table`` itself if it is read-only, else a read-only view of it (no copy)."""
+    if table.flags.writeable:
+        table = table.view()
+        table.flags.writeable = False
+    return table
 
 
 def _wrench_table(wrench, t):
@@ -1045,10 +1177,10 @@ def _rotor_hook(rotor_positions, allocation, rotor_gain, rotor_gain_params, x0, 
 
 
 #: Float64 values held per sample at the peak of a flight, besides one log row: the time grid, the
-#: planner's sampling (19) and its reference table (18), the loop's copy of it (18), the wrench
+#: planner's sampling (19) and its reference table (18, read by the loop in place), the wrench
 #: table (6), state (18), command (4 for [u_T, tau]) and body wrench (6), and the planner's
-#: temporaries.  Measured with tracemalloc on exercise 5's flight: 91 (tests/test_simulation_guards.py).
-_VALUES_PER_SAMPLE = 92
+#: temporaries.  Measured with tracemalloc on exercise 5's flight: 73 (tests/test_simulation_guards.py).
+_VALUES_PER_SAMPLE = 74
 #: Default of simulate's memory_budget [bytes].
 MEMORY_BUDGET = 2e9
 #: Most RK4 steps per sample simulate takes (the memory budget bounds the samples, this the work).
@@ -1059,7 +1191,7 @@ def flight_bytes(n_samples, log_width):
     """Bytes :func:`simulate` allocates for a flight of ``n_samples`` whose log rows hold ``log_width`` values.
 
     >>> round(flight_bytes(30001, 29) / 1e6, 1)   # exercise 5's flight, geometric controller [MB]
-    29.0
+    24.7
     """
     return float(n_samples) * 8.0 * (_VALUES_PER_SAMPLE + log_width)
 
@@ -1109,7 +1241,7 @@ def simulate(controller, reference, *, t_final=30.0, Ts=1e-3, substeps=1,
     max_position, max_speed, max_rate : divergence bounds on |p| [m], |v| [m/s], |w| [rad/s].
     memory_budget : float
         Bytes the flight's arrays may take (default :data:`MEMORY_BUDGET`, 2 GB; about
-        1 kB per sample, :func:`flight_bytes`): a longer flight is refused before anything is
+        0.8 kB per sample, :func:`flight_bytes`): a longer flight is refused before anything is
         allocated.
     jit : False runs the same equations as plain Python (slow; for tests and reading).
     params, memory, compile : for a controller function only: what it receives as ``params`` and
@@ -1179,7 +1311,7 @@ def simulate(controller, reference, *, t_final=30.0, Ts=1e-3, substeps=1,
 
     t = np.arange(n_samples) * Ts
     ref = reference.sample(t)
-    ref_table = np.array(ref.table())        # a private, writable copy for the loop
+    ref_table = _read_only(np.ascontiguousarray(ref.table(), dtype=float))  # the loop copies each row for the kernel
     if ref_table.shape != (n_samples, checked.reference_width):
         raise ValueError(f"reference.sample(t).table() must have one row of {checked.reference_width} values per "
                          f"sample (the reference row the controller reads), got shape {ref_table.shape}")

@@ -303,7 +303,8 @@ def test_jit_and_pure_python_paths_agree():
 def test_pure_python_twin_really_is_python():
     twin = simulation.pure_python(simulation._closed_loop)
     assert not isinstance(twin, CPUDispatcher)
-    for name in ("rk4_step", "plant_rates", "orthonormalise", "_divergence_code"):
+    for name in ("rk4_state", "state_rates", "newton_schulz", "_projected_state", "orthonormalise",
+                 "load_state", "store_state", "_divergence_code"):
         assert not isinstance(twin.__globals__[name], CPUDispatcher), name
 
 

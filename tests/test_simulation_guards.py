@@ -337,7 +337,7 @@ def test_runaway_flight_is_refused_before_anything_is_allocated():
     # issue 12 reproducer: t_final = 1e6 s at 1 kHz, ~1 TB; its first failure was a 7.45 GiB np.arange
     start = time.perf_counter()
     with pytest.raises(ValueError, match=r"too long for memory_budget = 2 GB: t_final = 1e\+06 s at Ts = 0.001 s "
-                                         r"is 1e\+09 samples, whose arrays would take about 968 GB"):
+                                         r"is 1e\+09 samples, whose arrays would take about 824 GB"):
         simulate(GeometricController.course_template(), NeverSampled(), t_final=1e6)
     assert time.perf_counter() - start < 5.0
     with pytest.raises(ValueError, match="memory_budget"):

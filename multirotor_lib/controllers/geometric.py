@@ -47,7 +47,7 @@ from ..dynamics import GRAVITY, inertia_matrix
 from ..layout import Layout
 from ..planning import REFERENCE_LAYOUT
 from ..simulation import controller_kernel
-from .kernel_math import (add, columns_of, cross, dot, mat_vec, matrix_at, norm, rows_times, scale,  # noqa: F401
+from .kernel_math import (add, columns_at, columns_of, cross, dot, mat_vec, norm, rows_at, rows_times, scale,  # noqa: F401
                           sub, transpose_times, vec, vec_at, vee_of_skew_part)
 
 MODES = ("template", "ideal", "reference")
@@ -99,9 +99,9 @@ def geometric_kernel(k, t, Ts, p, v, R, w, ref_row, u_prev, params, memory, out_
     """One sample of the geometric controller (calling convention of multirotor_lib.simulation)."""
     m, g = params[_P.mass], params[_P.gravity]
     analytic, reference_only = params[_P.mode] > 0.5, params[_P.mode] > 1.5
-    I_b = matrix_at(params, _P.I_b)
-    K_p, K_v = matrix_at(params, _P.K_p), matrix_at(params, _P.K_v)
-    K_R, K_w = matrix_at(params, _P.K_R), matrix_at(params, _P.K_w)
+    I_b = rows_at(params, _P.I_b)                  # matrices by rows (tuples)
+    K_p, K_v = rows_at(params, _P.K_p), rows_at(params, _P.K_v)
+    K_R, K_w = rows_at(params, _P.K_R), rows_at(params, _P.K_w)
     p_d, v_d, a_d = vec_at(ref_row, _REF.p_d), vec_at(ref_row, _REF.v_d), vec_at(ref_row, _REF.a_d)
     psi_d, psi_d_dot, psi_d_ddot = ref_row[_REF.psi_d], ref_row[_REF.psi_d_dot], ref_row[_REF.psi_d_ddot]
     w = vec(w)
@@ -109,7 +109,7 @@ def geometric_kernel(k, t, Ts, p, v, R, w, ref_row, u_prev, params, memory, out_
 
     # outer loop: A = -K_p e_p - K_v e_v - m g e3 + m p_ddot_d;  u_T = -A^T R e3
     e_p, e_v = sub(vec(p), p_d), sub(vec(v), v_d)
-    A = sub(scale(m, sub(a_d, g_e3)), add(mat_vec(K_p, e_p), mat_vec(K_v, e_v)))
+    A = sub(scale(m, sub(a_d, g_e3)), add(rows_times(K_p, e_p), rows_times(K_v, e_v)))
     if norm(A) < _TINY:
         return STATUS_NO_THRUST_DIRECTION
     R_cols = columns_of(R)
@@ -131,11 +131,11 @@ def geometric_kernel(k, t, Ts, p, v, R, w, ref_row, u_prev, params, memory, out_
             # time derivatives of A along the flight: model acceleration a = g e3 - (u_T/m) z_b,
             # jerk -(u_T_dot/m) z_b - (u_T/m) z_b_dot with z_b_dot = R S(w) e3
             a = sub(g_e3, scale(u_T / m, z_b))
-            A_dot = sub(scale(m, j_d), add(mat_vec(K_p, e_v), mat_vec(K_v, sub(a, a_d))))
+            A_dot = sub(scale(m, j_d), add(rows_times(K_p, e_v), rows_times(K_v, sub(a, a_d))))
             z_b_dot = mat_vec(R, cross(w, (0.0, 0.0, 1.0)))
             u_T_dot = -dot(A_dot, z_b) - dot(A, z_b_dot)
             jerk = sub(scale(-u_T_dot / m, z_b), scale(u_T / m, z_b_dot))
-            A_ddot = sub(scale(m, s_d), add(mat_vec(K_p, sub(a, a_d)), mat_vec(K_v, sub(jerk, j_d))))
+            A_ddot = sub(scale(m, s_d), add(rows_times(K_p, sub(a, a_d)), rows_times(K_v, sub(jerk, j_d))))
         z_bd, z_bd_dot, z_bd_ddot = unit_with_derivatives(minus_A, scale(-1.0, A_dot), scale(-1.0, A_ddot))
         heading = (-np.sin(psi_d), np.cos(psi_d), 0.0)
         x_c_dot = scale(psi_d_dot, heading)
@@ -157,7 +157,7 @@ def geometric_kernel(k, t, Ts, p, v, R, w, ref_row, u_prev, params, memory, out_
         y_bd = scale(1.0 / norm(n), n)
         R_d = (cross(y_bd, z_bd), y_bd, z_bd)
         # backward differences through one-step delays (R_d(-1) = I, w_d(-1) = 0)
-        R_d_prev = columns_of(matrix_at(memory, _M.R_d_prev))
+        R_d_prev = columns_at(memory, _M.R_d_prev)
         R_d_dot = (scale(1.0 / Ts, sub(R_d[0], R_d_prev[0])), scale(1.0 / Ts, sub(R_d[1], R_d_prev[1])),
                    scale(1.0 / Ts, sub(R_d[2], R_d_prev[2])))
         D = transpose_times(R_d, R_d_dot)                  # R_d^T R_d_dot
@@ -175,8 +175,8 @@ def geometric_kernel(k, t, Ts, p, v, R, w, ref_row, u_prev, params, memory, out_
     e_w = sub(w, w_d_body)
     # tau = -K_R e_R - K_w e_w + S(w) I w - I (S(w) R^T R_d w_d - R^T R_d w_d_dot)
     feedforward = sub(cross(w, w_d_body), rows_times(RtRd, w_d_dot))
-    tau = sub(sub(cross(w, mat_vec(I_b, w)), add(mat_vec(K_R, e_R), mat_vec(K_w, e_w))),
-              mat_vec(I_b, feedforward))
+    tau = sub(sub(cross(w, rows_times(I_b, w)), add(rows_times(K_R, e_R), rows_times(K_w, e_w))),
+              rows_times(I_b, feedforward))
 
     if analytic:
         out_cmd[0] = u_T

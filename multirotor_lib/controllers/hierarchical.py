@@ -44,8 +44,7 @@ from ..dynamics import GRAVITY, inertia_matrix
 from ..layout import Layout
 from ..planning import REFERENCE_LAYOUT
 from ..simulation import THRUST_TORQUE, controller_kernel
-from .kernel_math import add, mat_vec, matrix_at, rows_times, rows_transpose_times, store_at, store_rows_at, sub, \
-    vector_at
+from .kernel_math import add, rows_at, rows_times, rows_transpose_times, store_at, store_rows_at, sub, vec_at
 # the shared RPY pieces, also reachable as hierarchical.<name>
 from .rpy_cascade import (ATTITUDE_LOG_LAYOUT, FILTER_MEMORY_LAYOUT, MU_Z_TOL, STATUS_DESIRED_PITCH,  # noqa: F401
                           STATUS_MESSAGES, STATUS_MU_Z_LIMIT, STATUS_PITCH_SINGULAR, C_times, C_transpose_times,
@@ -75,17 +74,17 @@ def hierarchical_kernel(k, t, Ts, p, v, R, w, ref_row, u_prev, params, memory, o
     """One sample of the hierarchical controller (calling convention of multirotor_lib.simulation)."""
     m, g, w_f, zeta_f = params[_P.mass], params[_P.gravity], params[_P.w_f], params[_P.zeta_f]
     max_pitch, feedforward = params[_P.max_pitch], params[_P.feedforward] > 0.5
-    I_b = matrix_at(params, _P.I_b)
-    K_p, K_v = matrix_at(params, _P.K_p), matrix_at(params, _P.K_v)
-    K_e, K_e_dot = matrix_at(params, _P.K_e), matrix_at(params, _P.K_e_dot)
-    p_d, v_d, a_d = vector_at(ref_row, _REF.p_d), vector_at(ref_row, _REF.v_d), vector_at(ref_row, _REF.a_d)
+    I_b = rows_at(params, _P.I_b)                  # matrices by rows, vectors as tuples
+    K_p, K_v = rows_at(params, _P.K_p), rows_at(params, _P.K_v)
+    K_e, K_e_dot = rows_at(params, _P.K_e), rows_at(params, _P.K_e_dot)
+    p_d, v_d, a_d = vec_at(ref_row, _REF.p_d), vec_at(ref_row, _REF.v_d), vec_at(ref_row, _REF.a_d)
 
     eta, eta_dot, ok = measured_rpy(R, w, max_pitch)
     if not ok:
         return STATUS_PITCH_SINGULAR
 
     # outer loop
-    mu = sub(sub(a_d, mat_vec(K_p, sub(p, p_d))), mat_vec(K_v, sub(v, v_d)))
+    mu = sub(sub(a_d, rows_times(K_p, sub(p, p_d))), rows_times(K_v, sub(v, v_d)))
     status, u_T, eta_d, eta_d_dot, eta_d_ddot = attitude_reference(
         mu, ref_row, m, g, max_pitch, w_f, zeta_f, Ts, memory, feedforward)
     if status != 0:
@@ -94,10 +93,10 @@ def hierarchical_kernel(k, t, Ts, p, v, R, w, ref_row, u_prev, params, memory, o
     # inner loop: feedback linearisation, tau_b = I_b Q nu + Q^-T C eta_dot
     e_eta = angle_errors(eta, eta_d)
     e_eta_dot = sub(eta_dot, eta_d_dot)
-    nu = sub(sub(eta_d_ddot, mat_vec(K_e_dot, e_eta_dot)), mat_vec(K_e, e_eta))
+    nu = sub(sub(eta_d_ddot, rows_times(K_e_dot, e_eta_dot)), rows_times(K_e, e_eta))
     Q = rpy_Q(eta)
     C_eta_dot = C_times(Q, rpy_Q_dot(eta, eta_dot), I_b, w, eta_dot, False)
-    tau = add(mat_vec(I_b, rows_times(Q, nu)), rows_transpose_times(rpy_Q_inv(eta), C_eta_dot))
+    tau = add(rows_times(I_b, rows_times(Q, nu)), rows_transpose_times(rpy_Q_inv(eta), C_eta_dot))
 
     out_cmd[_U.u_T] = u_T
     store_at(out_cmd, _U.tau, tau)

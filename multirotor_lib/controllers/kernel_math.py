@@ -4,10 +4,12 @@ One style throughout: vectors are tuples of three floats (a (3,) array is accept
 wherever a vector is read), 3x3 matrices are a (3, 3) array (``mat_vec``) or a tuple of rows
 (``rows_times``, ``rows_transpose_times``) or of columns (``transpose_times``).  numba keeps
 tuples on the stack, so a kernel written with these allocates nothing (a numpy temporary per
-operation would cost more than the arithmetic).
+operation would cost more than the arithmetic).  A kernel reads its parameters as tuples too
+(:func:`vec_at`, :func:`rows_at`): an array view (:func:`vector_at`, :func:`matrix_at`) is counted
+by numba's reference counting at every use, which costs more than the arithmetic it feeds.
 
 A kernel reads a 3-vector or a row-major 3x3 matrix stored at an offset of a
-:class:`~multirotor_lib.layout.Layout` (``matrix_at(params, P.K_p)``); the offsets are
+:class:`~multirotor_lib.layout.Layout` (``rows_at(params, P.K_p)``); the offsets are
 module-level constants of the kernel's own file.
 """
 import numpy as np
@@ -112,14 +114,28 @@ def rows_of_columns(c0, c1, c2):
 
 @njit(cache=True)
 def vector_at(a, offset):
-    """The 3-vector ``a[offset:offset + 3]`` (a view)."""
+    """The 3-vector ``a[offset:offset + 3]`` (a view; a kernel reads :func:`vec_at`)."""
     return a[offset:offset + 3]
 
 
 @njit(cache=True)
 def matrix_at(a, offset):
-    """The row-major 3x3 matrix ``a[offset:offset + 9]`` (a view)."""
+    """The row-major 3x3 matrix ``a[offset:offset + 9]`` (a view; a kernel reads :func:`rows_at`)."""
     return a[offset:offset + 9].reshape((3, 3))
+
+
+@njit(cache=True)
+def rows_at(a, offset):
+    """The row-major 3x3 matrix ``a[offset:offset + 9]`` by rows (tuples: no view, nothing to count)."""
+    return ((a[offset], a[offset + 1], a[offset + 2]), (a[offset + 3], a[offset + 4], a[offset + 5]),
+            (a[offset + 6], a[offset + 7], a[offset + 8]))
+
+
+@njit(cache=True)
+def columns_at(a, offset):
+    """The row-major 3x3 matrix ``a[offset:offset + 9]`` by columns (tuples)."""
+    return ((a[offset], a[offset + 3], a[offset + 6]), (a[offset + 1], a[offset + 4], a[offset + 7]),
+            (a[offset + 2], a[offset + 5], a[offset + 8]))
 
 
 @njit(cache=True)

@@ -34,8 +34,9 @@ then ``u_T`` and ``phi_d, theta_d`` as in the hierarchical controller
 differentiating filter and the same singularity reports.
 
 Estimator in the loop (optional): the momentum-based estimator of exercise 4 in the
-course's discrete form (:func:`multirotor_lib.estimation.observer_step`) runs inside the
-kernel on ``q = [m v ; M(eta) eta_dot]`` and ``L = [m g e3 - u_T R e3 ; C^T eta_dot + Q^T tau_b]``
+course's discrete form (:func:`multirotor_lib.estimation.observer_step`, updated in place by
+:func:`~multirotor_lib.estimation.observer_update`) runs inside the kernel on
+``q = [m v ; M(eta) eta_dot]`` and ``L = [m g e3 - u_T R e3 ; C^T eta_dot + Q^T tau_b]``
 built from the controller's own model and its last command; its estimate
 ``w_hat = [f_e_hat (world), tau_e_hat (eta space)]`` is subtracted as shown above.
 With a wrong model mass the force estimate also absorbs ``(m - m_true)(p_ddot - g e3)``,
@@ -51,12 +52,12 @@ from numba import njit
 
 from ..checks import check_flag, gain_matrix, positive_number
 from ..dynamics import GRAVITY, inertia_matrix
-from ..estimation import EstimatorFilter, euler_limits, observer_step
+from ..estimation import EstimatorFilter, euler_limits, observer_update
 from ..layout import Layout
 from ..planning import REFERENCE_LAYOUT
 from ..simulation import THRUST_TORQUE, controller_kernel
-from .kernel_math import (add, div, dot, mat_vec, matrix_at, rows_times, rows_transpose_times, scale, store_at,
-                          store_rows_at, sub, vec_at, vector_at)
+from .kernel_math import (add, div, dot, rows_at, rows_times, rows_transpose_times, scale, store_at,
+                          store_rows_at, sub, vec_at)
 from .rpy_cascade import (ATTITUDE_LOG_LAYOUT, FILTER_MEMORY_LAYOUT, MU_Z_TOL, STATUS_MESSAGES, STATUS_PITCH_SINGULAR,
                           C_times, C_transpose_times, M_times, R_from_rpy, angle_errors, attitude_reference,
                           filter_and_limits, log_attitude_tracking, measured_rpy, rpy_Q, rpy_Q_dot, rpy_Q_inv,
@@ -147,7 +148,7 @@ def _attitude_torque(Q, Q_dot, w, eta, eta_dot, eta_d, eta_d_dot, eta_d_ddot, I_
     eta_r_ddot = sub(eta_d_ddot, scale(sigma, e_eta_dot))
     nu_eta = add(e_eta_dot, scale(sigma, e_eta))
     tau_tilde = sub(sub(add(M_times(Q, I_b, eta_r_ddot), C_times(Q, Q_dot, I_b, w, eta_r_dot, course_form)),
-                        mat_vec(D_0, nu_eta)), mat_vec(K_0, e_eta))
+                        rows_times(D_0, nu_eta)), rows_times(K_0, e_eta))
     return tau_tilde, e_eta, e_eta_dot, nu_eta
 
 
@@ -167,10 +168,10 @@ def passivity_kernel(k, t, Ts, p, v, R, w, ref_row, u_prev, params, memory, out_
     max_pitch, sigma_p, sigma = params[_P.max_pitch], params[_P.sigma_p], params[_P.sigma]
     course_form, feedforward = params[_P.course_form] > 0.5, params[_P.feedforward] > 0.5
     r = int(params[_P.estimator_order])
-    I_b = matrix_at(params, _P.I_b)
-    K_p, D_p = matrix_at(params, _P.K_p), matrix_at(params, _P.D_p)
-    K_0, D_0 = matrix_at(params, _P.K_0), matrix_at(params, _P.D_0)
-    p_d, v_d, a_d = vector_at(ref_row, _REF.p_d), vector_at(ref_row, _REF.v_d), vector_at(ref_row, _REF.a_d)
+    I_b = rows_at(params, _P.I_b)                  # matrices by rows, vectors as tuples
+    K_p, D_p = rows_at(params, _P.K_p), rows_at(params, _P.D_p)
+    K_0, D_0 = rows_at(params, _P.K_0), rows_at(params, _P.D_0)
+    p_d, v_d, a_d = vec_at(ref_row, _REF.p_d), vec_at(ref_row, _REF.v_d), vec_at(ref_row, _REF.a_d)
 
     eta, eta_dot, ok = measured_rpy(R, w, max_pitch)
     if not ok:
@@ -182,24 +183,24 @@ def passivity_kernel(k, t, Ts, p, v, R, w, ref_row, u_prev, params, memory, out_
     q_linear, q_angular = scale(m, v), M_times(Q, I_b, eta_dot)
     f_hat, tau_hat = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
     if r > 0:
-        gamma = memory[_GAMMA:_GAMMA + 6 * r].reshape((r, 6))
-        q_prev, L_prev = vector_at(memory, _M.q_prev), memory[_M.L_prev:_M.L_prev + 6]
+        gamma = memory[_GAMMA:_GAMMA + 6 * r].reshape((r, 6))      # updated in place
         if memory[_M.estimator_started] > 0.5:
-            delta_q = sub(q_linear, q_prev) + sub(q_angular, vector_at(memory, _M.q_prev + 3))
-            gamma[:, :] = observer_step(gamma, params[_HEAD:_HEAD + r], Ts, delta_q, L_prev)
+            delta_q = sub(q_linear, vec_at(memory, _M.q_prev)) + sub(q_angular, vec_at(memory, _M.q_prev + 3))
+            L_prev = vec_at(memory, _M.L_prev) + vec_at(memory, _M.L_prev + 3)
+            observer_update(gamma, params[_HEAD:_HEAD + r], Ts, delta_q, L_prev)
             for i in range(6):   # the momentum residual (q(k) - q(k-1))/Ts - L(k-1): the estimator's input
                 memory[_M.residual_peak] = max(memory[_M.residual_peak], abs(delta_q[i] / Ts - L_prev[i]))
-        w_hat = gamma[r - 1]
-        f_hat, tau_hat = vec_at(w_hat, 0), vec_at(w_hat, 3)
+        w_hat = _GAMMA + 6 * (r - 1)                               # gamma_r = w_hat, in memory
+        f_hat, tau_hat = vec_at(memory, w_hat), vec_at(memory, w_hat + 3)
         limit = ESTIMATE_DIVERGENCE_FACTOR * (memory[_M.residual_peak] + 1.0)
         for i in range(6):
-            if not abs(w_hat[i]) <= limit:     # also catches NaN
+            if not abs(memory[w_hat + i]) <= limit:     # also catches NaN
                 return STATUS_ESTIMATOR_DIVERGED
 
     # linear part: reference velocity, virtual acceleration, thrust and desired roll/pitch
     e_p, e_p_dot = sub(p, p_d), sub(v, v_d)
     nu_p = add(e_p_dot, scale(sigma_p, e_p))
-    mu = sub(sub(sub(a_d, scale(sigma_p, e_p_dot)), div(add(mat_vec(D_p, nu_p), mat_vec(K_p, e_p)), m)),
+    mu = sub(sub(sub(a_d, scale(sigma_p, e_p_dot)), div(add(rows_times(D_p, nu_p), rows_times(K_p, e_p)), m)),
              div(f_hat, m))
     status, u_T, eta_d, eta_d_dot, eta_d_ddot = attitude_reference(
         mu, ref_row, m, g, max_pitch, w_f, zeta_f, Ts, memory, feedforward)
@@ -228,8 +229,8 @@ def passivity_kernel(k, t, Ts, p, v, R, w, ref_row, u_prev, params, memory, out_
     store_rows_at(out_log, _L.R_d, R_from_rpy(eta_d))
     store_at(out_log, _L.w_hat, f_hat)
     store_at(out_log, _L.w_hat + 3, tau_hat)
-    out_log[_L.V_angular] = 0.5 * dot(nu_eta, M_times(Q, I_b, nu_eta)) + 0.5 * dot(e_eta, mat_vec(K_0, e_eta))
-    out_log[_L.V_linear] = 0.5 * m * dot(nu_p, nu_p) + 0.5 * dot(e_p, mat_vec(K_p, e_p))
+    out_log[_L.V_angular] = 0.5 * dot(nu_eta, M_times(Q, I_b, nu_eta)) + 0.5 * dot(e_eta, rows_times(K_0, e_eta))
+    out_log[_L.V_linear] = 0.5 * m * dot(nu_p, nu_p) + 0.5 * dot(e_p, rows_times(K_p, e_p))
     out_log[_L.u_T_now] = u_T
     store_at(out_log, _L.tau_now, tau)
     return 0

@@ -32,7 +32,7 @@ from numba import njit
 from ..checks import positive_number
 from ..layout import Layout
 from ..planning import REFERENCE_LAYOUT
-from .kernel_math import add, cross, mat_vec, rows_of_columns, rows_times, rows_transpose_times, store_at, sub
+from .kernel_math import add, cross, rows_of_columns, rows_times, rows_transpose_times, store_at, sub
 
 # ---------------------------------------------------------------------------------------------
 # Status codes shared by the RPY-based controllers
@@ -91,7 +91,7 @@ def rpy_Q_dot(eta, eta_dot):
 @njit(cache=True)
 def M_times(Q, I_b, x):
     """``M x = Q^T I_b Q x`` from ``Q`` (kernels compute Q once per sample)."""
-    return rows_transpose_times(Q, mat_vec(I_b, rows_times(Q, x)))
+    return rows_transpose_times(Q, rows_times(I_b, rows_times(Q, x)))
 
 
 @njit(cache=True)
@@ -99,17 +99,17 @@ def C_times(Q, Q_dot, I_b, w, x, course_form):
     """``C x`` from ``Q``, ``Q_dot`` and ``w = Q eta_dot``: skew form ``Q^T [I_b Q_dot x - (I_b w) x (Q x)]``,
     course form ``Q^T [w x (I_b Q x) + I_b Q_dot x]``."""
     Qx = rows_times(Q, x)
-    IQdx = mat_vec(I_b, rows_times(Q_dot, x))
+    IQdx = rows_times(I_b, rows_times(Q_dot, x))
     if course_form:
-        return rows_transpose_times(Q, add(cross(w, mat_vec(I_b, Qx)), IQdx))
-    return rows_transpose_times(Q, sub(IQdx, cross(mat_vec(I_b, w), Qx)))
+        return rows_transpose_times(Q, add(cross(w, rows_times(I_b, Qx)), IQdx))
+    return rows_transpose_times(Q, sub(IQdx, cross(rows_times(I_b, w), Qx)))
 
 
 @njit(cache=True)
 def C_transpose_times(Q, Q_dot, I_b, w, y):
     """``C^T y`` of the skew form: ``Q_dot^T I_b Q y + Q^T [(I_b w) x (Q y)]``."""
     Qy = rows_times(Q, y)
-    return add(rows_transpose_times(Q_dot, mat_vec(I_b, Qy)), rows_transpose_times(Q, cross(mat_vec(I_b, w), Qy)))
+    return add(rows_transpose_times(Q_dot, rows_times(I_b, Qy)), rows_transpose_times(Q, cross(rows_times(I_b, w), Qy)))
 
 
 @njit(cache=True)

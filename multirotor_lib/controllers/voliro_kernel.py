@@ -32,7 +32,7 @@ from ..layout import Layout
 from ..simulation import ActuatorMap, actuator_map, controller_kernel
 from ..tilting import MODELS, TEMPLATE_VEHICLE, check_vehicle
 from ..voliro import VoliroGains, component_matrix
-from .kernel_math import (add, columns_of, cross, dot, mat_vec, matrix_at, rows_times, scale, sub, transpose_times,
+from .kernel_math import (add, columns_of, cross, dot, rows_at, rows_times, scale, sub, transpose_times,
                           vec, vec_at, vee_of_skew_part)
 
 #: The law's parameters. ``A_pinv`` (2n x 6 = 8 x 6, row-major) is the pseudo-inverse of the component
@@ -82,7 +82,7 @@ def voliro_law(p, v, R, w, ref_row, params, memory, out_cmd, out_log):
     the commanded wrench, the new (undelayed) ``u_w``, ``alpha`` and the applied (delayed) ones. Equations: module docstring.
     """
     m, g, c_f = params[_P.mass], params[_P.gravity], params[_P.c_f]
-    I_b = matrix_at(params, _P.I_b)
+    I_b = rows_at(params, _P.I_b)                  # by rows (a tuple)
     K_p, K_v, K_R, K_w = vec_at(params, _P.K_p), vec_at(params, _P.K_v), vec_at(params, _P.K_R), vec_at(params, _P.K_w)
     alpha_max, w_max, w_min = params[_P.alpha_max], params[_P.w_max], params[_P.w_min]
     p_d, v_d, a_d = vec_at(ref_row, _REF.p_d), vec_at(ref_row, _REF.v_d), vec_at(ref_row, _REF.a_d)
@@ -111,7 +111,7 @@ def voliro_law(p, v, R, w, ref_row, params, memory, out_cmd, out_log):
     # the plant inverted: f_b = m R^T (a_c - g e3), tau_b = I_b w_dot_c + S(w) I_b w
     force = scale(m, (a_c[0], a_c[1], a_c[2] - g))
     f_b = (dot(R_cols[0], force), dot(R_cols[1], force), dot(R_cols[2], force))
-    tau_b = add(mat_vec(I_b, w_dot_c), cross(w, mat_vec(I_b, w)))
+    tau_b = add(rows_times(I_b, w_dot_c), cross(w, rows_times(I_b, w)))
     wrench = (f_b[0], f_b[1], f_b[2], tau_b[0], tau_b[1], tau_b[2])
 
     # the Voliro allocation: [F_v; F_l] = A^+ wrench, u_w = |F| / c_f, alpha = atan2(F_l, F_v)
