@@ -1,0 +1,50 @@
+"""Compile the simulator's numba code once, so that the first notebook does not wait for it.
+
+    python tools/compile_simulator.py            # compile (or load) everything
+    python tools/compile_simulator.py --if-cold  # only when the loop's cache is cold
+
+numba compiles the closed loop, the controllers' kernels and the estimators the first time they
+run, and caches the machine code on disk (see ``multirotor_lib.first_compile``). This script runs
+each of them once on a short flight: the three controllers of exercise 2, the lecture's
+geometric controller, the Voliro controller of the tilting quadrotor, and both realisations of
+the wrench estimator. On a warm cache it only loads what is cached.
+
+The README's set-up command runs it (its time counts in the set-up); the test suite runs it once
+before its workers start when the cache is cold, so that two workers and their notebook kernels do
+not compile the same code at the same time.
+"""
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+
+def compile_all(*, say=print):
+    """Fly and estimate once with every compiled path; returns the seconds it took. A cold cache
+    prints the package's compile notice first (``multirotor_lib.first_compile``)."""
+    start = time.perf_counter()
+    from multirotor_lib import estimation, flightlog, scenarios, tuning
+    from multirotor_lib.controllers.voliro_kernel import fly_tilting
+    runs = scenarios.scenario_1_nominal(fast=True).runs     # hierarchical, passivity, geometric
+    tuning.lecture_flight("nominal", t_final=0.5)           # the course template's geometric controller
+    fly_tilting(t_final=0.2)                                # the Voliro controller
+    log = flightlog.from_simulation(runs[-1].result)
+    for form in estimation.FORMS:                           # the course's cascade, the robust sections
+        estimation.estimate_wrench(log, estimation.butterworth(2, 5.0), form=form)
+    seconds = time.perf_counter() - start
+    say(f"the simulator's compiled code is cached ({seconds:.0f} s)")
+    return seconds
+
+
+def cache_is_cold():
+    """True when the simulator's loop would compile again (a fresh clone, or its source changed)."""
+    import importlib.util
+
+    from multirotor_lib import first_compile
+    return first_compile.cache_is_cold(Path(importlib.util.find_spec("multirotor_lib.simulation").origin))
+
+
+if __name__ == "__main__":
+    if "--if-cold" not in sys.argv[1:] or cache_is_cold():
+        compile_all()
