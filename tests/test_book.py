@@ -22,7 +22,7 @@ from urllib.parse import unquote, urlsplit
 import nbformat
 import pytest
 
-from browser_support import ARTIFACTS, REPO, chromium_context, in_ci, require_chromium
+from browser_support import ARTIFACTS, REPO, chromium_context, in_ci, refuse_outside_requests, require_chromium
 
 BUILD_SCRIPT = REPO / "tools" / "build_book.py"
 _spec = importlib.util.spec_from_file_location("build_book", BUILD_SCRIPT)
@@ -206,11 +206,9 @@ def test_book_renders_in_chromium(book):
     with chromium_context(viewport=(1280, 900)) as context:
         page = context.new_page()
         page.set_viewport_size({"width": 1280, "height": 900})
-        failed_requests, outside = [], []
+        failed_requests = []
         page.on("requestfailed", lambda r: failed_requests.append(r.url))
-        # offline: every request for an outside address is recorded and refused
-        page.route(re.compile(r"^(https?|wss?|ftp)://"), lambda route: (outside.append(route.request.url),
-                                                                       route.abort()))
+        outside = refuse_outside_requests(page)     # offline: outside addresses recorded and refused
         for path in [output / "index.html"] + [output / p["page"] for p in report["pages"]]:
             page.goto(path.as_uri())
             page.wait_for_load_state("load")
