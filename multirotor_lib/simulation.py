@@ -12,10 +12,11 @@ A multirotor whose rotors all push along ``-z_b`` has ``f_b = [0, 0, -u_T]`` and
 in the WORLD frame [N], ``tau_e`` an external torque in the BODY frame [N m].  The plant is
 integrated with classical RK4 (``substeps`` steps per sample) and ``R`` is put back on SO(3)
 after every step: its polar factor ``U V^T`` (the closest rotation, ``U diag(1, 1, det(U V^T)) V^T``
-of the SVD) by a Newton-Schulz step (:func:`newton_schulz`), which squares the step's drift
-``max |R^T R - I|`` (below 1e-8 after one RK4 step) down to round-off.  Inside the loop the state
-and the plant's constants are tuples (:func:`state_rates`, :func:`rk4_state`): a sample allocates
-nothing and counts no references, whatever the controller.
+of the SVD) by Newton-Schulz steps (:func:`newton_schulz`), each of which squares the drift
+``max |R^T R - I|``: one RK4 step leaves about ``(|w| h)^5 / 120`` (1e-7 at the loop's 100 rad/s
+bound, 1e-15 at 1 rad/s and 1 kHz), which one or two steps bring down to round-off.  Inside the
+loop the state and the plant's constants are tuples (:func:`state_rates`, :func:`rk4_state`): a
+sample allocates nothing and counts no references, whatever the controller.
 
 Sampling: the controller runs at ``t_k = k Ts``; it sees the state sampled at
 ``t_k`` (zero-order hold on p, v, R, w) and its command is held over
@@ -360,33 +361,18 @@ def store_state(state, x):
 @njit(cache=True)
 def _plus_times(x, c, k):
     """``x + c k`` for 18-tuples (an RK4 stage)."""
-    return (
-            x[0] + c * k[0],
-            x[1] + c * k[1],
-            x[2] + c * k[2],
-            x[3] + c * k[3],
-            x[4] + c * k[4],
-            x[5] + c * k[5],
-            x[6] + c * k[6],
-            x[7] + c * k[7],
-            x[8] + c * k[8],
-            x[9] + c * k[9],
-            x[10] + c * k[10],
-            x[11] + c * k[11],
-            x[12] + c * k[12],
-            x[13] + c * k[13],
-            x[14] + c * k[14],
-            x[15] + c * k[15],
-            x[16] + c * k[16],
-            x[17] + c * k[17],
-    )
+    return (x[0] + c * k[0], x[1] + c * k[1], x[2] + c * k[2],
+            x[3] + c * k[3], x[4] + c * k[4], x[5] + c * k[5],
+            x[6] + c * k[6], x[7] + c * k[7], x[8] + c * k[8],
+            x[9] + c * k[9], x[10] + c * k[10], x[11] + c * k[11],
+            x[12] + c * k[12], x[13] + c * k[13], x[14] + c * k[14],
+            x[15] + c * k[15], x[16] + c * k[16], x[17] + c * k[17])
 
 
 @njit(cache=True)
 def _rk4_combination(x, c, k1, k2, k3, k4):
     """``x + c (k1 + 2 k2 + 2 k3 + k4)`` for 18-tuples (``c = h/6``)."""
-    return (
-            x[0] + c * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
+    return (x[0] + c * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
             x[1] + c * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
             x[2] + c * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2]),
             x[3] + c * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3]),
@@ -403,8 +389,7 @@ def _rk4_combination(x, c, k1, k2, k3, k4):
             x[14] + c * (k1[14] + 2.0 * k2[14] + 2.0 * k3[14] + k4[14]),
             x[15] + c * (k1[15] + 2.0 * k2[15] + 2.0 * k3[15] + k4[15]),
             x[16] + c * (k1[16] + 2.0 * k2[16] + 2.0 * k3[16] + k4[16]),
-            x[17] + c * (k1[17] + 2.0 * k2[17] + 2.0 * k3[17] + k4[17]),
-    )
+            x[17] + c * (k1[17] + 2.0 * k2[17] + 2.0 * k3[17] + k4[17]))
 
 
 @njit(cache=True)
@@ -440,8 +425,8 @@ def newton_schulz(R):
     """Polar factor of a near-rotation ``R`` (a row-major 9-tuple): ``(R, near)``.
 
     The Newton-Schulz iteration ``R <- R (3 I - R^T R) / 2`` until ``max |R^T R - I|`` is below
-    :data:`ROTATION_TOLERANCE` (at most :data:`NEWTON_SCHULZ_STEPS` steps; one after an RK4 step, whose
-    drift is far below 1e-8).  Each step maps ``R = U (I + E) V^T`` (E diagonal, small) to
+    :data:`ROTATION_TOLERANCE` (at most :data:`NEWTON_SCHULZ_STEPS` steps; after an RK4 step, whose
+    drift is at most about 1e-7, one or two, or none).  Each step maps ``R = U (I + E) V^T`` (E diagonal, small) to
     ``U (I - 3/2 E^2 - 1/2 E^3) V^T``: the polar factor ``U V^T`` is kept, the drift squared, and
     ``det R`` stays positive.  ``near`` is False, and R returned unchanged, when the drift exceeds
     :data:`NEWTON_SCHULZ_RANGE` or ``det R <= 0``: the caller then takes the SVD.

@@ -47,8 +47,8 @@ from ..dynamics import GRAVITY, inertia_matrix
 from ..layout import Layout
 from ..planning import REFERENCE_LAYOUT
 from ..simulation import controller_kernel
-from .kernel_math import (add, columns_at, columns_of, cross, dot, mat_vec, norm, rows_at, rows_times, scale,  # noqa: F401
-                          sub, transpose_times, vec, vec_at, vee_of_skew_part)
+from .kernel_math import (add, columns_at, columns_of, cross, dot, mat_vec, norm, rows_at,  # noqa: F401
+                          rows_times, scale, sub, transpose_times, vec, vec_at, vee_of_skew_part)
 
 MODES = ("template", "ideal", "reference")
 
