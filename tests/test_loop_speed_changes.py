@@ -206,3 +206,23 @@ def test_the_loop_reads_the_reference_in_place_and_the_kernel_gets_a_copy():
     result = simulate(Scribbler(), plan, t_final=0.1)
     assert result.completed
     assert np.array_equal(table, kept) and table.flags.writeable
+
+
+def test_a_step_too_coarse_for_newton_schulz_falls_back_to_the_svd():
+    # a spin of 1500 rad/s at 1 kHz: one RK4 step shrinks the spinning plane by about 6 % (drift 0.11,
+    # beyond NEWTON_SCHULZ_RANGE), so the loop takes the SVD; R stays a rotation and the twins agree
+    controller = CommandReplay([[0.0, 0.0, 0.0, 0.0]], mass=1.0, inertia=np.diag([1.0, 1.0, 2.0]))
+    options = dict(t_final=0.02, w0=(0.0, 0.0, 1500.0), max_rate=1e4, max_speed=1e4)
+    fast = simulate(controller, planning.hover((0.0, 0.0, -1.0)), **options)
+    slow = simulate(controller, planning.hover((0.0, 0.0, -1.0)), jit=False, **options)
+    assert fast.orthonormality_error.max() < 1e-14
+    np.testing.assert_allclose(np.linalg.det(fast.R), 1.0, atol=1e-14)
+    np.testing.assert_allclose(slow.R, fast.R, rtol=0, atol=1e-13)
+    # a single RK4 step of this spin, without a projection, is indeed far from SO(3)
+    x = simulation.load_state(np.concatenate([np.zeros(6), np.eye(3).ravel(), [0.0, 0.0, 1500.0]]))
+    inertia = simulation.rows_of(np.diag([1.0, 1.0, 2.0]))
+    stepped = simulation.rk4_state(x, 1e-3, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0),
+                                   1.0, 0.0, inertia, simulation.rows_of(np.diag([1.0, 1.0, 0.5])))
+    R = np.array(stepped[6:15]).reshape(3, 3)
+    assert np.abs(R.T @ R - np.eye(3)).max() > simulation.NEWTON_SCHULZ_RANGE
+    assert not simulation.newton_schulz(stepped[6:15])[1]
