@@ -158,7 +158,8 @@ def _body_lines(function):
 
 REFERENCES = [allocation.allocation_matrix, allocation.wrench_matrix, airframe.dof_counting,
               airframe.regular_multirotor, dynamics.C_matrix, dynamics.M_matrix, aero.ground_effect_ratio,
-              hierarchical.thrust_and_attitude, estimation.observer_step, estimation.gains_from_denominator,
+              hierarchical.thrust_and_attitude, estimation.observer_step, estimation.observer_update,
+              estimation.gains_from_denominator,
               estimation.butterworth, voliro.allocate]
 
 
