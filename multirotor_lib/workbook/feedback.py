@@ -120,6 +120,30 @@ def as_array(value, shape, *, what, exercise, hint=""):
     return array
 
 
+def student_flight(fly, *, subject, not_written=None):
+    """Run ``fly()``, a flight with the student's function inside; returns ``(result, problem)``.
+
+    A divergence or an error raised in the student's code becomes ``problem``, one sentence for the
+    report (``subject`` begins it: "your controller diverges at t = ..."), and ``result`` is the
+    flight up to that moment. A failed check raised inside propagates; so does a stub still raising
+    ``NotImplementedError`` when ``not_written`` gives the message for it.
+    """
+    from .. import simulation
+    try:
+        return fly(), None
+    except simulation.SimulationDiverged as error:
+        bounds = str(error).split("(bounds ")[-1].rstrip(")")
+        return error.result, (f"{subject} diverges at t = {error.t:.2f} s: {error.quantity} grew past its bound "
+                              f"({bounds})")
+    except simulation.ControllerError as error:
+        cause = error.__cause__
+        if isinstance(cause, CheckFailed):
+            raise cause from None
+        if not_written is not None and isinstance(cause, NotImplementedError):
+            raise CheckFailed(not_written) from None
+        return error.result, f"{error}"
+
+
 def close(a, b, *, rtol=1e-6, atol=1e-9):
     return bool(np.allclose(a, b, rtol=rtol, atol=atol))
 

@@ -22,7 +22,7 @@ from .. import planning as _planning
 from .. import simulation as _simulation
 from ..config import FAST_MODE
 from ..controllers.geometric import GeometricController
-from .feedback import CheckFailed, Report, call, compare_plot, show
+from .feedback import CheckFailed, Report, call, compare_plot, show, student_flight
 
 EXERCISE = "geometric controller"
 
@@ -154,22 +154,10 @@ def check_geometric_controller(geometric_controller, *, t_final=None, plot=True)
     t_final = (4.0 if FAST_MODE else 30.0) if t_final is None else t_final
     report = Report(f"{EXERCISE} ({t_final:g} s of the course's flight)")
     flight = reference_flight(t_final)
-    mine, problem = None, None
-    try:
-        mine = fly(geometric_controller, t_final)
-    except _simulation.SimulationDiverged as error:
-        mine = error.result
-        problem = (f"your controller diverges at t = {error.t:.2f} s: {error.quantity} grew past its bound "
-                   f"({str(error).split('(bounds ')[-1].rstrip(')')})")
-    except _simulation.ControllerError as error:
-        mine = error.result
-        cause = error.__cause__
-        if isinstance(cause, CheckFailed):
-            raise cause from None
-        if isinstance(cause, NotImplementedError):
-            raise CheckFailed(f"{EXERCISE}: geometric_controller is not written yet (it raises NotImplementedError): "
-                              "replace the stub's `raise NotImplementedError()` by your code") from None
-        problem = f"{error}"
+    mine, problem = student_flight(
+        lambda: fly(geometric_controller, t_final), subject="your controller",
+        not_written=(f"{EXERCISE}: geometric_controller is not written yet (it raises NotImplementedError): "
+                     "replace the stub's `raise NotImplementedError()` by your code"))
     n = min(len(mine.t), len(flight.t)) if mine is not None else 0
     if problem is None:
         gap = np.abs(mine.p[:n] - flight.p[:n]).max()

@@ -30,7 +30,7 @@ import numpy as np
 from .. import tilting as _tilting
 from .. import voliro as _voliro
 from ..config import FAST_MODE
-from .feedback import CheckFailed, Report, as_array, call, compare_plot, function_name, show
+from .feedback import CheckFailed, Report, as_array, call, compare_plot, function_name, show, student_flight
 
 EXERCISE = "Voliro allocation"
 
@@ -270,24 +270,12 @@ def fly(voliro_allocation, t_final):
 
 def check_voliro_flight(voliro_allocation, *, t_final=None, plot=True):
     """Fly ``voliro_allocation`` inside the template's controller; compare with the library's flight, say what differs."""
-    from .. import simulation
     from ..controllers.voliro_kernel import fly_tilting
     t_final = (2.0 if FAST_MODE else 30.0) if t_final is None else t_final
     report = Report(f"{EXERCISE} in flight ({t_final:g} s of the template's plan)")
     flight = fly_tilting(t_final=t_final)
-    mine, problem = None, None
-    try:
-        mine = fly(voliro_allocation, t_final)
-    except simulation.SimulationDiverged as error:
-        mine = error.result
-        problem = (f"the flight with your allocation diverges at t = {error.t:.2f} s: {error.quantity} grew past its "
-                   f"bound ({str(error).split('(bounds ')[-1].rstrip(')')})")
-    except simulation.ControllerError as error:
-        mine = error.result
-        cause = error.__cause__
-        if isinstance(cause, CheckFailed):
-            raise cause from None
-        problem = f"{error}"
+    mine, problem = student_flight(lambda: fly(voliro_allocation, t_final),
+                                   subject="the flight with your allocation")
     if mine is not None and problem is None and getattr(mine, "status", 0):
         problem = f"the flight stopped at t = {mine.t[-1]:.3f} s: {mine.reason}"
     n = min(len(mine.t), len(flight.t)) if mine is not None else 0
