@@ -344,11 +344,12 @@ def body_wrench_into(out, u_w, alpha, cos_arm, sin_arm, spins, l, c_f, c_m, temp
     """Write ``G(alpha) u_w`` into ``out`` (6,) with scalar loops (numba-friendly twin of :func:`body_wrench`).
 
     Self-contained (a numba kernel can only call other compiled functions), same formulas as
-    :func:`wrench_map_into`.
+    :func:`wrench_map_into`. The per-rotor arguments ``u_w, alpha, cos_arm, sin_arm, spins`` are
+    (n,) arrays or n-tuples (the compiled plant's form: a tuple costs numba no reference counting).
     """
     for k in range(6):
         out[k] = 0.0
-    for i in range(u_w.shape[0]):
+    for i in range(len(u_w)):
         ca, sa = cos_arm[i], sin_arm[i]
         c, s = np.cos(alpha[i]), np.sin(alpha[i])
         thrust, drag = c_f * u_w[i], spins[i] * c_m * u_w[i]

@@ -73,13 +73,15 @@ STATUS_MESSAGES = {
 }
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def voliro_law(p, v, R, w, ref_row, params, memory, out_cmd, out_log):
     """One sample of the Voliro controller with the template's delays; returns a status (0: go on).
 
     Writes the DELAYED command (the one computed at the previous sample) into ``out_cmd`` (8,)
     ``[u_w, alpha]`` and stores the new one in ``memory``; the log row gets ``e_p, e_v, e_R, e_w``,
     the commanded wrench, the new (undelayed) ``u_w``, ``alpha`` and the applied (delayed) ones. Equations: module docstring.
+    Inlined into :func:`voliro_kernel` (``inline="always"``): a call handing over nine arrays costs
+    numba's reference counting about 0.2 us per sample, half as much as the law itself (0.4 us).
     """
     m, g, c_f = params[_P.mass], params[_P.gravity], params[_P.c_f]
     I_b = rows_at(params, _P.I_b)                  # by rows (a tuple)
@@ -157,7 +159,13 @@ def voliro_kernel(k, t, Ts, p, v, R, w, ref_row, u_prev, params, memory, out_cmd
     return voliro_law(p, v, R, w, ref_row, params, memory, out_cmd, out_log)
 
 
-tilting_body_wrench = njit(cache=True)(tilting.body_wrench_into)
+tilting_body_wrench = njit(cache=True, inline="always")(tilting.body_wrench_into)
+
+
+@njit(cache=True)
+def rotors_at(a, offset):
+    """``a[offset:offset + 4]``, one value per rotor, as a tuple (no array view to reference-count)."""
+    return (a[offset], a[offset + 1], a[offset + 2], a[offset + 3])
 
 
 @actuator_map(params=ACTUATOR_LAYOUT.size)
@@ -165,14 +173,16 @@ def tilting_actuator(command, params, out_wrench):
     """``[f_b; tau_b] = G(alpha) u_w`` of the plant (:func:`tilting.body_wrench_into`) for ``command = [u_w, alpha]``.
 
     ``params``: :data:`ACTUATOR_LAYOUT` (:func:`actuator_params`). Refuses (status 1) a negative squared speed.
+    The per-rotor values travel as tuples (:func:`rotors_at`): five array slices per sample cost numba's
+    reference counting more than ``G(alpha) u_w`` itself.
     """
-    n = 4
-    for i in range(n):
-        if command[i] < 0.0:
+    u_w, alpha = rotors_at(command, 0), rotors_at(command, 4)
+    for i in range(4):
+        if u_w[i] < 0.0:
             return 1
-    tilting_body_wrench(out_wrench, command[0:n], command[n:2 * n], params[_ACT.cos_arm:_ACT.cos_arm + n],
-                        params[_ACT.sin_arm:_ACT.sin_arm + n], params[_ACT.spins:_ACT.spins + n], params[_ACT.l],
-                        params[_ACT.c_f], params[_ACT.c_m], params[_ACT.template] > 0.5)
+    tilting_body_wrench(out_wrench, u_w, alpha, rotors_at(params, _ACT.cos_arm), rotors_at(params, _ACT.sin_arm),
+                        rotors_at(params, _ACT.spins), params[_ACT.l], params[_ACT.c_f], params[_ACT.c_m],
+                        params[_ACT.template] > 0.5)
     return 0
 
 
