@@ -6,7 +6,14 @@ the first call, the median wall and CPU times over repeated runs of ``simulation
 and of ``voliro_kernel.fly_tilting`` (the flight by name, as the notebook and the panel call it),
 and, for scale on a shared machine, exercise 5's geometric flight in the same loop at the same moment.
 
-Run: ``python benchmarks/bench_tilting.py [--repeats 15]``.
+With ``--breakdown``, where the consistent plant's flight spends its time: ``fly_tilting`` as a whole,
+the part inside the compiled loop (``simulation._closed_loop``) and the part outside it (sampling the
+plan into the reference table, the checks, the result arrays and the :class:`TiltingFlight`), and per
+sample the Voliro kernel and the tilting actuator, each called through the loop's function type on
+the flight's own states and commands (the rest of the loop is the plant's RK4 step, the projection of
+R, the copies and the checks).
+
+Run: ``python benchmarks/bench_tilting.py [--repeats 15] [--breakdown]``.
 """
 import argparse
 import os
@@ -36,10 +43,84 @@ def machine():
             f"Python {platform.python_version()} | load average {load[0]:.1f} {load[1]:.1f} {load[2]:.1f}")
 
 
+def cpu_median(function, repeats):
+    """Median CPU seconds of ``repeats`` calls (after one call to warm up)."""
+    function()
+    return statistics.median(timed(function, time.process_time) for _ in range(repeats))
+
+
+def breakdown(repeats, t_final):
+    """Print where the consistent plant's flight spends its CPU time (medians of ``repeats``)."""
+    import numpy as np
+    from numba import njit, types
+    from multirotor_lib import simulation
+    from multirotor_lib.controllers import voliro_kernel
+
+    plan = attitude_planning.tilted_hover_trajectory()
+    flight = fly_tilting(plan, t_final=t_final)
+    n = flight.t.size
+    in_loop = []
+    loop = simulation._closed_loop
+
+    def timed_loop(*args):                       # simulate looks the loop up at each call
+        start = time.process_time()
+        try:
+            return loop(*args)
+        finally:
+            in_loop.append(time.process_time() - start)
+    total = cpu_median(lambda: fly_tilting(plan, t_final=t_final), repeats)
+    simulation._closed_loop = timed_loop
+    try:
+        cpu_median(lambda: fly_tilting(plan, t_final=t_final), repeats)
+    finally:
+        simulation._closed_loop = loop
+    inside = statistics.median(in_loop)
+    print(f"breakdown of fly_tilting, consistent plant, {t_final:g} s ({n} samples), CPU, median of {repeats}:")
+    print(f"  {'fly_tilting as a whole':>58}: {total * 1e3:6.1f} ms")
+    print(f"  {'inside the compiled loop':>58}: {inside * 1e3:6.1f} ms ({inside / n * 1e9:4.0f} ns per sample)")
+    print(f"  {'outside it (plan sampling, checks, arrays, the flight)':>58}: {(total - inside) * 1e3:6.1f} ms")
+
+    controller = voliro_kernel.VoliroController()
+    states = np.ascontiguousarray(np.column_stack([flight.p, flight.v, flight.R.reshape(-1, 9), flight.w]))
+    table = np.array(plan.sample(flight.t).table())
+    commands = np.ascontiguousarray(np.column_stack([flight.u_w, flight.alpha]))
+    log, out_cmd, out_wrench = np.zeros((n, voliro_kernel.LOG_SIZE)), np.empty((n, 8)), np.empty((n, 6))
+
+    def kernel_loop(kernel, table, params, memory, states, out_cmd, out_log):
+        p, v, w, R, u_prev = np.empty(3), np.empty(3), np.empty(3), np.empty((3, 3)), np.zeros(8)
+        for k in range(table.shape[0]):
+            x = states[k]
+            for i in range(3):
+                p[i], v[i], w[i] = x[i], x[3 + i], x[15 + i]
+                R[i, 0], R[i, 1], R[i, 2] = x[6 + 3 * i], x[7 + 3 * i], x[8 + 3 * i]
+            kernel(k, k * 1e-3, 1e-3, p, v, R, w, table[k], u_prev, params, memory, out_cmd[k], out_log[k])
+        return 0
+
+    def actuator_loop(actuator, commands, params, out_wrench):
+        refused = 0
+        for k in range(commands.shape[0]):
+            refused += actuator(commands[k], params, out_wrench[k])
+        return refused
+    array_2d, array_1d = types.float64[:, ::1], types.float64[::1]
+    kernel_through_type = njit(types.int64(types.FunctionType(simulation.KERNEL_SIGNATURE), array_2d, array_1d,
+                                           array_1d, array_2d, array_2d, array_2d))(kernel_loop)
+    actuator_through_type = njit(types.int64(types.FunctionType(simulation.ACTUATOR_SIGNATURE), array_2d,
+                                             array_1d, array_2d))(actuator_loop)
+    parts = {
+        "Voliro kernel, through the loop's function type": lambda: kernel_through_type(
+            voliro_kernel.voliro_kernel, table, controller.params, controller.initial_memory(), states, out_cmd, log),
+        "tilting actuator G(alpha) u_w, through the function type": lambda: actuator_through_type(
+            voliro_kernel.tilting_actuator, commands, controller.actuator.params, out_wrench),
+    }
+    for label, run in parts.items():
+        print(f"  {label:>58}: {cpu_median(run, repeats) / n * 1e9:6.0f} ns per sample")
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=15)
     parser.add_argument("--t-final", type=float, default=30.0)
+    parser.add_argument("--breakdown", action="store_true", help="where the flight's time goes")
     args = parser.parse_args()
     print("machine:", machine())
     print(f"import + compile/cache-load of the kernels: {t_import * 1e3:8.1f} ms")
@@ -60,6 +141,8 @@ def main():
         print(f"{label:>18}, {name:>11}: first {first * 1e3:6.1f} ms | median of {args.repeats} "
               f"{median * 1e3:6.1f} ms (min {min(wall) * 1e3:5.1f}, CPU {cpu * 1e3:5.1f}) | "
               f"{args.t_final / median:5.0f} simulated s per s | goal {GOAL_SECONDS * 1e3:.0f} ms: {verdict}")
+    if args.breakdown:
+        breakdown(args.repeats, args.t_final)
     print("machine after the runs:", machine())
 
 if __name__ == "__main__":
