@@ -8,6 +8,11 @@ book itself (offline). A last test opens the book in headless Chromium, waits
 for MathJax, checks the equations were typeset, that no page requests an outside address
 (they are refused: the book works offline) and that the animation's controls show and work,
 and saves screenshots to ``artifacts/book/``.
+
+The book is built on the 2025 workspace when it is at hand (the edition the next students
+inherit), so its execution of notebook 04 is also the check that the notebook's prose and asserts
+hold for that flight: the suite's nbval run uses the 2024 workspace, and the JupyterLab test
+the synthetic flight (test_browser.py).
 """
 import importlib.util
 import json
@@ -23,6 +28,7 @@ import nbformat
 import pytest
 
 from browser_support import ARTIFACTS, REPO, chromium_context, in_ci, refuse_outside_requests, require_chromium
+from course_data import WS, needs_workspace
 
 BUILD_SCRIPT = REPO / "tools" / "build_book.py"
 _spec = importlib.util.spec_from_file_location("build_book", BUILD_SCRIPT)
@@ -99,8 +105,9 @@ def book(tmp_path_factory):
     """Build the book in fast mode into a temporary folder; returns (folder, build report, log)."""
     assert NOTEBOOKS, "no exercise notebooks notebooks/NN_name.ipynb to build a book from"
     output = tmp_path_factory.mktemp("book")
+    workspace = ["--workspace", str(WS[2025])] if WS[2025].is_file() else []
     start = time.perf_counter()
-    run = subprocess.run([sys.executable, str(BUILD_SCRIPT), "--fast", "--output", str(output)],
+    run = subprocess.run([sys.executable, str(BUILD_SCRIPT), "--fast", "--output", str(output), *workspace],
                          capture_output=True, text=True, timeout=1800, cwd=REPO)
     seconds = time.perf_counter() - start
     log = run.stdout + run.stderr
@@ -159,6 +166,18 @@ def test_page_has_figures_and_frozen_widgets(book, notebook):
         after_notes = html_text.split(f'class="{build_book.WIDGET_NOTE_CLASS}"')[1:]
         with_figure = [chunk for chunk in after_notes if "<img" in chunk.split("jp-Cell-inputWrapper")[0]]
         assert with_figure, f"{entry['page']}: no widget note is followed by its static figure"
+
+
+@needs_workspace(2025)
+def test_notebook_04_answers_the_2025_edition_on_its_workspace(book):
+    """The 2024/25 edition's estimator task on ws_homework_3_2025.mat: the page analyses that flight, and
+    test_page_shows_no_error has found no error output or failed assert on it."""
+    output, report, _ = book
+    entry = next(p for p in report["pages"] if p["notebook"] == "04_wrench_estimator.ipynb")
+    assert entry["failure"] is None and not entry["errors"], entry
+    text = (output / entry["page"]).read_text(encoding="utf-8")
+    assert "ws_homework_3_2025.mat (2025 edition)" in text, (
+        "the book's notebook 04 must analyse the 2025 workspace it was given")
 
 
 def test_links_and_local_files_resolve(book):

@@ -8,6 +8,9 @@ widget changes the plot's image bytes and the shown text. Screenshots go to
 ``artifacts/browser/``; slider-to-redrawn-plot latencies to
 ``artifacts/browser/latency.json`` (printed, not asserted: speed goals are not tests).
 
+The server's kernels get no course workspace, so notebook 04 runs on the synthetic flight, as for
+a student without the course's files (nbval runs it on the 2024 workspace, the book on the 2025 one).
+
 Two small harness notebooks made here (one with a slider, one that raises)
 prove that the checks can fail. The instructor view ``apps/instructor.ipynb``
 is served with Voila, exactly as the README's command does (``apps/serve.py``: the project's
@@ -29,6 +32,8 @@ import sys
 import nbformat
 import pytest
 
+from multirotor_lib.config import WORKSPACE_VARIABLE
+
 from browser_support import (ARTIFACTS, REPO, JupyterLabServer, NotebookPage, VoilaServer,
                              chromium_context, image_digests, refuse_outside_requests, require_chromium)
 
@@ -40,6 +45,8 @@ SHOTS = ARTIFACTS / "browser"
 
 #: The most expensive widget: the geometric controller's gain tuning (exercise 5).
 LATENCY_NOTEBOOK = "05_geometric_control.ipynb"
+#: Run here on the synthetic flight (no workspace): its prose and asserts must hold without the course's files.
+ESTIMATOR_NOTEBOOK = "04_wrench_estimator.ipynb"
 LATENCY_MOVES = 5
 LATENCY_GOAL_MS = 250.0
 
@@ -114,6 +121,9 @@ def lab(tmp_path_factory):
     _make_clone(root)
     _harness_notebooks(root / "harness")
     server = JupyterLabServer(root_dir=root, workdir=tmp_path_factory.mktemp("lab-server"))
+    # no workspace: notebook 04 runs on the synthetic flight, as for a student without the course's
+    # files (nbval runs it on the 2024 workspace, the book on the 2025 one)
+    server.env[WORKSPACE_VARIABLE] = ""
     # the README's set-up step, for this clone and this server's Jupyter configuration folder
     subprocess.run([sys.executable, str(REPO / "tools" / "set_up_clone.py"), "--repo", str(root),
                     "--jupyter-config", str(server.jupyter_config_dir / "jupyter_server_config.json")],
@@ -286,6 +296,10 @@ def test_notebook_in_jupyterlab(notebook, lab, chromium, latency_log, capsys):
         nb_page.run_all(timeout=600)   # a hang guard only: a busy 2-core machine takes up to 6 min for 02
         lab.remember_processes()
         _check_rendered_without_errors(nb_page, notebook.name)
+        if notebook.name == ESTIMATOR_NOTEBOOK:
+            shown = "\n".join(nb_page.page.locator(".jp-OutputArea-output").all_inner_texts())
+            assert "synthetic flight" in shown, (f"{notebook.name} without a workspace must analyse the synthetic "
+                                                 "flight and say so")
         groups = nb_page.slider_groups()
         if _uses_sliders(notebook):
             assert groups, f"{notebook.name} creates sliders, but none rendered in JupyterLab"

@@ -11,9 +11,13 @@ the wrench estimator. On a warm cache it only loads what is cached.
 
 The README's set-up command runs it (its time counts in the set-up); the test suite runs it once
 before its workers start when the cache is cold, so that two workers and their notebook kernels do
-not compile the same code at the same time.
+not compile the same code at the same time. Two runs at once (CI's locked and newest test runs
+share one cache) take turns: the second waits for the first, then finds the cache warm.
 """
+import contextlib
+import hashlib
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -45,6 +49,29 @@ def cache_is_cold():
     return first_compile.cache_is_cold(Path(importlib.util.find_spec("multirotor_lib.simulation").origin))
 
 
+@contextlib.contextmanager
+def one_at_a_time(*, say=print):
+    """Hold an exclusive lock (one per installed package) while compiling; a second run waits here."""
+    try:
+        import fcntl
+    except ImportError:         # Windows: no lock, at worst both compile
+        yield
+        return
+    package = Path(__file__).resolve().parents[1]
+    lock = Path(tempfile.gettempdir()) / f"multirotor_lib-compile-{hashlib.sha256(str(package).encode()).hexdigest()[:12]}.lock"
+    with open(lock, "a") as handle:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            say("another run is compiling the simulator; waiting for it")
+            fcntl.flock(handle, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
+
+
 if __name__ == "__main__":
-    if "--if-cold" not in sys.argv[1:] or cache_is_cold():
-        compile_all()
+    with one_at_a_time():
+        if "--if-cold" not in sys.argv[1:] or cache_is_cold():
+            compile_all()
