@@ -3,17 +3,20 @@
 These are set before any notebook kernel starts, so nbval's kernels inherit them.
 """
 import os
+import sys
 from pathlib import Path
 
 os.environ.setdefault("MPLBACKEND", "Agg")
 os.environ.setdefault("MULTIROTOR_FAST", "1")
 
 REPO = Path(__file__).resolve().parent
-COURSE_DATA = Path(os.environ.get("MULTIROTOR_COURSE_DATA") or REPO.parent / "shared" / "data")
+sys.path.insert(0, str(REPO / "tests"))
+from course_data import WS  # noqa: E402  (where the course's workspaces are: one place for the suite)
+
 # Notebook 04 reads the course workspace when it is at hand; a path that names no file stops the
 # notebook (it no longer falls back to the synthetic flight), so a clone without the data leaves it unset.
-if (COURSE_DATA / "ws_homework_3_2024.mat").is_file():
-    os.environ.setdefault("MULTIROTOR_WORKSPACE", str(COURSE_DATA / "ws_homework_3_2024.mat"))
+if WS[2024].is_file():
+    os.environ.setdefault("MULTIROTOR_WORKSPACE", str(WS[2024]))
 
 
 
@@ -23,5 +26,4 @@ def pytest_configure(config):
     if hasattr(config, "workerinput") or os.environ.get("MULTIROTOR_SKIP_PRECOMPILE") == "1":
         return
     import subprocess
-    import sys
     subprocess.run([sys.executable, str(REPO / "tools" / "compile_simulator.py"), "--if-cold"], check=True, cwd=REPO)
