@@ -8,10 +8,13 @@ and, for scale on a shared machine, exercise 5's geometric flight in the same lo
 
 With ``--breakdown``, where the consistent plant's flight spends its time: ``fly_tilting`` as a whole,
 the part inside the compiled loop (``simulation._closed_loop``) and the part outside it (sampling the
-plan into the reference table, the checks, the result arrays and the :class:`TiltingFlight`), and per
-sample the Voliro kernel and the tilting actuator, each called through the loop's function type on
-the flight's own states and commands (the rest of the loop is the plant's RK4 step, the projection of
-R, the copies and the checks).
+plan into the reference table, the checks, the result arrays and the :class:`TiltingFlight`), the page
+faults per flight (the loop's first writes into freshly mapped result arrays: on the course machine, a
+virtual one, a flight with about 2,500 of them, 10 MB, the size of its log, took 10-30 ms longer than
+one that reused freed memory; which of the two happens depends on what the process allocated before:
+after geometric flights, for instance), and per sample the Voliro kernel and the tilting actuator,
+each called through the loop's function type on the flight's own states and commands (the rest of the
+loop is the plant's RK4 step, the projection of R, the copies and the checks).
 
 Run: ``python benchmarks/bench_tilting.py [--repeats 15] [--breakdown]``.
 """
@@ -20,6 +23,11 @@ import os
 import platform
 import statistics
 import time
+
+try:
+    import resource                                # page-fault counts (POSIX only)
+except ImportError:
+    resource = None
 
 t_import = time.perf_counter()
 from multirotor_lib import attitude_planning, planning                         # noqa: E402
@@ -59,8 +67,7 @@ def breakdown(repeats, t_final):
     plan = attitude_planning.tilted_hover_trajectory()
     flight = fly_tilting(plan, t_final=t_final)
     n = flight.t.size
-    in_loop = []
-    loop = simulation._closed_loop
+    loop, in_loop, whole = simulation._closed_loop, [], []
 
     def timed_loop(*args):                       # simulate looks the loop up at each call
         start = time.process_time()
@@ -68,17 +75,22 @@ def breakdown(repeats, t_final):
             return loop(*args)
         finally:
             in_loop.append(time.process_time() - start)
-    total = cpu_median(lambda: fly_tilting(plan, t_final=t_final), repeats)
     simulation._closed_loop = timed_loop
-    try:
-        cpu_median(lambda: fly_tilting(plan, t_final=t_final), repeats)
+    try:                                         # the whole and its loop timed in the same runs
+        fly_tilting(plan, t_final=t_final)
+        in_loop.clear()
+        faults = resource.getrusage(resource.RUSAGE_SELF).ru_minflt if resource else 0
+        whole = [timed(lambda: fly_tilting(plan, t_final=t_final), time.process_time) for _ in range(repeats)]
+        faults = (resource.getrusage(resource.RUSAGE_SELF).ru_minflt - faults) / repeats if resource else float("nan")
     finally:
         simulation._closed_loop = loop
-    inside = statistics.median(in_loop)
+    total, inside = statistics.median(whole), statistics.median(in_loop)
+    outside = statistics.median(a - b for a, b in zip(whole, in_loop))
     print(f"breakdown of fly_tilting, consistent plant, {t_final:g} s ({n} samples), CPU, median of {repeats}:")
     print(f"  {'fly_tilting as a whole':>58}: {total * 1e3:6.1f} ms")
     print(f"  {'inside the compiled loop':>58}: {inside * 1e3:6.1f} ms ({inside / n * 1e9:4.0f} ns per sample)")
-    print(f"  {'outside it (plan sampling, checks, arrays, the flight)':>58}: {(total - inside) * 1e3:6.1f} ms")
+    print(f"  {'outside it (plan sampling, checks, arrays, the flight)':>58}: {outside * 1e3:6.1f} ms")
+    print(f"  {'page faults per flight (first touch of fresh arrays)':>58}: {faults:6.0f}")
 
     controller = voliro_kernel.VoliroController()
     states = np.ascontiguousarray(np.column_stack([flight.p, flight.v, flight.R.reshape(-1, 9), flight.w]))
