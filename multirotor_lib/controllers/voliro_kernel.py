@@ -24,12 +24,12 @@ The reference row is the pose plan's 24 values (:data:`attitude_planning.POSE_RE
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+from numba import njit, types
 
 from .. import tilting
 from ..attitude_planning import POSE_REFERENCE_LAYOUT
 from ..layout import Layout
-from ..simulation import ActuatorMap, actuator_map, controller_kernel
+from ..simulation import KERNEL_SIGNATURE, ActuatorMap, actuator_map, controller_kernel
 from ..tilting import MODELS, TEMPLATE_VEHICLE, check_vehicle
 from ..voliro import VoliroGains, component_matrix
 from .kernel_math import (add, columns_of, cross, dot, rows_at, rows_times, scale, sub, transpose_times,
@@ -73,7 +73,11 @@ STATUS_MESSAGES = {
 }
 
 
-@njit(cache=True, inline="always")
+#: Types of :func:`voliro_law`'s arguments: the kernel's (``simulation.KERNEL_SIGNATURE``) without ``k, t, Ts, u_prev``.
+LAW_SIGNATURE = types.int64(*(KERNEL_SIGNATURE.args[i] for i in (3, 4, 5, 6, 7, 9, 10, 11, 12)))
+
+
+@njit(LAW_SIGNATURE, cache=True, inline="always")
 def voliro_law(p, v, R, w, ref_row, params, memory, out_cmd, out_log):
     """One sample of the Voliro controller with the template's delays; returns a status (0: go on).
 
@@ -82,6 +86,7 @@ def voliro_law(p, v, R, w, ref_row, params, memory, out_cmd, out_log):
     the commanded wrench, the new (undelayed) ``u_w``, ``alpha`` and the applied (delayed) ones. Equations: module docstring.
     Inlined into :func:`voliro_kernel` (``inline="always"``): a call handing over nine arrays costs
     numba's reference counting about 0.2 us per sample, half as much as the law itself (0.4 us).
+    Compiled on import for :data:`LAW_SIGNATURE` too (the workbook calls it from Python, sample by sample).
     """
     m, g, c_f = params[_P.mass], params[_P.gravity], params[_P.c_f]
     I_b = rows_at(params, _P.I_b)                  # by rows (a tuple)
