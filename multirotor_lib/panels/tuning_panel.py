@@ -19,6 +19,10 @@ from ..tuning import (DEFAULTS, SCENARIOS, STARTUP, attitude_error_deg, lecture_
                       template_flight)
 from .widgets import LivePanel, set_controls, slider
 
+#: Line styles of the x, y, z curves: y dashed, since on the course's flight x and y both go 0 -> 1 m
+#: together and a solid y line would hide x under it.
+AXIS_LINESTYLES = ("-", (0, (4.0, 2.5)), "-")
+
 
 def sliders():
     """The panel's sliders (course notation, SI units), at :data:`DEFAULTS`; ranges keep gains > 0."""
@@ -80,10 +84,11 @@ class TuningPanel(LivePanel):
             c = colors[i]
             # the reference as a wide pale band under the flight: it stays visible where they coincide
             self.lines["p_d", i] = live.plot(axes[0, 0], [], [], color=c, lw=6, alpha=0.25, solid_capstyle="butt")
-            self.lines["p", i] = live.plot(axes[0, 0], [], [], color=c, lw=1.2, label=f"{axis}: p, e_p, e_R, τ")
-            self.lines["e_p", i] = live.plot(axes[0, 1], [], [], color=c)
-            self.lines["e_R", i] = live.plot(axes[1, 0], [], [], color=c)
-            self.lines["tau", i] = live.plot(axes[1, 1], [], [], color=c)
+            ls = AXIS_LINESTYLES[i]
+            self.lines["p", i] = live.plot(axes[0, 0], [], [], color=c, ls=ls, lw=1.2, label=f"{axis}: p, e_p, e_R, τ")
+            self.lines["e_p", i] = live.plot(axes[0, 1], [], [], color=c, ls=ls)
+            self.lines["e_R", i] = live.plot(axes[1, 0], [], [], color=c, ls=ls)
+            self.lines["tau", i] = live.plot(axes[1, 1], [], [], color=c, ls=ls)
         self.thrust_axis = axes[1, 1].twinx()
         self.lines["u_T"] = live.plot(self.thrust_axis, [], [], color="k", lw=0.8, label="u_T")
         axes[0, 0].set(ylabel="p [m] (pale band: p_d)")
@@ -260,7 +265,7 @@ class InstructorPanel(TuningPanel):
             self.ghost_lines["p", i] = live.plot(ax_p, [], [], **ghost)
             # the reference as a wide pale band under the flight: visible even where they coincide
             self.lines["p_d", i] = live.plot(ax_p, [], [], color=colors[i], lw=7, alpha=0.25, solid_capstyle="butt")
-            self.lines["p", i] = live.plot(ax_p, [], [], color=colors[i], lw=1.6, label=axis)
+            self.lines["p", i] = live.plot(ax_p, [], [], color=colors[i], ls=AXIS_LINESTYLES[i], lw=1.6, label=axis)
         self.ghost_lines["e_p"] = live.plot(ax_e, [], [], **ghost)
         self.lines["e_p"] = live.plot(ax_e, [], [], color="k", lw=1.4)
         self.ghost_lines["att"] = live.plot(ax_R, [], [], **ghost)
