@@ -4,7 +4,9 @@ Goal: a 30 s flight at 1 kHz (the template's Voliro controller, the consistent p
 50 ms on the course machine (2 cores). Prints the machine, the import/compile-or-cache-load time,
 the first call, the median wall and CPU times over repeated runs of ``simulation.simulate`` alone
 and of ``voliro_kernel.fly_tilting`` (the flight by name, as the notebook and the panel call it),
-and, for scale on a shared machine, exercise 5's geometric flight in the same loop at the same moment.
+and, for scale on a shared machine, exercise 5's geometric flight in the same loop at the same moment
+(each flight's CPU time is also given as a multiple of the geometric flight's: a figure that the
+neighbours' load changes less than the times themselves).
 
 With ``--breakdown``, where the consistent plant's flight spends its time: ``fly_tilting`` as a whole,
 the part inside the compiled loop (``simulation._closed_loop``) and the part outside it (sampling the
@@ -144,15 +146,17 @@ def main():
         controller = VoliroController(model=plant, plant=plant)
         flights += [(f"{plant} plant", "simulate", lambda c=controller: simulate(c, plan, t_final=args.t_final)),
                     (f"{plant} plant", "fly_tilting", lambda p=plant: fly_tilting(plan, plant=p, t_final=args.t_final))]
+    geometric_cpu = None
     for label, name, run in flights:
         first = timed(run)
         wall = [timed(run) for _ in range(args.repeats)]
         cpu = statistics.median(timed(run, time.process_time) for _ in range(args.repeats))
+        geometric_cpu = geometric_cpu or cpu      # the first flight: the scale of this moment's machine
         median = statistics.median(wall)
         verdict = "OK" if median < GOAL_SECONDS else "ABOVE GOAL"
         print(f"{label:>18}, {name:>11}: first {first * 1e3:6.1f} ms | median of {args.repeats} "
-              f"{median * 1e3:6.1f} ms (min {min(wall) * 1e3:5.1f}, CPU {cpu * 1e3:5.1f}) | "
-              f"{args.t_final / median:5.0f} simulated s per s | goal {GOAL_SECONDS * 1e3:.0f} ms: {verdict}")
+              f"{median * 1e3:6.1f} ms (min {min(wall) * 1e3:5.1f}, CPU {cpu * 1e3:5.1f}, {cpu / geometric_cpu:4.2f} x "
+              f"geometric) | {args.t_final / median:5.0f} simulated s per s | goal {GOAL_SECONDS * 1e3:.0f} ms: {verdict}")
     if args.breakdown:
         breakdown(args.repeats, args.t_final)
     print("machine after the runs:", machine())
