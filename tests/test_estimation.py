@@ -109,6 +109,28 @@ def test_sections_step_response_is_scipys(make, r):
     assert np.allclose(filt.step_response(t), reference, atol=1e-9)
 
 
+@pytest.mark.parametrize("make", [lambda r: est.butterworth(r, 1.0), lambda r: est.binomial(r, 0.8)])
+@pytest.mark.parametrize("r", [1, 4, 12])
+def test_step_response_by_blocks_is_lsims_on_long_and_offset_records(make, r):
+    """The unrolled zero-order-hold recursion against scipy's lsim on the same state space: a 30 s record at
+    1 kHz (many blocks) and one that starts at t = 2 s."""
+    filt = make(r)
+    A, B, C = est._sections_state_space(filt.sections())
+    system = scipy.signal.StateSpace(A, B, C, np.zeros((1, 1)))
+    for t in (np.arange(30001) * 1e-3, np.linspace(2.0, 42.0, 2001)):
+        reference = scipy.signal.lsim(system, np.ones_like(t), t)[1]
+        assert np.abs(filt.step_response(t) - reference).max() < 1e-11
+
+
+def test_step_response_rejects_a_bad_time_vector():
+    with pytest.raises(ValueError, match="t must be a 1-D array"):
+        est.butterworth(2, 1.0).step_response([0.0])
+    with pytest.raises(ValueError, match="t must be a 1-D array"):
+        est.butterworth(2, 1.0).step_response([0.0, np.nan, 2.0])
+    with pytest.raises(ValueError, match="equal steps"):
+        est.butterworth(2, 1.0).step_response([0.0, 0.1, 0.3])
+
+
 # ---------------------------------------------------------------- the course cascade against the filter
 
 def test_second_order_butterworth_overshoot_is_the_textbook_value():
