@@ -6,8 +6,8 @@
 numba compiles the closed loop, the controllers' kernels and the estimators the first time they
 run, and caches the machine code on disk (see ``multirotor_lib.first_compile``). This script runs
 each of them once on a short flight: the three controllers of exercise 2, the lecture's
-geometric controller, the Voliro controller of the tilting quadrotor, and both realisations of
-the wrench estimator. On a warm cache it only loads what is cached.
+geometric controller, the Voliro controller of the tilting quadrotor, a controller written as a
+Python function (as the workbook's answers are), and both realisations of the wrench estimator. On a warm cache it only loads what is cached.
 
 The README's set-up command runs it (its time counts in the set-up); the test suite runs it once
 before its workers start when the cache is cold, so that two workers and their notebook kernels do
@@ -24,15 +24,22 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 
+def _hover(t, state, reference):
+    """The smallest controller function: hover thrust, no torque (flown through the interpreted path)."""
+    return [1.2 * 9.81, 0.0, 0.0, 0.0]
+
+
 def compile_all(*, say=print):
     """Fly and estimate once with every compiled path; returns the seconds it took. A cold cache
     prints the package's compile notice first (``multirotor_lib.first_compile``)."""
     start = time.perf_counter()
-    from multirotor_lib import estimation, flightlog, scenarios, tuning
+    from multirotor_lib import estimation, flightlog, planning, scenarios, simulation, tuning
     from multirotor_lib.controllers.voliro_kernel import fly_tilting
     runs = scenarios.scenario_1_nominal(fast=True).runs     # hierarchical, passivity, geometric
     tuning.lecture_flight("nominal", t_final=0.5)           # the course template's geometric controller
     fly_tilting(t_final=0.2)                                # the Voliro controller
+    simulation.simulate(_hover, planning.hover((0.0, 0.0, -1.0)), t_final=0.01, mass=1.2,
+                        inertia=(0.02, 0.02, 0.04))         # a Python function (a workbook answer)
     log = flightlog.from_simulation(runs[-1].result)
     for form in estimation.FORMS:                           # the course's cascade, the robust sections
         estimation.estimate_wrench(log, estimation.butterworth(2, 5.0), form=form)
