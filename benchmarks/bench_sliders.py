@@ -49,7 +49,7 @@ def panels():
     """(name, factory) of every panel the notebooks and the instructor view show."""
     from multirotor_lib import airframe, flightlog
     from multirotor_lib.panels import (allocation_panel, comparison_panel, estimator_panel, surface_panel,
-                                       tuning_panel)
+                                       tilting_panel, tuning_panel)
     octo = airframe.octocopter(0.4)
     return [
         ("01 airframe", lambda: allocation_panel.AirframePanel(arm_length=0.3, kappa=0.0167)),
@@ -59,6 +59,7 @@ def panels():
         ("03 surface", lambda: surface_panel.SurfacePanel(octo, mass=4.34)),
         ("04 estimator", lambda: estimator_panel.EstimatorPanel(flightlog.synthetic_flight(t_final=30.0))),
         ("05 tuning", lambda: tuning_panel.TuningPanel()),
+        ("06 tilting", lambda: tilting_panel.TiltingPanel()),
         ("instructor", lambda: tuning_panel.InstructorPanel()),
     ]
 
