@@ -26,6 +26,11 @@ def _page(points):
     return np.stack([points[..., 1], points[..., 0]], axis=-1)
 
 
+#: Arrows end exactly at their points (no 2-point shrink): the same picture to the eye, and matplotlib
+#: then skips a bisection per arrow end at every draw.
+_EXACT_ENDS = {"shrinkA": 0.0, "shrinkB": 0.0}
+
+
 def _spin_arrow(ax, centre, radius, spin, colour):
     """A 270-degree arc around ``centre`` (page coordinates) with an arrow head at its end."""
     start = np.pi / 2 + 0.6
@@ -34,16 +39,17 @@ def _spin_arrow(ax, centre, radius, spin, colour):
     arc = centre + radius * np.stack([np.cos(t), np.sin(t)], axis=-1)
     ax.plot(arc[:-1, 0], arc[:-1, 1], color=colour, lw=1.5)
     ax.annotate("", xy=arc[-1], xytext=arc[-4],
-                arrowprops=dict(arrowstyle="-|>", color=colour, lw=1.5, mutation_scale=14))
+                arrowprops=dict(arrowstyle="-|>", color=colour, lw=1.5, mutation_scale=14, **_EXACT_ENDS))
 
 
-def draw_airframe(airframe, ax=None, *, show_body_axes=True, title=None):
+def draw_airframe(airframe, ax=None, *, show_body_axes=True, title=None, legend=True):
     """Draw ``airframe`` seen from above (x_b up the page, y_b to the right); return the axes.
 
     Arms run from the body origin to each rotor; each rotor disc carries its
     number and a curved arrow for its spin (red clockwise, blue
     counter-clockwise seen from above). A tilted rotor also shows the
-    horizontal part of its thrust axis as a short black arrow.
+    horizontal part of its thrust axis as a short black arrow. ``legend=False`` keeps the axes'
+    legend as it is (a panel redrawing the same airframe at a new tilt).
     """
     import matplotlib.pyplot as plt
     from matplotlib.patches import Circle
@@ -58,18 +64,19 @@ def draw_airframe(airframe, ax=None, *, show_body_axes=True, title=None):
     for i, (centre, rotor) in enumerate(zip(page, airframe.rotors), start=1):
         colour = CLOCKWISE_COLOUR if rotor.spin == 1 else COUNTERCLOCKWISE_COLOUR
         ax.plot([0, centre[0]], [0, centre[1]], color="0.35", lw=3, solid_capstyle="round", zorder=1)
-        ax.add_patch(Circle(centre, disc, facecolor=colour, alpha=0.12, edgecolor=colour, zorder=2))
+        # add_artist, not add_patch: the limits are set below, so no data limits to update per disc
+        ax.add_artist(Circle(centre, disc, facecolor=colour, alpha=0.12, edgecolor=colour, zorder=2))
         _spin_arrow(ax, centre, 0.75 * disc, rotor.spin, colour)
         ax.text(*centre, str(i), ha="center", va="center", fontsize=11, fontweight="bold", zorder=4)
         horizontal = _page(rotor.axis)
         if np.linalg.norm(horizontal) > 1e-9:
             tip = centre + 1.2 * disc * horizontal / np.linalg.norm(horizontal)
             ax.annotate("", xy=tip, xytext=centre,
-                        arrowprops=dict(arrowstyle="->", color="black", lw=1.2), zorder=5)
+                        arrowprops=dict(arrowstyle="->", color="black", lw=1.2, **_EXACT_ENDS), zorder=5)
     if show_body_axes:
         length = 0.45 * l
-        ax.annotate("", xy=(0, length), xytext=(0, 0), arrowprops=dict(arrowstyle="-|>", color="black", lw=2))
-        ax.annotate("", xy=(length, 0), xytext=(0, 0), arrowprops=dict(arrowstyle="-|>", color="black", lw=2))
+        for tip in ((0, length), (length, 0)):
+            ax.annotate("", xy=tip, xytext=(0, 0), arrowprops=dict(arrowstyle="-|>", color="black", lw=2, **_EXACT_ENDS))
         ax.text(0.04 * l, length, r"$x_b$", fontsize=12, va="center")
         ax.text(length, -0.08 * l, r"$y_b$", fontsize=12, ha="center", va="top")
         ax.plot(0, 0, marker="o", ms=9, mfc="white", mec="black", zorder=6)
@@ -82,7 +89,8 @@ def draw_airframe(airframe, ax=None, *, show_body_axes=True, title=None):
     ax.set_ylabel("x_b (forward) [m]")
     ax.plot([], [], color=CLOCKWISE_COLOUR, label="clockwise from above (spin +1)")
     ax.plot([], [], color=COUNTERCLOCKWISE_COLOUR, label="counter-clockwise (spin -1)")
-    ax.legend(loc="lower center", bbox_to_anchor=(0.5, 1.0), fontsize=8, ncol=2, frameon=False)
+    if legend:
+        ax.legend(loc="lower center", bbox_to_anchor=(0.5, 1.0), fontsize=8, ncol=2, frameon=False)
     ax.set_title(title if title is not None else f"{airframe.name}, seen from above (z_b into the page)",
                  pad=28, fontsize=10)
     return ax

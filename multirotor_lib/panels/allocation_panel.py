@@ -64,7 +64,7 @@ class AirframePanel(LivePanel):
             full = True
         live.live_artists = []
         before = set(self.axes.get_children())
-        drawing.draw_airframe(frame, ax=self.axes)
+        drawing.draw_airframe(frame, ax=self.axes, legend=full)
         live.track(*(a for a in self.axes.get_children() if a not in before and not isinstance(a, Legend)))
         live.show(full=full)
         self._shape = shape
