@@ -27,7 +27,7 @@ from scipy.spatial.transform import Rotation
 
 from multirotor_lib.layout import Layout
 from multirotor_lib.planning import RestToRest, polynomial_time_law
-from multirotor_lib.rotations import Rx, Ry, Rz, check_rotation
+from multirotor_lib.rotations import Rx, Ry, Rz, check_rotation, hat
 
 #: The row of :meth:`PoseReference.table` a full-pose controller kernel reads at each sample
 #: (``R_d`` row-major: ``R_d[0, 0], R_d[0, 1], ..., R_d[2, 2]``).
@@ -129,10 +129,14 @@ class FixedAxisAttitude:
         k, theta_f = self.axis, self.angle
         theta, theta_dot, theta_ddot = theta_f * law[:, 0], theta_f * law[:, 1], theta_f * law[:, 2]
         R_0 = np.array(self.R_start)
-        R = R_0 @ rotation_about(k, theta)
-        k_body = np.einsum("nji,j->ni", R, R_0 @ k)               # R_d^T R_0 k (= k)
-        return AttitudeReference(t=t, R=R, omega=k_body * theta_dot[:, None],
-                                 omega_dot=k_body * theta_ddot[:, None],
+        K = hat(k)
+        # R_d = R_0 Rot(k, theta) = R_0 + sin(theta) R_0 S(k) + (1 - cos(theta)) R_0 S(k)^2 (Rodrigues):
+        # two constant matrices scaled per sample, no product per sample
+        R = (R_0 + np.sin(theta)[:, None, None] * (R_0 @ K)
+             + (1.0 - np.cos(theta))[:, None, None] * (R_0 @ K @ K))
+        # body rates: R_d^T dR_d/dt = theta_dot S(k), since Rot(k, theta) commutes with S(k), so the
+        # axis is fixed in the body too: omega_d = theta_dot k, omega_d_dot = theta_ddot k
+        return AttitudeReference(t=t, R=R, omega=np.outer(theta_dot, k), omega_dot=np.outer(theta_ddot, k),
                                  theta=theta, theta_dot=theta_dot, theta_ddot=theta_ddot)
 
 
