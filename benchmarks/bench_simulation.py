@@ -20,6 +20,8 @@ import argparse
 import statistics
 import time
 
+import numpy as np
+
 t_import = time.perf_counter()
 import os                                                                # noqa: E402
 import platform                                                          # noqa: E402
@@ -48,9 +50,22 @@ def cpu_timed(function):
     return time.process_time() - start
 
 
+def kernel_loop(kernel, table, params, memory, states, out_cmd, out_log):
+    """A controller kernel alone over a recorded flight: ``states`` rows ``[p, v, R (row-major), w]``,
+    Ts = 1 ms, the previous command zero (compiled by the breakdowns, directly or through the loop's type)."""
+    p, v, w, R = np.empty(3), np.empty(3), np.empty(3), np.empty((3, 3))
+    u_prev = np.zeros(out_cmd.shape[1])
+    for k in range(table.shape[0]):
+        x = states[k]
+        for i in range(3):
+            p[i], v[i], w[i] = x[i], x[3 + i], x[15 + i]
+            R[i, 0], R[i, 1], R[i, 2] = x[6 + 3 * i], x[7 + 3 * i], x[8 + 3 * i]
+        kernel(k, k * 1e-3, 1e-3, p, v, R, w, table[k], u_prev, params, memory, out_cmd[k], out_log[k])
+    return 0
+
+
 def breakdown(repeats, t_final):
     """CPU nanoseconds per sample of each part of the template flight's step (medians of ``repeats``)."""
-    import numpy as np
     from numba import njit, types
     from multirotor_lib import simulation
     from multirotor_lib.simulation import CommandReplay, KERNEL_SIGNATURE, check_controller, controller_kernel
@@ -63,15 +78,6 @@ def breakdown(repeats, t_final):
     table = np.array(plan.sample(flight.t).table())
     log = np.zeros((n, sum(int(np.prod(shape)) for _, shape in controller.log_layout)))
 
-    def kernel_loop(kernel, table, params, memory, states, out_cmd, out_log):
-        p, v, w, R, u_prev = np.empty(3), np.empty(3), np.empty(3), np.empty((3, 3)), np.zeros(4)
-        for k in range(table.shape[0]):
-            x = states[k]
-            for i in range(3):
-                p[i], v[i], w[i] = x[i], x[3 + i], x[15 + i]
-                R[i, 0], R[i, 1], R[i, 2] = x[6 + 3 * i], x[7 + 3 * i], x[8 + 3 * i]
-            kernel(k, k * 1e-3, 1e-3, p, v, R, w, table[k], u_prev, params, memory, out_cmd[k], out_log[k])
-        return 0
     direct = njit(kernel_loop)
     array_2d = types.float64[:, ::1]
     through_type = njit(types.int64(types.FunctionType(KERNEL_SIGNATURE), array_2d, types.float64[::1],

@@ -63,6 +63,7 @@ def breakdown(repeats, t_final):
     """Print where the consistent plant's flight spends its CPU time (medians of ``repeats``)."""
     import numpy as np
     from numba import njit, types
+    from bench_simulation import kernel_loop     # the kernel alone over a recorded flight, as for exercise 5
     from multirotor_lib import simulation
     from multirotor_lib.controllers import voliro_kernel
 
@@ -99,16 +100,6 @@ def breakdown(repeats, t_final):
     table = np.array(plan.sample(flight.t).table())
     commands = np.ascontiguousarray(np.column_stack([flight.u_w, flight.alpha]))
     log, out_cmd, out_wrench = np.zeros((n, voliro_kernel.LOG_SIZE)), np.empty((n, 8)), np.empty((n, 6))
-
-    def kernel_loop(kernel, table, params, memory, states, out_cmd, out_log):
-        p, v, w, R, u_prev = np.empty(3), np.empty(3), np.empty(3), np.empty((3, 3)), np.zeros(8)
-        for k in range(table.shape[0]):
-            x = states[k]
-            for i in range(3):
-                p[i], v[i], w[i] = x[i], x[3 + i], x[15 + i]
-                R[i, 0], R[i, 1], R[i, 2] = x[6 + 3 * i], x[7 + 3 * i], x[8 + 3 * i]
-            kernel(k, k * 1e-3, 1e-3, p, v, R, w, table[k], u_prev, params, memory, out_cmd[k], out_log[k])
-        return 0
 
     def actuator_loop(actuator, commands, params, out_wrench):
         refused = 0
