@@ -1,6 +1,6 @@
-"""Test-suite set-up: non-interactive plots and the notebooks' fast mode.
+"""Test-suite set-up: non-interactive plots, the notebooks' fast mode and workspace, the run's order.
 
-These are set before any notebook kernel starts, so nbval's kernels inherit them.
+The environment is set before any notebook kernel starts, so nbval's kernels inherit it.
 """
 import os
 import sys
@@ -13,11 +13,35 @@ REPO = Path(__file__).resolve().parent
 sys.path.insert(0, str(REPO / "tests"))
 from course_data import WS  # noqa: E402  (where the course's workspaces are: one place for the suite)
 
-# Notebook 04 reads the course workspace when it is at hand; a path that names no file stops the
-# notebook (it no longer falls back to the synthetic flight), so a clone without the data leaves it unset.
-if WS[2024].is_file():
-    os.environ.setdefault("MULTIROTOR_WORKSPACE", str(WS[2024]))
+#: nbval's runs of the notebooks are kept, so the book's test builds its pages from them (tests/nbval_record.py)
+pytest_plugins = ["nbval_record"]
 
+# Notebook 04 reads the course workspace when it is at hand: the 2025 one (the edition the next students
+# inherit; the book shows this run), else the 2024 one. A path that names no file stops the notebook (it
+# no longer falls back to the synthetic flight), so a clone without the data leaves it unset.
+for _year in (2025, 2024):
+    if WS[_year].is_file():
+        os.environ.setdefault("MULTIROTOR_WORKSPACE", str(WS[_year]))
+        break
+
+#: Files whose tests take minutes: they start right after the notebooks, so that the two xdist
+#: workers finish together (xdist hands out whole files, in this order: --no-loadscope-reorder).
+LONG_FILES = ("tests/test_browser.py", "tests/test_workbook_grading.py", "tests/test_browser_workbook.py")
+#: Made from nbval's run of the notebooks (tests/nbval_record.py): after them, last.
+AFTER_THE_NOTEBOOKS = ("tests/test_book.py",)
+
+
+def pytest_collection_modifyitems(session, config, items):
+    """The notebooks first, then the long files, the rest in collection order, the book last."""
+    def rank(item):
+        path = Path(item.path).resolve()
+        path = path.relative_to(REPO).as_posix() if path.is_relative_to(REPO) else ""
+        if path.startswith("notebooks/"):
+            return 0
+        if path in LONG_FILES:
+            return 1 + LONG_FILES.index(path)
+        return 9 if path in AFTER_THE_NOTEBOOKS else 5
+    items.sort(key=rank)    # a stable sort: each file's own order is kept
 
 
 def pytest_configure(config):

@@ -9,17 +9,21 @@ for MathJax, checks the equations were typeset, that no page requests an outside
 (they are refused: the book works offline) and that the animation's controls show and work,
 and saves screenshots to ``artifacts/book/``.
 
-The book is built on the 2025 workspace when it is at hand (the edition the next students
-inherit), so its execution of notebook 04 is also the check that the notebook's prose and asserts
-hold for that flight: the suite's nbval run uses the 2024 workspace, and the JupyterLab test
-the synthetic flight (test_browser.py).
+When the run's nbval executes every exercise notebook (the whole suite), the book is made from
+those executions (``build_book.py --executed``, fed by tests/nbval_record.py) instead of running
+each notebook a second time; run alone, this file builds the book by executing the notebooks.
+Either way notebook 04 analyses the 2025 workspace when it is at hand (the edition the next
+students inherit; conftest.py gives nbval's kernels the same one), the JupyterLab test the
+synthetic flight (test_browser.py), and test_notebook_04_2024.py the 2024 workspace.
 """
 import importlib.util
 import json
+import os
 import re
 import subprocess
 import sys
 import time
+from collections import Counter
 from html.parser import HTMLParser
 from pathlib import Path
 from urllib.parse import unquote, urlsplit
@@ -27,6 +31,7 @@ from urllib.parse import unquote, urlsplit
 import nbformat
 import pytest
 
+import nbval_record
 from browser_support import ARTIFACTS, REPO, chromium_context, in_ci, refuse_outside_requests, require_chromium
 from course_data import WS, needs_workspace
 
@@ -100,14 +105,54 @@ def _uses_widgets(notebook):
 
 # --------------------------------------------------------------------------- the build (once)
 
+#: How long the book waits for nbval's run of the notebooks (on other workers) to finish.
+NBVAL_WAIT_S = 1800
+
+
+def _nbval_executions(session):
+    """The folder where this run's nbval writes the notebooks it executed, when it runs every cell of
+    every exercise notebook; None when it does not (a file run alone, ``-k``): the book runs them."""
+    folder = os.environ.get(nbval_record.FOLDER_VARIABLE)
+    if not folder or nbval_record.IPyNbCell is None:
+        return None
+    selected = Counter(Path(item.path).resolve() for item in session.items if nbval_record.is_nbval_cell(item))
+    for notebook in NOTEBOOKS:
+        code_cells = sum(c.cell_type == "code" for c in nbformat.read(notebook, as_version=4).cells)
+        if selected[notebook.resolve()] != code_cells:
+            return None
+    return Path(folder)
+
+
+def _wait_for_executions(folder):
+    """Each notebook's executed copy (they appear as nbval finishes them); returns {name: run report}."""
+    deadline = time.monotonic() + NBVAL_WAIT_S
+    missing = list(NOTEBOOKS)
+    while missing:
+        missing = [n for n in missing if not nbval_record.executed_path(folder, n).is_file()]
+        if missing and time.monotonic() > deadline:
+            pytest.fail(f"nbval's run of {', '.join(n.name for n in missing)} did not finish within "
+                        f"{NBVAL_WAIT_S} s, so the book has no execution to show")
+        if missing:
+            time.sleep(1.0)
+    return {n.name: json.loads(nbval_record.report_path(folder, n).read_text()) for n in NOTEBOOKS}
+
+
 @pytest.fixture(scope="session")
-def book(tmp_path_factory):
-    """Build the book in fast mode into a temporary folder; returns (folder, build report, log)."""
+def book(request, tmp_path_factory):
+    """Build the book in fast mode into a temporary folder; returns (folder, build report, log).
+
+    From nbval's executions when this run has them (each page's ``seconds`` and ``failure`` then
+    come from that run), else by executing the notebooks."""
     assert NOTEBOOKS, "no exercise notebooks notebooks/NN_name.ipynb to build a book from"
     output = tmp_path_factory.mktemp("book")
-    workspace = ["--workspace", str(WS[2025])] if WS[2025].is_file() else []
+    executions = _nbval_executions(request.session)
+    runs = _wait_for_executions(executions) if executions is not None else None
+    if runs is not None:
+        source = ["--executed", str(executions)]
+    else:
+        source = ["--workspace", str(WS[2025])] if WS[2025].is_file() else []
     start = time.perf_counter()
-    run = subprocess.run([sys.executable, str(BUILD_SCRIPT), "--fast", "--output", str(output), *workspace],
+    run = subprocess.run([sys.executable, str(BUILD_SCRIPT), "--fast", "--output", str(output), *source],
                          capture_output=True, text=True, timeout=1800, cwd=REPO)
     seconds = time.perf_counter() - start
     log = run.stdout + run.stderr
@@ -115,6 +160,10 @@ def book(tmp_path_factory):
     assert report_path.is_file(), f"the build wrote no report (exit {run.returncode}):\n{log[-3000:]}"
     report = json.loads(report_path.read_text())
     report["returncode"], report["wall_seconds"] = run.returncode, seconds
+    report["source"] = "nbval's run" if runs is not None else "executed by the build"
+    for page in report["pages"] if runs is not None else []:
+        page["seconds"] = runs[page["notebook"]]["seconds"]
+        page["failure"] = "; ".join(runs[page["notebook"]]["failures"]) or None
     return output, report, log
 
 
@@ -122,7 +171,7 @@ def test_build_succeeds(book, capsys):
     output, report, log = book
     with capsys.disabled():
         per_page = ", ".join(f"{p['notebook']} {p['seconds']:.0f} s" for p in report["pages"])
-        print(f"\n  book (fast mode): {report['wall_seconds']:.0f} s wall; {per_page}")
+        print(f"\n  book (fast mode, notebooks {report['source']}): {report['wall_seconds']:.0f} s wall; {per_page}")
     assert report["returncode"] == 0, f"build_book.py exited with {report['returncode']}:\n{log[-3000:]}"
 
 

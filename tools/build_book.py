@@ -4,11 +4,14 @@
     python tools/build_book.py --fast     # MULTIROTOR_FAST=1, as in CI
     python tools/build_book.py --output /tmp/book
     python tools/build_book.py --output DIR --force   # write into a folder it did not create
+    python tools/build_book.py --executed DIR         # pages of notebooks already run (by the tests' nbval run)
 
 Every ``notebooks/NN_*.ipynb`` is executed in a fresh kernel (nbclient, inline
 matplotlib), then exported with nbconvert's JupyterLab HTML template into one
 page per exercise, plus a landing page ``index.html`` that links them. The
-repository's notebooks are only read, never written.
+repository's notebooks are only read, never written. With ``--executed DIR`` nothing is run: the
+pages are made from the copies in DIR that were executed already, outputs and widget state kept (the
+test suite builds its book this way from nbval's run, ``tests/nbval_record.py``).
 
 Interactive widgets (ipywidgets ``interact`` panels) have no static form in
 nbconvert. Each one is replaced by a note saying that it is live only in
@@ -397,10 +400,13 @@ def check_output(output, *, force=False):
     return output
 
 
-def build_book(output, *, fast=False, notebooks=None, timeout=600, workspace=None, force=False, log=print):
+def build_book(output, *, fast=False, notebooks=None, timeout=600, workspace=None, force=False, executed=None,
+               log=print):
     """Execute the notebooks and write the book into ``output``; returns the build report (a dict).
 
     ``notebooks`` defaults to every ``notebooks/NN_*.ipynb``; ``timeout`` is per cell, in seconds.
+    ``executed``: a folder holding copies of the notebooks (same names) executed already, with their
+    outputs and widget state; the pages are made from those and nothing is run.
     The report (also written to ``output/build.json``) lists per notebook its page, title,
     run time, error outputs, failure and number of frozen widgets. ``output`` must pass
     :func:`check_output` (new, empty, or a book built here; anything with ``force=True``).
@@ -413,6 +419,8 @@ def build_book(output, *, fast=False, notebooks=None, timeout=600, workspace=Non
     for path in notebooks:
         if not path.is_file():
             raise ValueError(f"notebook {path} does not exist")
+        if executed is not None and not (Path(executed) / path.name).is_file():
+            raise ValueError(f"--executed {executed} holds no executed copy of {path.name}")
     output = check_output(output, force=force)
     output.mkdir(parents=True, exist_ok=True)
     (output / BOOK_MARKER).write_text("This folder is a book written by tools/build_book.py of the multirotor "
@@ -424,12 +432,17 @@ def build_book(output, *, fast=False, notebooks=None, timeout=600, workspace=Non
             "(offline the equations show as LaTeX source)")
     env = kernel_environment(fast=fast, workspace=workspace)
 
-    entries, executed = [], []
+    entries, page_notebooks = [], []
     for path in notebooks:
         nb = nbformat.read(path, as_version=4)
         title, intro = notebook_title(nb, path.stem)
-        log(f"running {path.name} ({'fast' if fast else 'full'} mode) ...")
-        seconds, failure, cell_seconds = execute(nb, env=env, cwd=path.parent, timeout=timeout)
+        if executed is None:
+            log(f"running {path.name} ({'fast' if fast else 'full'} mode) ...")
+            seconds, failure, cell_seconds = execute(nb, env=env, cwd=path.parent, timeout=timeout)
+        else:
+            log(f"{path.name}: executed already, in {executed}")
+            nb = nbformat.read(Path(executed) / path.name, as_version=4)
+            seconds, failure, cell_seconds = 0.0, None, {}
         widgets = freeze_widgets(nb, path.name)
         errors = error_outputs(nb)
         status = "ok" if not errors and failure is None else f"{len(errors)} error(s) {failure or ''}"
@@ -443,9 +456,9 @@ def build_book(output, *, fast=False, notebooks=None, timeout=600, workspace=Non
                         "seconds": round(seconds, 2), "widgets": widgets, "failure": failure,
                         "slowest_cells": [{"cell": index, "seconds": round(s, 2)} for index, s in slowest],
                         "errors": [{"cell": n, "error": m} for n, m in errors]})
-        executed.append(nb)
+        page_notebooks.append(nb)
 
-    for i, (entry, nb) in enumerate(zip(entries, executed)):
+    for i, (entry, nb) in enumerate(zip(entries, page_notebooks)):
         neighbour = lambda j: ({"href": entries[j]["page"], "title": entries[j]["title"]}  # noqa: E731
                                if 0 <= j < len(entries) else None)
         resources = {"metadata": {"name": entry["title"], "path": str(NOTEBOOK_DIR)},
@@ -474,11 +487,15 @@ def main(argv=None):
                         help="course workspace .mat file for exercise 4 (default: $MULTIROTOR_WORKSPACE)")
     parser.add_argument("--force", action="store_true",
                         help="write into a non-empty output folder this script did not create")
+    parser.add_argument("--executed", type=Path, default=None,
+                        help="make the pages from the notebooks of the same names in this folder, executed "
+                             "already (outputs and widget state kept); nothing is run")
     parser.add_argument("notebooks", nargs="*", type=Path, help="notebooks to include (default: all)")
     args = parser.parse_args(argv)
     try:
         report = build_book(args.output, fast=args.fast, notebooks=args.notebooks or None,
-                            timeout=args.timeout, workspace=args.workspace, force=args.force)
+                            timeout=args.timeout, workspace=args.workspace, force=args.force,
+                            executed=args.executed)
     except ValueError as exc:
         parser.error(str(exc))
     failed = [p["notebook"] for p in report["pages"] if p["errors"] or p["failure"]]
