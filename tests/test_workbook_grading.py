@@ -230,7 +230,9 @@ def test_misbehaving_submissions_get_a_score_and_a_message(edition, graded, tmp_
     subs = tmp_path / "submissions"
     right = {"dof-solution": "return n_rotors if held else n_rotors + 6"}
     cases = {
-        "hangs": {"dof-solution": "while True:\n        pass",
+        # a cell that never returns; it waits rather than spins, so the 20 s until the cell time limit
+        # leave the machine's cores to the rest of the suite (the limit is wall time either way)
+        "hangs": {"dof-solution": "import time\n    while True:\n        time.sleep(0.05)",
                   "allocation-solution": "from multirotor_lib import airframe, allocation\n"
                                          "    return allocation.allocation_matrix(airframe.octocopter(l), c_T, c_Q)"},
         "raises": dict(right, **{"allocation-solution": "return 1 / 0"}),
