@@ -26,6 +26,7 @@ import socket
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 import urllib.error
 import urllib.request
@@ -198,10 +199,19 @@ class _Server:
 
     def start(self, *, timeout=120.0):
         """Start the server and wait until it answers; raise if it dies or stays silent."""
+        return self.launch().wait_until_ready(timeout=timeout)
+
+    def launch(self):
+        """Start the server's process without waiting (e.g. to start the browser meanwhile);
+        :meth:`wait_until_ready` waits for it."""
         log = open(self.log_path, "w")
         self.proc = subprocess.Popen(self.command(), stdout=log, stderr=subprocess.STDOUT,
                                      stdin=subprocess.DEVNULL, env=self.env, cwd=self.workdir)
         log.close()
+        return self
+
+    def wait_until_ready(self, *, timeout=120.0):
+        """Wait until the launched server answers; raise if it dies or stays silent."""
         deadline = time.monotonic() + timeout
         while True:
             returncode = self.proc.poll()
@@ -245,6 +255,26 @@ class _Server:
             time.sleep(0.2)
 
 
+class _Worker(threading.Thread):
+    """A daemon thread that keeps the exception its function raised (:meth:`finish` returns it)."""
+
+    def __init__(self, function):
+        super().__init__(daemon=True)
+        self._function, self.error = function, None
+
+    def run(self):
+        try:
+            self._function()
+        except Exception as exc:      # reported by finish(), in the test's thread
+            self.error = exc
+
+    def finish(self, timeout=90.0):
+        self.join(timeout)
+        if self.is_alive():
+            return TimeoutError(f"still running after {timeout:.0f} s")
+        return self.error
+
+
 class JupyterLabServer(_Server):
     """JupyterLab on 127.0.0.1 with a token, news toast and autosave turned off, serving ``root_dir``."""
 
@@ -253,6 +283,7 @@ class JupyterLabServer(_Server):
     def __init__(self, *, root_dir, workdir):
         super().__init__(workdir=workdir)
         self.root_dir = Path(root_dir)
+        self._pending = []      # background session deletions (see shut_down_kernels)
         self.settings_dir = self.workdir / "lab-settings"
         self._write_settings()
 
@@ -299,13 +330,42 @@ class JupyterLabServer(_Server):
         except (urllib.error.URLError, ConnectionError, OSError):
             return False
 
-    def shut_down_kernels(self):
-        """Delete every session (and so its kernel), e.g. after each notebook."""
-        for session in self.api("GET", "api/sessions"):
-            self.api("DELETE", f"api/sessions/{session['id']}")
+    def shut_down_kernels(self, *, wait=True):
+        """Delete every session there is now (and so its kernel), e.g. after each notebook.
+
+        With ``wait=False`` the sessions are listed now and deleted in a background thread (the
+        server waits for each kernel process to exit, about a second): the next notebook opens
+        meanwhile. :meth:`finish_kernel_shutdowns` (called by :meth:`shutdown`) waits for them and
+        raises what they raised.
+        """
+        self.remember_processes()
+        ids = [session["id"] for session in self.api("GET", "api/sessions")]
+
+        def delete():
+            for session_id in ids:
+                self.api("DELETE", f"api/sessions/{session_id}", timeout=60.0)
+
+        if wait:
+            delete()
+            return
+        worker = _Worker(delete)
+        self._pending.append(worker)
+        worker.start()
+
+    def finish_kernel_shutdowns(self):
+        """Wait for the background session deletions; raise the first error one of them met."""
+        pending, self._pending = self._pending, []
+        errors = [worker.finish() for worker in pending]
+        errors = [e for e in errors if e is not None]
+        if errors:
+            raise RuntimeError(f"deleting a kernel's session failed: {errors[0]!r}") from errors[0]
 
     def shutdown(self, *, timeout=30.0):
         """``POST /api/shutdown`` and wait for the process; kill it if it hangs. Returns its exit code."""
+        try:
+            self.finish_kernel_shutdowns()
+        except RuntimeError:
+            pass     # the server's shutdown below ends every kernel anyway; the leftover check still runs
         self.remember_processes()
         if self.proc is None or self.proc.poll() is not None:
             return None if self.proc is None else self.proc.returncode
@@ -512,9 +572,10 @@ _JS_HELPERS = r"""
       const obs = new MutationObserver(check);
       obs.observe(cell, {subtree: true, childList: true, attributes: true, attributeFilter: ['src']});
     },
-    signature() {
-      // changes whenever an image, a widget or the text changes (for "wait until settled")
-      const r = root();
+    signature(group) {
+      // changes whenever an image, a widget or the text changes (for "wait until settled"), in the
+      // whole notebook or only in one slider group's cell (innerText of a whole notebook costs a layout)
+      const r = (group != null && document.querySelector(`[data-e2e-group="${group}"]`)) || root();
       const imgs = [...r.querySelectorAll('img')].map(i => i.src.length + ':' + i.src.slice(-48)).join('|');
       return [imgs, r.querySelectorAll('.jupyter-widgets, .widget-slider').length, r.innerText.length,
               r.innerText.slice(-400)].join('#');
@@ -549,8 +610,9 @@ class NotebookPage:
         self.server = None      # the JupyterLab server, once a notebook is open (for stall reports)
 
     def _js(self, expression, arg=None):
-        self.page.evaluate(_JS_HELPERS)
-        return self.page.evaluate(expression, arg)
+        """Evaluate ``expression`` (a function of one argument) with the helpers installed: one
+        round trip (the helpers install themselves once per page load)."""
+        return self.page.evaluate(f"(arg) => {{ ({_JS_HELPERS})(); return ({expression})(arg); }}", arg)
 
     # -- JupyterLab
     # Every step goes through JupyterLab's command registry (``window.jupyterapp``, exposed by
@@ -599,17 +661,58 @@ class NotebookPage:
         self.page.wait_for_function("() => !!window.jupyterapp", timeout=timeout * 1000)
         self.wait_kernel_idle(timeout=timeout)
 
+    def open_by_command(self, server, relpath, *, timeout=90.0):
+        """Open a notebook in the JupyterLab app already loaded in this page (command
+        ``docmanager:open``), as File > Open does: no reload of the app. Waits until its cells are
+        in the page and its kernel is idle."""
+        self.server = server
+        self.execute_command("docmanager:open", {"path": relpath, "factory": "Notebook"})
+        self.page.wait_for_function(
+            "(path) => { const w = window.jupyterapp.shell.currentWidget;"
+            " return !!w && !!w.context && w.context.path === path && w.context.isReady"
+            " && !!w.node.querySelector('.jp-Notebook .jp-Cell'); }", arg=relpath, timeout=timeout * 1000)
+        # JupyterLab puts a Launcher in an empty main area: close it, so the page shows the
+        # notebook's tab alone, as when the notebook is opened from its address
+        self.page.evaluate("() => { for (const w of [...window.jupyterapp.shell.widgets('main')])"
+                           " { if (!w.context) w.close(); } }")
+        self.wait_kernel_idle(timeout=timeout)
+        server.remember_processes()
+
+    _CLOSE_DOCUMENTS = """() => {
+        // the runs changed the notebooks in memory: close without the "save your work?" dialog
+        // (a test that saves has saved already); each close disposes the widget and its context
+        for (const w of [...window.jupyterapp.shell.widgets('main')]) {
+          if (!w.context) continue;
+          w.context.model.dirty = false;
+          w.close();
+        }
+      }"""
+
+    def close_notebooks(self, *, timeout=30.0):
+        """Close every document tab (each notebook) and wait until none is left and no dialog is
+        open: the page is ready for the next notebook. Kernels are the server's to end."""
+        self.page.evaluate(self._CLOSE_DOCUMENTS)
+        self.page.wait_for_function(
+            "() => ![...window.jupyterapp.shell.widgets('main')].some(w => w.context)"
+            " && !document.querySelector('.jp-NotebookPanel')", timeout=timeout * 1000)
+        dialogs = self.page.locator(".jp-Dialog").all_inner_texts()
+        if dialogs:
+            raise AssertionError(f"JupyterLab shows a dialog after closing the notebooks: {dialogs}")
+
     def run_all(self, *, timeout=300.0):
         """Run > Run All Cells (command ``runmenu:run-all``), then wait until every code cell
         has run or an error stopped the run."""
         self.execute_command("runmenu:run-all")
         deadline = time.monotonic() + timeout
+        state = (f"() => ({{prompts: window.__e2e.prompts(), idle: ({self._KERNEL_STATUS})() === 'idle',"
+                 " errors: window.__e2e.errors().length})")
         while True:
-            prompts = self._js("() => window.__e2e.prompts()")
+            now = self._js(state)       # one round trip per look
+            prompts = now["prompts"]
             pending = [p for p in prompts if "*" in p]
             unrun = [p for p in prompts if re.fullmatch(r"\[\s*\]:?", p)]
-            if not pending and self.kernel_idle():
-                if not unrun or self._js("() => window.__e2e.errors()"):
+            if not pending and now["idle"]:
+                if not unrun or now["errors"]:
                     break
             if time.monotonic() > deadline:
                 raise AssertionError(f"Run All did not finish within {timeout:.0f} s; prompts {prompts}; "
@@ -641,17 +744,17 @@ class NotebookPage:
         return "; ".join(parts)
 
     # -- both
-    def wait_for_stable_outputs(self, *, quiet=0.6, timeout=60.0):
-        """Wait until the page's outputs (images, widgets, text) stop changing for ``quiet`` seconds."""
-        self.page.evaluate(_JS_HELPERS)
-        expression = "() => window.__e2e.signature()"
+    def wait_for_stable_outputs(self, *, quiet=0.6, timeout=60.0, group=None):
+        """Wait until the page's outputs (images, widgets, text) stop changing for ``quiet`` seconds;
+        with ``group``, only that slider group's cell is watched."""
+        expression = "(g) => window.__e2e.signature(g)"
         deadline = time.monotonic() + timeout
-        last, since = self.page.evaluate(expression), time.monotonic()
+        last, since = self._js(expression, group), time.monotonic()
         while time.monotonic() - since < quiet:
             if time.monotonic() > deadline:
                 break
             self.page.wait_for_timeout(100)
-            now = self.page.evaluate(expression)
+            now = self._js(expression, group)
             if now != last:
                 last, since = now, time.monotonic()
 
@@ -704,7 +807,9 @@ class NotebookPage:
                 self.page.wait_for_timeout(20)
         if self.kind == "lab":
             self.wait_kernel_idle(timeout=timeout)
-        self.wait_for_stable_outputs(quiet=0.5)
+        # JupyterLab: the kernel is idle, so every output message has arrived; a short quiet window
+        # lets the widget manager finish rendering them. Voila gives no kernel status: a longer one.
+        self.wait_for_stable_outputs(quiet=0.3 if self.kind == "lab" else 0.5, group=group)
         probe = self._js("() => window.__e2e.latency")
 
         def since_key(name):
@@ -721,6 +826,69 @@ class NotebookPage:
         Path(path).parent.mkdir(parents=True, exist_ok=True)
         self.page.locator(f'[data-e2e-group="{group}"]').scroll_into_view_if_needed()
         self.page.screenshot(path=str(path))
+
+
+class JupyterLabApp:
+    """The JupyterLab app loaded once in one Chromium page, for every notebook of the tests.
+
+    :meth:`notebook` opens a notebook by command (``docmanager:open``), hands it to the test as a
+    :class:`NotebookPage`, then closes it and has the server end its kernel. Loading the app costs
+    about 5 s and 5 s of CPU in Chromium on these machines; opening a notebook in the loaded app
+    costs only the notebook's own rendering. After a failed test the page is thrown away and the
+    next notebook gets a fresh one, so one failure cannot leave the others a broken page.
+    """
+
+    def __init__(self, context, server):
+        self.context, self.server = context, server
+        self.page = None
+        self.loads = 0          # how many times the app was loaded (1 unless a test failed)
+
+    def _load(self, *, timeout=90.0):
+        page = self.context.new_page()
+        try:
+            # ``reset``: an empty workspace, so no notebook of an earlier run is reopened (each
+            # reopened tab would start a kernel)
+            page.goto(self.server.url("lab", reset=""), timeout=timeout * 1000)
+            page.wait_for_function("() => !!window.jupyterapp", timeout=timeout * 1000)
+            page.evaluate("() => window.jupyterapp.restored")        # a promise: waits for it
+        except BaseException:
+            page.close()
+            raise
+        self.page = page
+        self.loads += 1
+
+    def discard(self):
+        """Close the page (the next notebook loads the app in a fresh one)."""
+        page, self.page = self.page, None
+        if page is not None:
+            with contextlib.suppress(Exception):
+                page.close()
+
+    @contextlib.contextmanager
+    def notebook(self, relpath, *, timeout=90.0):
+        """Open ``relpath`` (relative to the server's root) and yield its :class:`NotebookPage`;
+        afterwards close it and end its kernel (in the background: the next notebook opens meanwhile)."""
+        if self.page is None:
+            self._load(timeout=timeout)
+        nb_page = NotebookPage(self.page, kind="lab")
+        try:
+            nb_page.open_by_command(self.server, relpath, timeout=timeout)
+            yield nb_page
+        except BaseException:
+            self.discard()           # the page's state is unknown; the test's own error is reported
+            with contextlib.suppress(Exception):
+                self.server.shut_down_kernels(wait=False)
+            raise
+        try:
+            nb_page.close_notebooks()
+        except Exception:
+            self.discard()
+            raise
+        finally:
+            self.server.shut_down_kernels(wait=False)
+
+    def close(self):
+        self.discard()
 
 
 def image_digests(snapshot):

@@ -1,20 +1,25 @@
 """End-to-end tests in a real browser: every notebook in JupyterLab, the instructor view in Voila.
 
-For each ``notebooks/*.ipynb``: JupyterLab (started once per session, on
-127.0.0.1 with a token) opens a copy of the notebook in headless Chromium,
-runs all cells, and the test checks that no cell (nor widget output) shows an
-error, that every widget rendered, and that moving the first slider of each
-widget changes the plot's image bytes and the shown text. Screenshots go to
-``artifacts/browser/``; slider-to-redrawn-plot latencies to
+One JupyterLab server (started once per session, on 127.0.0.1 with a token) serves copies of
+the notebooks, loaded once in one headless Chromium page: each test opens its notebook there by
+command (``docmanager:open``), runs all cells, and checks that no cell (nor widget output)
+shows an error, that every widget rendered, and that moving the first slider of each widget
+changes the plot's image bytes and the shown text; then the notebook is closed and its kernel
+ended. Screenshots go to ``artifacts/browser/``; slider-to-redrawn-plot latencies to
 ``artifacts/browser/latency.json`` (printed, not asserted: speed goals are not tests).
 
 The server's kernels get no course workspace, so notebook 04 runs on the synthetic flight, as for
 a student without the course's files (nbval runs it on the 2024 workspace, the book on the 2025 one).
 
 Two small harness notebooks made here (one with a slider, one that raises)
-prove that the checks can fail. The instructor view ``apps/instructor.ipynb``
+prove that the checks can fail, and that a notebook opened after another starts from a clean page.
+The same server serves a freshly made student edition of notebook 03 (``edition/``), in which a
+student's filled-in exercise is checked. The instructor view ``apps/instructor.ipynb``
 is served with Voila, exactly as the README's command does (``apps/serve.py``: the project's
 offline template), and tested the same way, with the page kept off the network.
+
+All the JupyterLab tests are in this one file so that pytest-xdist (``--dist loadfile``) runs them on
+one worker with one server and one browser.
 
 Needs Debian's ``chromium`` and the ``playwright`` package; without them the
 tests skip, except under ``CI=1`` where they fail.
@@ -34,7 +39,7 @@ import pytest
 
 from multirotor_lib.config import WORKSPACE_VARIABLE
 
-from browser_support import (ARTIFACTS, REPO, JupyterLabServer, NotebookPage, VoilaServer,
+from browser_support import (ARTIFACTS, REPO, JupyterLabApp, JupyterLabServer, NotebookPage, VoilaServer,
                              chromium_context, image_digests, refuse_outside_requests, require_chromium)
 
 NOTEBOOKS = sorted((REPO / "notebooks").glob("[0-9]*.ipynb"))
@@ -113,9 +118,11 @@ def _make_clone(root):
 
 
 @pytest.fixture(scope="session")
-def lab(tmp_path_factory):
-    """JupyterLab serving COPIES of the notebooks (running them must never write into the repo),
-    in a git repository of their own with the clone's output filter installed."""
+def lab(tmp_path_factory, request):
+    """The one JupyterLab server of every JupyterLab test: it serves COPIES of the notebooks (running
+    them must never write into the repo), in a git repository of their own with the clone's output
+    filter installed, the harness notebooks in ``harness/`` and (made when its test asks)
+    the student edition in ``edition/``."""
     require_chromium()
     root = tmp_path_factory.mktemp("lab-root")
     _make_clone(root)
@@ -128,15 +135,27 @@ def lab(tmp_path_factory):
     subprocess.run([sys.executable, str(REPO / "tools" / "set_up_clone.py"), "--repo", str(root),
                     "--jupyter-config", str(server.jupyter_config_dir / "jupyter_server_config.json")],
                    check=True, capture_output=True)
-    server.start()
-    yield server
-    server.shutdown()
-    left = server.leftover_processes(timeout=5)
-    for pid, _ in left:      # never leave a process behind, even when a test failed
-        try:
-            os.kill(pid, signal.SIGKILL)
-        except ProcessLookupError:
-            pass
+    server.launch()
+    try:
+        request.getfixturevalue("chromium")      # the browser starts while the server does
+        server.wait_until_ready()
+        yield server
+    finally:
+        server.shutdown()
+        left = server.leftover_processes(timeout=5)
+        for pid, _ in left:      # never leave a process behind, even when a test failed
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+
+
+@pytest.fixture(scope="session")
+def lab_app(lab, chromium):
+    """JupyterLab loaded once in one page; each test opens its notebook in it by command."""
+    app = JupyterLabApp(chromium, lab)
+    yield app
+    app.close()
 
 
 @pytest.fixture(scope="session")
@@ -252,11 +271,8 @@ def test_readiness_loop_notices_a_dead_server(tmp_path):
     assert not server.leftover_processes(timeout=5)
 
 
-def test_harness_sees_slider_redraw(lab, chromium):
-    page = chromium.new_page()
-    try:
-        nb_page = NotebookPage(page, kind="lab")
-        nb_page.open_in_lab(lab, "harness/slider_check.ipynb")
+def test_harness_sees_slider_redraw(lab_app):
+    with lab_app.notebook("harness/slider_check.ipynb") as nb_page:
         nb_page.run_all()
         _check_rendered_without_errors(nb_page, "slider_check")
         groups = nb_page.slider_groups()
@@ -265,34 +281,33 @@ def test_harness_sees_slider_redraw(lab, chromium):
         assert result["value_after"] == pytest.approx(1.1)
         assert "y(1 s) = 0.6690" in result["after"]["text"]    # 1 - exp(-1.1 * 40 * 5/199)
         assert result["latency_ms"] is not None and result["latency_ms"] > 0
-    finally:
-        lab.shut_down_kernels()
-        page.close()
 
 
-def test_harness_reports_cell_errors(lab, chromium):
-    page = chromium.new_page()
-    try:
-        nb_page = NotebookPage(page, kind="lab")
-        nb_page.open_in_lab(lab, "harness/failing_check.ipynb")
+def test_harness_reports_cell_errors(lab_app):
+    """Also: this notebook opens in the page of the one before (the slider check), with nothing of
+    it left: one panel, no slider marks, the earlier kernel's session ended, the app loaded once."""
+    with lab_app.notebook("harness/failing_check.ipynb") as nb_page:
+        left = nb_page.page.evaluate(
+            "() => ({panels: document.querySelectorAll('.jp-NotebookPanel').length,"
+            " marks: document.querySelectorAll('[data-e2e-group], [data-e2e-slider]').length,"
+            " path: window.jupyterapp.shell.currentWidget.context.path})")
+        assert left == {"panels": 1, "marks": 0, "path": "harness/failing_check.ipynb"}, left
+        lab_app.server.finish_kernel_shutdowns()
+        sessions = [s["path"] for s in lab_app.server.api("GET", "api/sessions")]
+        assert sessions == ["harness/failing_check.ipynb"], f"sessions still open: {sessions}"
         nb_page.run_all()
         errors = nb_page.errors()
         assert len(errors) == 2, errors
         assert "ZeroDivisionError" in errors[0]["text"]           # shown inside the widget's output
         assert "rotor count must be positive" in errors[1]["text"]
-    finally:
-        lab.shut_down_kernels()
-        page.close()
+    assert lab_app.loads == 1, f"JupyterLab was loaded {lab_app.loads} times in the page, not once"
 
 
 # --------------------------------------------------------------------------- the exercise notebooks
 
 @pytest.mark.parametrize("notebook", NOTEBOOKS, ids=[n.stem for n in NOTEBOOKS])
-def test_notebook_in_jupyterlab(notebook, lab, chromium, latency_log, capsys):
-    page = chromium.new_page()
-    try:
-        nb_page = NotebookPage(page, kind="lab")
-        nb_page.open_in_lab(lab, f"notebooks/{notebook.name}")
+def test_notebook_in_jupyterlab(notebook, lab, lab_app, latency_log, capsys):
+    with lab_app.notebook(f"notebooks/{notebook.name}") as nb_page:
         nb_page.run_all(timeout=600)   # a hang guard only: a busy 2-core machine takes up to 6 min for 02
         lab.remember_processes()
         _check_rendered_without_errors(nb_page, notebook.name)
@@ -321,9 +336,74 @@ def test_notebook_in_jupyterlab(notebook, lab, chromium, latency_log, capsys):
         with capsys.disabled():
             figures = ", ".join(f"{x:.0f}" for x in latencies)
             print(f"\n  {notebook.name}: {len(groups)} slider widget(s), latencies [ms]: {figures}")
-    finally:
-        lab.shut_down_kernels()
-        page.close()
+
+
+# --------------------------------------------------------------------------- a student's workbook
+
+#: The workbook exercise the student test fills in (notebook 03's ground-effect ratio).
+WORKBOOK_NOTEBOOK = "03_ground_and_ceiling_effect"
+WORKBOOK_SOLUTION_CELL, WORKBOOK_CHECK_CELL = "wb-ground-effect-solution", "wb-ground-effect-check"
+WORKBOOK_ANSWER = ("import numpy as np\n\n\n"
+                   "def ground_effect_ratio(z, rho):\n"
+                   "    return 1.0 / (1.0 - (rho / (4.0 * np.asarray(z, dtype=float))) ** 2)\n")
+
+_CELL_INDEX = ("(id) => window.jupyterapp.shell.currentWidget.content.widgets"
+               ".findIndex(c => c.model.id === id)")
+_OUTPUT_TEXT = ("(i) => { const c = window.jupyterapp.shell.currentWidget.content.widgets[i];"
+                " return c.outputArea ? c.outputArea.node.innerText : ''; }")
+_PROMPT = ("(i) => { const c = window.jupyterapp.shell.currentWidget.content.widgets[i];"
+           " const p = c.node.querySelector('.jp-InputPrompt'); return p ? p.innerText : ''; }")
+
+
+@pytest.fixture(scope="session")
+def student_edition(lab, tmp_path_factory):
+    """A freshly made student edition of notebook 03 in the server's ``edition/`` folder (never the
+    repository's notebooks); made only when its test runs (nbgrader takes a while)."""
+    from multirotor_lib.workbook import course
+    course.make_student_edition(lab.root_dir / "edition", course_dir=tmp_path_factory.mktemp("workbook-course"),
+                                names=[WORKBOOK_NOTEBOOK])
+    return f"edition/{WORKBOOK_NOTEBOOK}.ipynb"
+
+
+def _run_cell(nb_page, index, *, timeout=180.0):
+    """Select cell ``index`` and run it (command ``notebook:run-cell``); wait for its prompt number."""
+    nb_page.page.evaluate("(i) => { window.jupyterapp.shell.currentWidget.content.activeCellIndex = i; }", index)
+    before = nb_page.page.evaluate(_PROMPT, index)
+    nb_page.execute_command("notebook:run-cell")
+    nb_page.page.wait_for_function(
+        "([i, before]) => { const c = window.jupyterapp.shell.currentWidget.content.widgets[i];"
+        " const p = c.node.querySelector('.jp-InputPrompt'); const t = p ? p.innerText : '';"
+        " return /\\[\\d+\\]/.test(t) && t !== before; }", arg=[index, before], timeout=timeout * 1000)
+    nb_page.wait_kernel_idle(timeout=timeout)     # every output message has arrived
+    nb_page.wait_for_stable_outputs(quiet=0.3)
+    return nb_page.page.evaluate(_OUTPUT_TEXT, index)
+
+
+def test_student_fills_an_exercise_and_sees_its_check_pass(lab_app, student_edition):
+    """The student edition in JupyterLab: the stub's check fails with its message; the exercise
+    filled in, its check passes and draws the student's curve with the reference's."""
+    with lab_app.notebook(student_edition) as nb_page:
+        page = nb_page.page
+        solution = page.evaluate(_CELL_INDEX, WORKBOOK_SOLUTION_CELL)
+        check = page.evaluate(_CELL_INDEX, WORKBOOK_CHECK_CELL)
+        assert 0 <= solution < check, f"workbook cells not found ({solution}, {check})"
+        stub = page.evaluate("(i) => window.jupyterapp.shell.currentWidget.content.widgets[i]"
+                             ".model.sharedModel.getSource()", solution)
+        assert "raise NotImplementedError()" in stub and "BEGIN SOLUTION" not in stub, stub
+
+        _run_cell(nb_page, solution)
+        failed = _run_cell(nb_page, check)
+        assert "not written yet" in failed and "CheckFailed" in failed, failed
+
+        page.evaluate("([i, src]) => window.jupyterapp.shell.currentWidget.content.widgets[i]"
+                      ".model.sharedModel.setSource(src)", [solution, WORKBOOK_ANSWER])
+        _run_cell(nb_page, solution)
+        passed = _run_cell(nb_page, check)
+        assert "✓ matches Cheeseman & Bennett's ratio" in passed and "✗" not in passed, passed
+        assert "Error" not in passed, passed
+        images = page.evaluate("(i) => window.jupyterapp.shell.currentWidget.content.widgets[i]"
+                               ".node.querySelectorAll('.jp-OutputArea img').length", check)
+        assert images == 1, "the check draws the student's curve and the reference's in one figure"
 
 
 def test_jupyterlab_shuts_down_cleanly(lab):
@@ -350,8 +430,19 @@ def _check_projector_layout(nb_page, group, width, height):
     column; screenshot."""
     page = nb_page.page
     page.set_viewport_size({"width": width, "height": height})
-    page.evaluate("() => window.scrollTo(0, 0)")
-    page.wait_for_timeout(300)           # the layout reflows; the figure is scaled by the browser
+    page.evaluate("() => { window.scrollTo(0, 0); window.__e2eLayout = {key: null, frames: 0}; }")
+    # the layout reflows and the browser scales the figure: wait until the figure's box, the page's
+    # height and the scroll position stay the same for three frames in a row
+    page.wait_for_function("""(g) => {
+        const root = document.querySelector(`[data-e2e-group="${g}"]`) || document.body;
+        const img = root.querySelector('img'), r = img ? img.getBoundingClientRect() : null;
+        const key = JSON.stringify([r && [r.left, r.top, r.width, r.height], window.scrollY,
+                                    document.documentElement.scrollHeight, window.innerWidth]);
+        const state = window.__e2eLayout;
+        state.frames = state.key === key ? state.frames + 1 : 0;
+        state.key = key;
+        return state.frames >= 3;
+    }""", arg=group, polling="raf", timeout=30_000)
     boxes = page.evaluate("""(g) => {
         const root = document.querySelector(`[data-e2e-group="${g}"]`) || document.body;
         const box = (e) => { const r = e.getBoundingClientRect(); return [r.left, r.top, r.right, r.bottom]; };
