@@ -10,6 +10,8 @@ read as a list of checks:
   shut down, and report any server or kernel process left behind;
 - :func:`chromium_context` — a headless Chromium with an empty profile;
   :func:`refuse_outside_requests` — a page kept off the network, its outside requests listed;
+- :class:`JupyterLabApp` — JupyterLab loaded once in one page, each notebook opened and closed
+  in it by command;
 - :class:`NotebookPage` — Run All, read errors, move a slider and time the redraw.
 
 Every wait waits for something visible (a prompt number, new image bytes, the
@@ -662,11 +664,12 @@ class NotebookPage:
         self.wait_kernel_idle(timeout=timeout)
 
     def open_by_command(self, server, relpath, *, timeout=90.0):
-        """Open a notebook in the JupyterLab app already loaded in this page (command
-        ``docmanager:open``), as File > Open does: no reload of the app. Waits until its cells are
-        in the page and its kernel is idle."""
+        """Open a notebook in the JupyterLab app already loaded in this page, without reloading the
+        app: command ``filebrowser:open-path``, which JupyterLab itself runs for a ``lab/tree/PATH``
+        address (the file browser goes to the notebook's folder; ``docmanager:open`` opens it).
+        Waits until its cells are in the page and its kernel is idle."""
         self.server = server
-        self.execute_command("docmanager:open", {"path": relpath, "factory": "Notebook"})
+        self.execute_command("filebrowser:open-path", {"path": relpath, "dontShowBrowser": True})
         self.page.wait_for_function(
             "(path) => { const w = window.jupyterapp.shell.currentWidget;"
             " return !!w && !!w.context && w.context.path === path && w.context.isReady"
@@ -704,10 +707,14 @@ class NotebookPage:
         has run or an error stopped the run."""
         self.execute_command("runmenu:run-all")
         deadline = time.monotonic() + timeout
-        state = (f"() => ({{prompts: window.__e2e.prompts(), idle: ({self._KERNEL_STATUS})() === 'idle',"
-                 " errors: window.__e2e.errors().length})")
+        # one round trip per look; the errors (innerText: a layout of the page) only once the run
+        # seems over
+        state = (f"() => {{ const prompts = window.__e2e.prompts();"
+                 f" const idle = ({self._KERNEL_STATUS})() === 'idle';"
+                 " const over = idle && !prompts.some(p => p.includes('*'));"
+                 " return {prompts, idle, errors: over ? window.__e2e.errors().length : 0}; }")
         while True:
-            now = self._js(state)       # one round trip per look
+            now = self._js(state)
             prompts = now["prompts"]
             pending = [p for p in prompts if "*" in p]
             unrun = [p for p in prompts if re.fullmatch(r"\[\s*\]:?", p)]
@@ -831,7 +838,7 @@ class NotebookPage:
 class JupyterLabApp:
     """The JupyterLab app loaded once in one Chromium page, for every notebook of the tests.
 
-    :meth:`notebook` opens a notebook by command (``docmanager:open``), hands it to the test as a
+    :meth:`notebook` opens a notebook by command (``filebrowser:open-path``), hands it to the test as a
     :class:`NotebookPage`, then closes it and has the server end its kernel. Loading the app costs
     about 5 s and 5 s of CPU in Chromium on these machines; opening a notebook in the loaded app
     costs only the notebook's own rendering. After a failed test the page is thrown away and the

@@ -2,10 +2,10 @@
 
 One JupyterLab server (started once per session, on 127.0.0.1 with a token) serves copies of
 the notebooks, loaded once in one headless Chromium page: each test opens its notebook there by
-command (``docmanager:open``), runs all cells, and checks that no cell (nor widget output)
-shows an error, that every widget rendered, and that moving the first slider of each widget
-changes the plot's image bytes and the shown text; then the notebook is closed and its kernel
-ended. Screenshots go to ``artifacts/browser/``; slider-to-redrawn-plot latencies to
+command (``filebrowser:open-path``, as a ``lab/tree/PATH`` address does), runs all cells, and
+checks that no cell (nor widget output) shows an error, that every widget rendered, and that
+moving the first slider of each widget changes the plot's image bytes and the shown text; then
+the notebook is closed and its kernel ended. Screenshots go to ``artifacts/browser/``; slider-to-redrawn-plot latencies to
 ``artifacts/browser/latency.json`` (printed, not asserted: speed goals are not tests).
 
 The server's kernels get no course workspace, so notebook 04 runs on the synthetic flight, as for
