@@ -109,17 +109,19 @@ def _uses_widgets(notebook):
 NBVAL_WAIT_S = 1800
 
 
-def _nbval_executions(session):
-    """The folder where this run's nbval writes the notebooks it executed, when it runs every cell of
-    every exercise notebook; None when it does not (a file run alone, ``-k``): the book runs them."""
-    folder = os.environ.get(nbval_record.FOLDER_VARIABLE)
-    if not folder or nbval_record.IPyNbCell is None:
-        return None
+def _nbval_runs_every_notebook(session):
+    """True when this run's nbval executes every cell of every exercise notebook (not a file run alone, ``-k``)."""
     selected = Counter(Path(item.path).resolve() for item in session.items if nbval_record.is_nbval_cell(item))
-    for notebook in NOTEBOOKS:
-        code_cells = sum(c.cell_type == "code" for c in nbformat.read(notebook, as_version=4).cells)
-        if selected[notebook.resolve()] != code_cells:
-            return None
+    return all(selected[n.resolve()] == sum(c.cell_type == "code" for c in nbformat.read(n, as_version=4).cells)
+               for n in NOTEBOOKS)
+
+
+def _nbval_executions(session):
+    """The folder where this run's nbval writes the notebooks it executed, when it runs them all;
+    else None: the book runs them."""
+    folder = os.environ.get(nbval_record.FOLDER_VARIABLE)
+    if not folder or nbval_record.IPyNbCell is None or not _nbval_runs_every_notebook(session):
+        return None
     return Path(folder)
 
 
@@ -173,6 +175,19 @@ def test_build_succeeds(book, capsys):
         per_page = ", ".join(f"{p['notebook']} {p['seconds']:.0f} s" for p in report["pages"])
         print(f"\n  book (fast mode, notebooks {report['source']}): {report['wall_seconds']:.0f} s wall; {per_page}")
     assert report["returncode"] == 0, f"build_book.py exited with {report['returncode']}:\n{log[-3000:]}"
+    SHOTS.mkdir(parents=True, exist_ok=True)
+    (SHOTS / "build.json").write_text(json.dumps(report, indent=2))    # CI's record of the build
+
+
+def test_a_run_of_every_notebook_feeds_the_book(request):
+    """When this run's nbval executes every cell of every notebook (the whole suite, on any number of
+    xdist workers), the book is made from that run, not from a second execution."""
+    if not _nbval_runs_every_notebook(request.session):
+        pytest.skip("this run does not execute every notebook under nbval, so the book runs them itself")
+    assert os.environ.get(nbval_record.FOLDER_VARIABLE), (
+        f"${nbval_record.FOLDER_VARIABLE} did not reach this process: nbval's runs are not kept")
+    _, report, _ = request.getfixturevalue("book")
+    assert report["source"] == "nbval's run", report["source"]
 
 
 def test_every_notebook_has_a_page_linked_from_the_index(book):
