@@ -10,6 +10,9 @@ from multirotor_lib.metrics import step_metrics, step_metrics_table
 from course_data import WS, needs_workspace
 
 T = np.arange(0.0, 30.0, 1e-4)
+#: For the responses scipy.signal.step simulates (its loop costs about 10 µs a sample): a peak sampled
+#: every 1 ms is within 1e-4 % of its true overshoot here.
+T_STEP = np.arange(0.0, 30.0, 1e-3)
 
 
 def test_first_order_settling_times_are_analytic():
@@ -25,8 +28,8 @@ def test_first_order_settling_times_are_analytic():
 @pytest.mark.parametrize("zeta", [0.2, 0.5, 1 / np.sqrt(2)])
 def test_second_order_overshoot_is_analytic(zeta):
     # Textbook: overshoot = 100 exp(-pi zeta / sqrt(1 - zeta^2)) for wn^2 / (s^2 + 2 zeta wn s + wn^2).
-    _, y = scipy.signal.step(([4.0], [1.0, 4.0 * zeta, 4.0]), T=T)
-    m = step_metrics(T, y, final_value=1.0)
+    _, y = scipy.signal.step(([4.0], [1.0, 4.0 * zeta, 4.0]), T=T_STEP)
+    m = step_metrics(T_STEP, y, final_value=1.0)
     assert m.overshoot == pytest.approx(100 * np.exp(-np.pi * zeta / np.sqrt(1 - zeta**2)), abs=1e-3)
 
 
@@ -50,9 +53,9 @@ def test_agrees_with_python_control_on_sampled_data():
 
 
 def test_a_negative_step_is_measured_like_a_positive_one():
-    _, y = scipy.signal.step(([4.0], [1.0, 1.6, 4.0]), T=T)
-    up = step_metrics(T, 2.4525 * y, final_value=2.4525)
-    down = step_metrics(T, -2.4525 * y, final_value=-2.4525)
+    _, y = scipy.signal.step(([4.0], [1.0, 1.6, 4.0]), T=T_STEP)
+    up = step_metrics(T_STEP, 2.4525 * y, final_value=2.4525)
+    down = step_metrics(T_STEP, -2.4525 * y, final_value=-2.4525)
     assert down.overshoot == pytest.approx(up.overshoot) and down.settling_time == pytest.approx(up.settling_time)
 
 
@@ -146,9 +149,9 @@ def test_table_says_where_a_channel_diverged():
 
 def test_a_large_but_bounded_estimate_is_not_called_diverged():
     # A Butterworth r = 10 step overshoots 18 %: far inside the bound, and the numbers are unchanged.
-    _, y = scipy.signal.step(scipy.signal.butter(10, 1.0, analog=True), T=T)
-    rows = step_metrics_table(T, np.column_stack([2.4525 * y]), final_values=[2.4525])
-    assert rows[0] == step_metrics(T, 2.4525 * y, final_value=2.4525)
+    _, y = scipy.signal.step(scipy.signal.butter(10, 1.0, analog=True), T=T_STEP)
+    rows = step_metrics_table(T_STEP, np.column_stack([2.4525 * y]), final_values=[2.4525])
+    assert rows[0] == step_metrics(T_STEP, 2.4525 * y, final_value=2.4525)
 
 
 @pytest.mark.parametrize("make_t, where", [
