@@ -6,6 +6,7 @@ the synthetic flight (test_browser.py), and this test the 2024 workspace, in the
 conftest.py sets. Any error output fails it; it skips only when the course file is absent
 (course_data.py).
 """
+import importlib.util
 import os
 import time
 from pathlib import Path
@@ -15,34 +16,35 @@ import nbformat
 
 from course_data import WS, needs_workspace
 
-NOTEBOOK = Path(__file__).resolve().parents[1] / "notebooks" / "04_wrench_estimator.ipynb"
+REPO = Path(__file__).resolve().parents[1]
+NOTEBOOK = REPO / "notebooks" / "04_wrench_estimator.ipynb"
+_spec = importlib.util.spec_from_file_location("build_book", REPO / "tools" / "build_book.py")
+build_book = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(build_book)
 CELL_TIMEOUT = 300  # s, as the suite's nbval run (pyproject.toml)
 
 
 def _errors(nb):
-    """(cell index, text) of every error output, and of tracebacks printed to a stream."""
-    found = []
-    for index, cell in enumerate(nb.cells):
-        for output in cell.get("outputs", []):
-            if output.get("output_type") == "error":
-                found.append((index, f"{output.get('ename')}: {output.get('evalue')}"))
-            elif output.get("output_type") == "stream" and "Traceback (most recent call last)" in output.get("text", ""):
-                found.append((index, output["text"][-2000:]))
-    return found
+    """(cell index, text) of every error output (the book's check), and of tracebacks printed to a stream."""
+    return build_book.error_outputs(nb) + [
+        (index, output["text"][-2000:]) for index, cell in enumerate(nb.cells) for output in cell.get("outputs", [])
+        if output.get("output_type") == "stream" and "Traceback (most recent call last)" in output.get("text", "")]
 
 
 @needs_workspace(2024)
 def test_notebook_04_runs_clean_on_the_2024_workspace(monkeypatch):
     monkeypatch.setenv("MULTIROTOR_WORKSPACE", str(WS[2024]))
     monkeypatch.setenv("MULTIROTOR_FAST", os.environ.get("MULTIROTOR_FAST", "1"))
-    monkeypatch.setenv("MPLBACKEND", "Agg")     # no figure is looked at here
     nb = nbformat.read(NOTEBOOK, as_version=4)
+    # no figure is looked at here: the inline backend (the notebook asks for it) renders none
     client = nbclient.NotebookClient(nb, timeout=CELL_TIMEOUT, kernel_name="python3", allow_errors=True,
+                                     extra_arguments=["--InlineBackend.figure_formats=set()"],
                                      resources={"metadata": {"path": str(NOTEBOOK.parent)}})
     started = time.perf_counter()
     client.execute()
     seconds = time.perf_counter() - started
     errors = _errors(nb)
+    assert not any("image/png" in o.get("data", {}) for c in nb.cells for o in c.get("outputs", []))
     assert not errors, f"notebook 04 on {WS[2024].name} ({seconds:.0f} s): " + "; ".join(
         f"cell {index}: {text}" for index, text in errors)
     shown = "\n".join(o.get("text", "") for c in nb.cells if c.cell_type == "code" for o in c.outputs
