@@ -27,12 +27,13 @@ for _year in (2025, 2024):
 #: Files whose tests take minutes: they start right after the notebooks, so that the two xdist
 #: workers finish together (xdist hands out whole files, in this order: --no-loadscope-reorder).
 LONG_FILES = ("tests/test_browser.py", "tests/test_workbook_grading.py", "tests/test_browser_workbook.py")
-#: Made from nbval's run of the notebooks (tests/nbval_record.py): after them, last.
+#: Made from nbval's run of the notebooks (tests/nbval_record.py): after them and the long files, and
+#: before the many short files, which fill the workers' last minutes.
 AFTER_THE_NOTEBOOKS = ("tests/test_book.py",)
 
 
 def pytest_collection_modifyitems(session, config, items):
-    """The notebooks first, then the long files, the rest in collection order, the book last."""
+    """The notebooks first, then the long files, the book, and the rest in collection order."""
     def rank(item):
         path = Path(item.path).resolve()
         path = path.relative_to(REPO).as_posix() if path.is_relative_to(REPO) else ""
@@ -40,7 +41,7 @@ def pytest_collection_modifyitems(session, config, items):
             return 0
         if path in LONG_FILES:
             return 1 + LONG_FILES.index(path)
-        return 9 if path in AFTER_THE_NOTEBOOKS else 5
+        return 1 + len(LONG_FILES) if path in AFTER_THE_NOTEBOOKS else 2 + len(LONG_FILES)
     items.sort(key=rank)    # a stable sort: each file's own order is kept
 
 
