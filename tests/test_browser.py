@@ -9,7 +9,8 @@ the notebook is closed and its kernel ended. Screenshots go to ``artifacts/brows
 ``artifacts/browser/latency.json`` (printed, not asserted: speed goals are not tests).
 
 The server's kernels get no course workspace, so notebook 04 runs on the synthetic flight, as for
-a student without the course's files (nbval runs it on the 2024 workspace, the book on the 2025 one).
+a student without the course's files (nbval, and the book made from its run, use the 2025
+workspace; test_notebook_04_2024.py the 2024 one).
 
 Two small harness notebooks made here (one with a slider, one that raises)
 prove that the checks can fail, and that a notebook opened after another starts from a clean page.
@@ -129,7 +130,7 @@ def lab(tmp_path_factory, request):
     _harness_notebooks(root / "harness")
     server = JupyterLabServer(root_dir=root, workdir=tmp_path_factory.mktemp("lab-server"))
     # no workspace: notebook 04 runs on the synthetic flight, as for a student without the course's
-    # files (nbval runs it on the 2024 workspace, the book on the 2025 one)
+    # files (nbval and the book: the 2025 workspace; test_notebook_04_2024.py: the 2024 one)
     server.env[WORKSPACE_VARIABLE] = ""
     # the README's set-up step, for this clone and this server's Jupyter configuration folder
     subprocess.run([sys.executable, str(REPO / "tools" / "set_up_clone.py"), "--repo", str(root),
