@@ -6,6 +6,8 @@ import os
 import sys
 from pathlib import Path
 
+import pytest
+
 os.environ.setdefault("MPLBACKEND", "Agg")
 os.environ.setdefault("MULTIROTOR_FAST", "1")
 
@@ -43,6 +45,15 @@ def pytest_collection_modifyitems(session, config, items):
             return 1 + LONG_FILES.index(path)
         return 1 + len(LONG_FILES) if path in AFTER_THE_NOTEBOOKS else 2 + len(LONG_FILES)
     items.sort(key=rank)    # a stable sort: each file's own order is kept
+
+
+@pytest.hookimpl(optionalhook=True)
+def pytest_xdist_auto_num_workers(config):
+    """``-n auto``: one xdist worker more than the cores this process may use. Much of the suite waits
+    on other processes (notebook kernels, JupyterLab, Chromium, nbgrader), so a worker per core leaves
+    cores idle while their tests wait."""
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    return cores + 1
 
 
 def pytest_configure(config):
