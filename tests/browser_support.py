@@ -332,13 +332,13 @@ class JupyterLabServer(_Server):
         except (urllib.error.URLError, ConnectionError, OSError):
             return False
 
-    def shut_down_kernels(self, *, wait=True):
+    def shut_down_kernels(self):
         """Delete every session there is now (and so its kernel), e.g. after each notebook.
 
-        With ``wait=False`` the sessions are listed now and deleted in a background thread (the
-        server waits for each kernel process to exit, about a second): the next notebook opens
-        meanwhile. :meth:`finish_kernel_shutdowns` (called by :meth:`shutdown`) waits for them and
-        raises what they raised.
+        The sessions are listed now and deleted in a background thread (the server waits for each
+        kernel process to exit, about a second): the next notebook opens meanwhile.
+        :meth:`finish_kernel_shutdowns` (called by :meth:`shutdown`) waits for them and raises what
+        they raised.
         """
         self.remember_processes()
         ids = [session["id"] for session in self.api("GET", "api/sessions")]
@@ -347,9 +347,6 @@ class JupyterLabServer(_Server):
             for session_id in ids:
                 self.api("DELETE", f"api/sessions/{session_id}", timeout=60.0)
 
-        if wait:
-            delete()
-            return
         worker = _Worker(delete)
         self._pending.append(worker)
         worker.start()
@@ -653,16 +650,6 @@ class NotebookPage:
         if state != "ok":
             raise AssertionError(f"JupyterLab command {command_id!r} is {state} in this JupyterLab")
 
-    def open_in_lab(self, server, relpath, *, timeout=90.0):
-        # ``reset``: start from an empty workspace, so notebooks opened by earlier tests are not
-        # reopened (each reopened tab would start a kernel again)
-        self.server = server
-        self.page.goto(server.url(f"lab/tree/{relpath}", reset=""))
-        self.page.wait_for_selector(".jp-NotebookPanel .jp-Notebook .jp-Cell", state="attached",
-                                    timeout=timeout * 1000)
-        self.page.wait_for_function("() => !!window.jupyterapp", timeout=timeout * 1000)
-        self.wait_kernel_idle(timeout=timeout)
-
     def open_by_command(self, server, relpath, *, timeout=90.0):
         """Open a notebook in the JupyterLab app already loaded in this page, without reloading the
         app: command ``filebrowser:open-path``, which JupyterLab itself runs for a ``lab/tree/PATH``
@@ -884,7 +871,7 @@ class JupyterLabApp:
         except BaseException:
             self.discard()           # the page's state is unknown; the test's own error is reported
             with contextlib.suppress(Exception):
-                self.server.shut_down_kernels(wait=False)
+                self.server.shut_down_kernels()
             raise
         try:
             nb_page.close_notebooks()
@@ -892,7 +879,7 @@ class JupyterLabApp:
             self.discard()
             raise
         finally:
-            self.server.shut_down_kernels(wait=False)
+            self.server.shut_down_kernels()
 
     def close(self):
         self.discard()

@@ -110,23 +110,20 @@ class NotebookRecord:
         collector.get_kernel_message = observed
 
     def setup_failed(self, item, report):
-        first = str(report.longrepr).strip().splitlines()
-        self.failures.append(f"cell {item.cell_num} did not start: {first[-1] if first else 'set-up failed'}")
+        self.failures.append(f"cell {item.cell_num} did not start: {_last_line(report)}")
 
     def cell_done(self, item, report):
         cell = self.code_cells[item.cell_num]
-        outputs = getattr(item, "test_outputs", None) or []
-        cell.outputs = [nbformat.from_dict(dict(o)) for o in outputs]
-        ran = getattr(item, "test_outputs", None) is not None
-        if ran:
+        outputs = getattr(item, "test_outputs", None)      # None: nbval did not run the cell
+        cell.outputs = [nbformat.from_dict(dict(o)) for o in outputs or []]
+        if outputs is not None:
             self.count += 1
             cell.execution_count = self.count
             for output in cell.outputs:
                 if output.output_type == "execute_result":
                     output.execution_count = self.count
-        if report is not None and report.failed and not any(o.output_type == "error" for o in cell.outputs):
-            first = str(report.longrepr).strip().splitlines()
-            self.failures.append(f"cell {item.cell_num}: {first[-1] if first else 'failed'}")
+        if report.failed and not any(o.output_type == "error" for o in cell.outputs):
+            self.failures.append(f"cell {item.cell_num}: {_last_line(report)}")
 
     def write(self, folder):
         self.nb.metadata["widgets"] = self.widgets.metadata()
@@ -135,6 +132,11 @@ class NotebookRecord:
                           json.dumps({"seconds": round(seconds, 2), "failures": self.failures}))
         # the notebook last: its presence says the run is complete
         _write_atomically(executed_path(folder, self.path), nbformat.writes(self.nb))
+
+
+def _last_line(report):
+    lines = str(report.longrepr).strip().splitlines()
+    return lines[-1] if lines else "failed"
 
 
 def _write_atomically(path, text):
