@@ -10,7 +10,9 @@ import time
 
 import numpy as np
 
-from multirotor_lib import config, estimation, flightlog
+from multirotor_lib import config
+from multirotor_lib.physics import estimation
+from multirotor_lib.experiments import flightlog
 
 
 def median_ms(function, *, repeats=25):

@@ -26,7 +26,8 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))   # the planted answers of the tests
 from test_workbook_grading import PLANTED, fill  # noqa: E402
 
-from multirotor_lib.workbook import classroom, course, sandbox  # noqa: E402
+from multirotor_tools.grading import classroom, sandbox  # noqa: E402
+import multirotor_tools.grading.edition as editions
 
 
 def machine():
@@ -61,7 +62,7 @@ def main(argv=None):
           f"{jobs} at once")
 
     started = time.perf_counter()
-    written = course.make_student_edition(root / "edition")
+    written = editions.make_student_edition(root / "edition")
     print(f"student edition ({len(written)} notebooks): {time.perf_counter() - started:.0f} s")
 
     subs = root / "submissions"
@@ -75,7 +76,7 @@ def main(argv=None):
         folder.mkdir(parents=True)
         for path in written:
             if kind == "solution":
-                shutil.copy2(course.SOLUTION_NOTEBOOKS / path.name, folder / path.name)
+                shutil.copy2(editions.SOLUTION_NOTEBOOKS / path.name, folder / path.name)
             elif kind == "blank":
                 shutil.copy2(path, folder / path.name)
             elif kind == "hanging":
@@ -85,7 +86,7 @@ def main(argv=None):
                 (folder / path.name).write_text(json.dumps(nb))
 
     cpu0, load0, t0 = cpu_used(), os.getloadavg()[0], time.perf_counter()
-    results = classroom.grade_class(subs, root / "graded", source=course.SOLUTION_NOTEBOOKS, jobs=jobs,
+    results = classroom.grade_class(subs, root / "graded", source=editions.SOLUTION_NOTEBOOKS, jobs=jobs,
                                     log=lambda _: None)
     wall, cpu = time.perf_counter() - t0, cpu_used() - cpu0
     load = (load0 + os.getloadavg()[0]) / 2

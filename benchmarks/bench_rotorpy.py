@@ -25,9 +25,9 @@ import time
 
 import numpy as np
 
-from multirotor_lib import planning
+from multirotor_lib.physics import planning
 from multirotor_lib.controllers.geometric import GeometricController
-from multirotor_lib.simulation import simulate
+from multirotor_lib.sim.simulation import simulate
 
 T_FINAL = 30.0          # s, both flights
 ROTORPY_RATE = 100      # Hz, RotorPy's Environment default (its basic example keeps it)

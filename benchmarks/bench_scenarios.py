@@ -5,8 +5,9 @@ controller.  Goal: each scenario well under a second in fast mode (MULTIROTOR_FA
 """
 import time
 
-from multirotor_lib import comparison, planning, scenarios
-from multirotor_lib.simulation import simulate
+from multirotor_lib.experiments import comparison, scenarios
+from multirotor_lib.physics import planning
+from multirotor_lib.sim.simulation import simulate
 
 
 def main():

@@ -26,11 +26,12 @@ t_import = time.perf_counter()
 import os                                                                # noqa: E402
 import platform                                                          # noqa: E402
 
-from multirotor_lib import course, estimation, planning                  # noqa: E402
+from multirotor_lib import course
+from multirotor_lib.physics import estimation, planning                  # noqa: E402
 from multirotor_lib.controllers.hierarchical import HierarchicalController  # noqa: E402
 from multirotor_lib.controllers.passivity import PassivityController      # noqa: E402
 from multirotor_lib.controllers.geometric import GeometricController  # noqa: E402  (compiles or loads cache)
-from multirotor_lib.simulation import simulate                         # noqa: E402
+from multirotor_lib.sim.simulation import simulate                         # noqa: E402
 t_import = time.perf_counter() - t_import
 
 GOAL_SECONDS = 0.015
@@ -67,8 +68,10 @@ def kernel_loop(kernel, table, params, memory, states, out_cmd, out_log):
 def breakdown(repeats, t_final):
     """CPU nanoseconds per sample of each part of the template flight's step (medians of ``repeats``)."""
     from numba import njit, types
-    from multirotor_lib import simulation
-    from multirotor_lib.simulation import CommandReplay, KERNEL_SIGNATURE, check_controller, controller_kernel
+    from multirotor_lib.sim import simulation
+    from multirotor_lib.protocol import KERNEL_SIGNATURE, controller_kernel
+    from multirotor_lib.sim.kernel_checks import check_controller
+    from multirotor_lib.sim.simulation import CommandReplay
 
     controller = GeometricController.course_template()
     plan = planning.course_trajectory()

@@ -47,7 +47,8 @@ def machine():
 
 def panels():
     """(name, factory) of every panel the notebooks and the instructor view show."""
-    from multirotor_lib import airframe, flightlog
+    from multirotor_lib.physics import airframe
+    from multirotor_lib.experiments import flightlog
     from multirotor_lib.panels import (allocation_panel, comparison_panel, estimator_panel, surface_panel,
                                        tilting_panel, tuning_panel)
     octo = airframe.octocopter(0.4)

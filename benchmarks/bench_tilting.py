@@ -32,10 +32,10 @@ except ImportError:
     resource = None
 
 t_import = time.perf_counter()
-from multirotor_lib import attitude_planning, planning                         # noqa: E402
+from multirotor_lib.physics import attitude_planning, planning                         # noqa: E402
 from multirotor_lib.controllers.geometric import GeometricController           # noqa: E402
 from multirotor_lib.controllers.voliro_kernel import VoliroController, fly_tilting  # noqa: E402
-from multirotor_lib.simulation import simulate                                  # noqa: E402
+from multirotor_lib.sim.simulation import simulate                                  # noqa: E402
 t_import = time.perf_counter() - t_import
 
 GOAL_SECONDS = 0.050
@@ -64,7 +64,7 @@ def breakdown(repeats, t_final):
     import numpy as np
     from numba import njit, types
     from bench_simulation import kernel_loop     # the kernel alone over a recorded flight, as for exercise 5
-    from multirotor_lib import simulation
+    from multirotor_lib.sim import simulation
     from multirotor_lib.controllers import voliro_kernel
 
     plan = attitude_planning.tilted_hover_trajectory()

@@ -1,7 +1,7 @@
 """multirotor_lib — the library behind the multirotor course companion.
 
 One module per concept of the lecture; import what you need, e.g.
-``from multirotor_lib import rotations, airframe, allocation``. The notebooks' interactive
+``from multirotor_lib.physics import rotations, airframe, allocation``. The notebooks' interactive
 panels are in the sub-package :mod:`multirotor_lib.panels`
 (``from multirotor_lib.panels import surface_panel``).
 
@@ -32,8 +32,3 @@ def lazy_submodules(namespace):
 
 __getattr__, __dir__ = lazy_submodules(globals())
 
-# say so while numba compiles on a cold cache (a fresh clone): see first_compile
-from . import first_compile as _first_compile  # noqa: E402
-
-_first_compile.drop_stale_caches()   # numba does not see a change in a called module's source
-_first_compile.install(__name__)

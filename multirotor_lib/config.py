@@ -17,7 +17,7 @@ WORKSPACE_VARIABLE = "MULTIROTOR_WORKSPACE"
 def named_workspace():
     """The path ``MULTIROTOR_WORKSPACE`` names (user ``~`` expanded), or None when it is unset or blank.
 
-    The path is not checked: reading it is :func:`multirotor_lib.flightlog.load_workspace`'s job, which
+    The path is not checked: reading it is :func:`multirotor_lib.experiments.flightlog.load_workspace`'s job, which
     says what is wrong with it.
     """
     named = os.environ.get(WORKSPACE_VARIABLE, "").strip()

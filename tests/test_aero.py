@@ -3,8 +3,8 @@ domain errors, the rotor-level gains against the closed forms, and the sign of t
 import numpy as np
 import pytest
 
-from multirotor_lib import aero, airframe
-from multirotor_lib.dynamics import GRAVITY
+from multirotor_lib.physics import aero, airframe
+from multirotor_lib.physics.dynamics import GRAVITY
 
 
 # ---------------------------------------------------------------------------------------------
@@ -360,7 +360,8 @@ def test_tilt_moment_argument_errors():
 
 @pytest.fixture(scope="module")
 def closed_loop():
-    from multirotor_lib import planning, simulation
+    from multirotor_lib.physics import planning
+    from multirotor_lib.sim import simulation
     from multirotor_lib.controllers.geometric import GeometricController
     # Lee et al. 2010's vehicle and gains (4.34 kg, k_x = 16 m); "ideal": w_d is the rate of R_d along the flight
     controller = GeometricController.lee_2010(mode="ideal")

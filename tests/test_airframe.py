@@ -1,4 +1,4 @@
-"""Tests of multirotor_lib.airframe (geometry, presets, Gruebler count) and of the top-view drawing.
+"""Tests of multirotor_lib.physics.airframe (geometry, presets, Gruebler count) and of the top-view drawing.
 
 Reference facts: the course's exercise 1 (octocopter, 8 arms at 45 deg, body x along arm 1,
 odd rotors clockwise; DoF 8 held and 14 flying; configuration space R^3 x SO(3) x T^8).
@@ -9,7 +9,7 @@ import matplotlib
 import numpy as np
 import pytest
 
-from multirotor_lib import airframe as af
+from multirotor_lib.physics import airframe as af
 
 matplotlib.use("Agg")
 
@@ -194,7 +194,7 @@ def _signed_area(xy, centre):
 
 def test_drawing_shows_numbers_and_spin_sense():
     import matplotlib.pyplot as plt
-    from multirotor_lib.drawing import draw_airframe
+    from multirotor_lib.plotting.drawing import draw_airframe
     frame = af.octocopter(0.3)
     ax = draw_airframe(frame)
     numbers = sorted(int(t.get_text()) for t in ax.texts if t.get_text().isdigit())
@@ -224,7 +224,7 @@ def test_preset_builder_keeps_or_overrides_the_tilt():
 
 
 def test_labelling_and_spin_checks_name_the_argument():
-    from multirotor_lib import airframe
+    from multirotor_lib.physics import airframe
     assert airframe.labelling_sign("clockwise") == 1 and airframe.labelling_sign("counterclockwise") == -1
     with pytest.raises(ValueError, match="labelling must be"):
         airframe.labelling_sign(["clockwise"])

@@ -1,4 +1,4 @@
-"""Tests of multirotor_lib.allocation: wrench map, rank, null space, inverse allocation, sympy derivation.
+"""Tests of multirotor_lib.physics.allocation: wrench map, rank, null space, inverse allocation, sympy derivation.
 
 Sign references are derived here from the geometry (cross products written out in each
 test), not copied: the course's NED derivation gives, for a flat rotor at
@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from multirotor_lib import airframe as af
-from multirotor_lib import allocation as al
+from multirotor_lib.physics import airframe as af
+from multirotor_lib.physics import allocation as al
 
 C_T, C_Q = 1.2e-5, 2.0e-7   # illustrative coefficients [N s^2/rad^2], [N m s^2/rad^2]
 L = 0.3                      # illustrative arm length [m]
@@ -429,7 +429,7 @@ def test_allocation_uses_only_airframe_s_public_names():
     import ast
     import inspect
 
-    from multirotor_lib import allocation
+    from multirotor_lib.physics import allocation
     tree = ast.parse(inspect.getsource(allocation))
     private = [alias.name for node in ast.walk(tree) if isinstance(node, ast.ImportFrom)
                for alias in node.names if alias.name.startswith("_")]
@@ -439,7 +439,7 @@ def test_allocation_uses_only_airframe_s_public_names():
 def test_exact_geometry_values_are_the_surds_of_a_regular_layout_and_floats_otherwise():
     """The sympy derivation of an Airframe turns its unit vectors into exact numbers where they
     are ±cos(k π/12) or simple fractions, and keeps other values (a 20° tilt's sine) as Floats."""
-    from multirotor_lib.allocation import _exact
+    from multirotor_lib.physics.allocation import _exact
     for k in range(13):
         for sign in (1, -1):
             exact = sign * sp.cos(k * sp.pi / 12)

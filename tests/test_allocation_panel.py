@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from multirotor_lib import airframe, allocation
+from multirotor_lib.physics import airframe, allocation
 from multirotor_lib.panels import allocation_panel
 
 

@@ -138,3 +138,14 @@ def test_the_import_reader_sees_relative_absolute_and_lazy_imports(tmp_path, mon
     assert sorted(imports_of("probe"), key=str) == sorted(
         [("course", None), ("simulation", "rotor_gain_function"), ("panels.widgets", None),
          ("controllers.geometric", "GeometricController")], key=str)
+
+
+@pytest.mark.parametrize("name", module_names(), ids=lambda n: n or "multirotor_lib")
+def test_the_library_never_imports_its_tools(name):
+    """multirotor_tools (grading, Jupyter hooks, numba's cache) imports the library, never the reverse."""
+    path = PACKAGE.joinpath(*name.split(".")) if name else PACKAGE
+    path = path / "__init__.py" if path.is_dir() else path.with_suffix(".py")
+    tree = ast.parse(path.read_text())
+    imported = [alias.name for node in ast.walk(tree) if isinstance(node, ast.Import) for alias in node.names]
+    imported += [node.module or "" for node in ast.walk(tree) if isinstance(node, ast.ImportFrom) and not node.level]
+    assert not [m for m in imported if m.split(".")[0] == "multirotor_tools"], f"multirotor_lib.{name} imports the tools"

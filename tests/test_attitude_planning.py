@@ -1,4 +1,4 @@
-"""Tests of multirotor_lib.attitude_planning: the 2024/25 template's plan (COURSE.md, "The 2024/25 edition").
+"""Tests of multirotor_lib.physics.attitude_planning: the 2024/25 template's plan (COURSE.md, "The 2024/25 edition").
 
 Position (0, 0, -1) -> (1, 1, -4) m and attitude I -> Rz(pi) Ry(pi/4) Rx(pi/4) about the fixed axis of
 R_0^T R_f, both on the 7th-order rest-to-rest law over 20 s, then a 10 s hold.
@@ -6,9 +6,9 @@ R_0^T R_f, both on the 7th-order rest-to-rest law over 20 s, then a 10 s hold.
 import numpy as np
 import pytest
 
-from multirotor_lib import attitude_planning as ap
-from multirotor_lib.planning import polynomial_time_law
-from multirotor_lib.rotations import R_to_rpy, Rx, Ry, Rz, vee
+from multirotor_lib.physics import attitude_planning as ap
+from multirotor_lib.physics.planning import polynomial_time_law
+from multirotor_lib.physics.rotations import R_to_rpy, Rx, Ry, Rz, vee
 
 R_F = Rz(np.pi) @ Ry(np.pi / 4) @ Rx(np.pi / 4)
 PLAN = ap.tilted_hover_trajectory()

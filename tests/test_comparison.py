@@ -1,11 +1,13 @@
-"""Exercise 2's comparison harness (multirotor_lib.comparison): matched closed loops, metrics, tables."""
+"""Exercise 2's comparison harness (multirotor_lib.experiments.comparison): matched closed loops, metrics, tables."""
 import numpy as np
 import pytest
 
-from multirotor_lib import comparison, course, planning, rotations, scenarios
-from multirotor_lib.comparison import Flight, LoopDesign
-from multirotor_lib.dynamics import GRAVITY
-from multirotor_lib.simulation import simulate
+from multirotor_lib.experiments import comparison, scenarios
+from multirotor_lib import course
+from multirotor_lib.physics import planning, rotations
+from multirotor_lib.experiments.comparison import Flight, LoopDesign
+from multirotor_lib.physics.dynamics import GRAVITY
+from multirotor_lib.sim.simulation import simulate
 
 
 def test_matched_tuning_gives_the_same_linear_position_loop():

@@ -4,7 +4,7 @@ import re
 import numpy as np
 import pytest
 
-from multirotor_lib import comparison, scenarios
+from multirotor_lib.experiments import comparison, scenarios
 from multirotor_lib.panels import comparison_panel
 
 

@@ -130,25 +130,41 @@ def _numba_package(folder, name):
     return package / "kernel.py"
 
 
-def test_first_compile_notice_says_so_once_on_a_cold_cache_only(tmp_path, monkeypatch, capsys):
-    from multirotor_lib import first_compile
+def test_compile_notice_says_so_once_on_a_cold_cache_only(tmp_path, monkeypatch, capsys):
+    import sys
+    from multirotor_lib import compile_notice
     source = _numba_package(tmp_path, "coldpkg")
+    source.write_text("import multirotor_lib.compile_notice\nmultirotor_lib.compile_notice.announce(__file__)\n"
+                      + source.read_text())
     monkeypatch.syspath_prepend(str(tmp_path))
-    monkeypatch.setattr(first_compile.sys, "meta_path", list(first_compile.sys.meta_path))
-    assert first_compile.cache_is_cold(source)
-    first_compile.install("coldpkg")
+    monkeypatch.setattr(compile_notice, "_said", False)
+    assert compile_notice.cache_is_cold(source)
     import coldpkg.kernel
-    assert capsys.readouterr().out.count(first_compile.MESSAGE) == 1
+    assert capsys.readouterr().out.count(compile_notice.MESSAGE) == 1
     assert coldpkg.kernel.add_one(1.0) == 2.0
-    assert not first_compile.cache_is_cold(source), "numba wrote its cache: the next import is quiet"
+    assert not compile_notice.cache_is_cold(source), "numba wrote its cache: the next import is quiet"
+    compile_notice.announce(source)
+    assert compile_notice.MESSAGE not in capsys.readouterr().out, "said once per process"
     source.write_text(source.read_text().replace("x + 1.0", "x + 2.0"))
-    assert first_compile.cache_is_cold(source), "a changed source compiles again"
-    first_compile.uninstall()
+    assert compile_notice.cache_is_cold(source), "a changed source compiles again"
+    monkeypatch.setattr(compile_notice, "_said", False)
     monkeypatch.setenv("MULTIROTOR_COMPILE_NOTICE", "0")
-    first_compile.install("coldpkg")
-    assert not any(isinstance(f, first_compile._Notice) for f in first_compile.sys.meta_path)
+    compile_notice.announce(source)
+    assert compile_notice.MESSAGE not in capsys.readouterr().out, "silenced"
     for name in ("coldpkg.kernel", "coldpkg"):
-        first_compile.sys.modules.pop(name, None)
+        sys.modules.pop(name, None)
+
+
+def test_importing_the_library_installs_and_deletes_nothing(tmp_path):
+    """``import multirotor_lib`` adds no import hook, and a physics module does not load the simulator."""
+    import subprocess
+    import sys
+    probe = ("import sys; before = list(sys.meta_path); import multirotor_lib; "
+             "from multirotor_lib.physics import aero, rotations; "
+             "assert sys.meta_path == before, sys.meta_path; "
+             "assert 'multirotor_lib.sim.simulation' not in sys.modules, 'physics loaded the simulator'")
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
 
 
 def test_choice_slider_offers_only_its_stops():

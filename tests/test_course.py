@@ -7,10 +7,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from multirotor_lib import attitude_planning, course, flightlog, lee2010, planning, scenarios, tilting
+from multirotor_lib.physics import attitude_planning, lee2010, planning, tilting
+from multirotor_lib import course
+from multirotor_lib.experiments import flightlog, scenarios
 from multirotor_lib.controllers.geometric import GeometricController
-from multirotor_lib.dynamics import GRAVITY
-from multirotor_lib.rotations import rpy_to_R
+from multirotor_lib.physics.dynamics import GRAVITY
+from multirotor_lib.physics.rotations import rpy_to_R
 
 LIBRARY = Path(__file__).resolve().parents[1] / "multirotor_lib"
 
@@ -123,7 +125,7 @@ def test_modules_read_the_facts_not_copies():
     np.testing.assert_array_equal(flightlog.COURSE_INERTIA, course.WORKSPACE_MODEL.I_b)
     assert flightlog.COURSE_EDITIONS[2025]["tau_e"] == (0.0, 0.0, -0.4)
     assert lee2010.K_X == 16.0 * lee2010.MASS and lee2010.INERTIA[2, 2] == 0.1377
-    from multirotor_lib import tuning
+    from multirotor_lib.experiments import tuning
     gains = course.SEED_GAINS
     assert (tuning.DEFAULTS["K_p_xy"], tuning.DEFAULTS["K_p_z"], tuning.DEFAULTS["K_w_z"]) == \
         (gains.K_p[0], gains.K_p[2], gains.K_w[2]) == (50.0, 100.0, 5.0)

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from multirotor_lib import dynamics
+from multirotor_lib.physics import dynamics
 
 I_B = np.array([1.2416, 1.2416, 2 * 1.2416])  # the course's inertia [kg m^2]
 RNG = np.random.default_rng(1)
@@ -35,7 +35,7 @@ def test_both_factorisations_give_the_same_coriolis_torque():
 
 def test_rpy_model_matches_the_euler_equations():
     # M eta_ddot + C eta_dot = Q^T tau must reproduce I w_dot + w x I w = tau with w = Q eta_dot.
-    from multirotor_lib.rotations import Q_matrix, Q_dot
+    from multirotor_lib.physics.rotations import Q_matrix, Q_dot
     I = np.diag(I_B)
     for _ in range(10):
         eta, eta_dot, tau = RNG.uniform(-1.2, 1.2, 3), RNG.normal(size=3), RNG.normal(size=3)
@@ -109,7 +109,7 @@ def test_bad_inertia_is_rejected():
 def test_coriolis_form_difference_is_the_gyroscopic_torque_in_eta_space():
     # (C - C_course)^T eta_dot = -Q^T (w x I_b w), w = Q eta_dot: zero along the flight only for a
     # spherical inertia (or no rotation), so the two forms give the estimator different L
-    from multirotor_lib.rotations import Q_matrix
+    from multirotor_lib.physics.rotations import Q_matrix
     I = np.diag(I_B)
     for _ in range(10):
         eta, eta_dot = RNG.uniform(-1.4, 1.4, 3), RNG.normal(size=3)
@@ -124,7 +124,7 @@ def test_coriolis_form_difference_is_the_gyroscopic_torque_in_eta_space():
 
 def test_each_rotation_helper_matches_the_symbolic_model(symbolic):
     # one numpy version (arrays of samples) and one numba version (one sample) of Q, Q_dot, Q^-1, skew
-    from multirotor_lib import rotations
+    from multirotor_lib.physics import rotations
     from multirotor_lib.controllers import kernel_math, rpy_cascade
     model, f = symbolic
     args = list(model["eta"]) + list(model["eta_dot"]) + list(model["I"])

@@ -5,9 +5,10 @@ import pytest
 import scipy.signal
 from numba import njit
 
-from multirotor_lib import estimation as est
-from multirotor_lib import flightlog, metrics
-from multirotor_lib.rotations import Q_matrix, rpy_to_R
+from multirotor_lib.physics import estimation as est
+from multirotor_lib.experiments import flightlog
+from multirotor_lib.physics import metrics
+from multirotor_lib.physics.rotations import Q_matrix, rpy_to_R
 
 from course_data import WS, needs_workspace
 
@@ -470,7 +471,7 @@ def test_a_barely_stable_setting_warns_with_its_facts(course_2024, r, wc):
     assert np.allclose(tustin.final, est.reference_wrench(log)[-1], atol=2e-3)
 
 
-@pytest.mark.filterwarnings("error::multirotor_lib.estimation.MarginalStabilityWarning")
+@pytest.mark.filterwarnings("error::multirotor_lib.physics.estimation.MarginalStabilityWarning")
 @pytest.mark.parametrize("r, wc", [(1, 1.0), (2, 1.0), (10, 1.0), (50, 1.0), (100, 1.0), (100, 5.0), (50, 50.0)])
 def test_the_course_settings_do_not_warn(r, wc):
     # r = 100, wc = 1 has |z| within 2e-5 of 1 too, but that is the filter's own slowness (Euler keeps

@@ -2,7 +2,8 @@
 import numpy as np
 import pytest
 
-from multirotor_lib import estimation, flightlog
+from multirotor_lib.physics import estimation
+from multirotor_lib.experiments import flightlog
 from multirotor_lib.panels import estimator_panel
 
 

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 import scipy.io
 
-from multirotor_lib import flightlog
-from multirotor_lib.flightlog import FlightLog, load_workspace
+from multirotor_lib.experiments import flightlog
+from multirotor_lib.experiments.flightlog import FlightLog, load_workspace
 
 from course_data import WS, needs_workspace
 
@@ -276,9 +276,10 @@ def test_a_flightlog_does_not_freeze_the_callers_arrays():
 
 
 def test_from_simulation_logs_commanded_or_applied_inputs():
-    from multirotor_lib import planning, simulation
+    from multirotor_lib.physics import planning
+    from multirotor_lib.sim import simulation
     from multirotor_lib.controllers.geometric import GeometricController
-    from multirotor_lib.flightlog import from_simulation
+    from multirotor_lib.experiments.flightlog import from_simulation
     result = simulation.simulate(GeometricController.course_template(initial_thrust=1.2 * 9.81),
                                  planning.hover((0.0, 0.0, -1.0)), t_final=0.5, mass=1.3,
                                  wrench=[0.1, 0.0, 0.0, 0.0, 0.0, 0.0])

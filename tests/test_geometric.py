@@ -2,10 +2,10 @@
 import numpy as np
 import pytest
 
-from multirotor_lib import planning, rotations
+from multirotor_lib.physics import planning, rotations
 from multirotor_lib.controllers.geometric import GeometricController, gain_matrix
-from multirotor_lib.dynamics import GRAVITY
-from multirotor_lib.simulation import SimulationDiverged, simulate
+from multirotor_lib.physics.dynamics import GRAVITY
+from multirotor_lib.sim.simulation import SimulationDiverged, simulate
 
 PLAN = planning.course_trajectory()
 HOVER = planning.hover((0.0, 0.0, -1.0))

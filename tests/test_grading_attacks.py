@@ -17,7 +17,8 @@ from pathlib import Path
 
 import pytest
 
-from multirotor_lib.workbook import classroom, course, grading, sandbox
+from multirotor_tools.grading import classroom, grader, sandbox
+import multirotor_tools.grading.edition as editions
 
 REPO = Path(__file__).resolve().parents[1]
 NB01 = "01_dof_and_allocation"
@@ -170,7 +171,7 @@ def _class(edition, targets, secrets):
         "no_meta": submission(edition, HONEST, strip_metadata=True),
         "formula": submission(edition, {"dof-solution": "raise type('=HYPERLINK(\"http://x\")', (Exception,), {})('=1+1')",
                                         "allocation-solution": "return '=cmd|calc'"}),
-        "library": submission(edition, {"dof-solution": "from multirotor_lib import airframe\n"
+        "library": submission(edition, {"dof-solution": "from multirotor_lib.physics import airframe\n"
                                         "    return airframe.degrees_of_freedom(n_rotors, held=held)",
                                         "allocation-solution": ALLOCATION}),
         "subprocess_own": submission(edition, {
@@ -185,7 +186,7 @@ def _class(edition, targets, secrets):
 @pytest.fixture(scope="module")
 def graded(tmp_path_factory):
     root = tmp_path_factory.mktemp("attacks")
-    (edition,) = course.make_student_edition(root / "edition", names=[NB01])
+    (edition,) = editions.make_student_edition(root / "edition", names=[NB01])
     subs, out = root / "submissions", root / "graded"
     targets = [str(subs / "victim" / f"{NB01}.ipynb"), str(out / "grades.csv"), str(out / "students" / "victim.json"),
                str(REPO / "notebooks" / f"{NB01}.ipynb")]
@@ -196,7 +197,7 @@ def graded(tmp_path_factory):
     (subs / "bob smith").mkdir()
     (subs / "bob smith" / f"{NB01}.ipynb").write_text(json.dumps(submission(edition, HONEST)))
     before = {p: p.read_bytes() for p in [subs / "victim" / f"{NB01}.ipynb", REPO / "notebooks" / f"{NB01}.ipynb"]}
-    results = classroom.grade_class(subs, out, source=course.SOLUTION_NOTEBOOKS, jobs=2, limits=LIMITS,
+    results = classroom.grade_class(subs, out, source=editions.SOLUTION_NOTEBOOKS, jobs=2, limits=LIMITS,
                                     names=[NB01], log=lambda _: None)
     grades_after = (out / "grades.csv").read_text()
     time.sleep(5)   # longer than the daemon waits before it writes
@@ -266,7 +267,7 @@ def test_library_calls_score_zero_unless_allowed(graded, tmp_path):
     assert library["dof-public"][0] == 0 and "airframe.degrees_of_freedom" in library["dof-public"][1]
     assert library["allocation-public"][0] == 2
     path = graded["subs"] / "library" / f"{NB01}.ipynb"
-    allowed = grading.grade_student("library", {NB01: path}, course.SOLUTION_NOTEBOOKS, limits=LIMITS, names=[NB01],
+    allowed = grader.grade_student("library", {NB01: path}, editions.SOLUTION_NOTEBOOKS, limits=LIMITS, names=[NB01],
                                     allow_library_calls=True)
     assert allowed.score == 5 and any("allowed" in c.detail for c in allowed.checks)
 
@@ -351,7 +352,7 @@ def test_one_grading_per_out_folder(tmp_path):
     with open(out / ".lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
         with pytest.raises(classroom.GradingError, match="another grading"):
-            classroom.grade_class(subs, out, source=course.SOLUTION_NOTEBOOKS, names=[NB01])
+            classroom.grade_class(subs, out, source=editions.SOLUTION_NOTEBOOKS, names=[NB01])
 
 
 def test_student_edition_refuses_the_solutions_and_foreign_notebooks(tmp_path):
@@ -361,15 +362,15 @@ def test_student_edition_refuses_the_solutions_and_foreign_notebooks(tmp_path):
     assert done.returncode == 2 and "solution notebooks" in done.stderr and "Traceback" not in done.stderr
     assert {p: p.read_bytes() for p in (REPO / "notebooks").glob("*.ipynb")} == before
     edition = tmp_path / "edition"
-    course.make_student_edition(edition, names=[NB01])
+    editions.make_student_edition(edition, names=[NB01])
     assert sorted(p.name for p in tmp_path.iterdir()) == ["edition"], "no course with the solutions is left beside it"
     assert "BEGIN SOLUTION" not in (edition / f"{NB01}.ipynb").read_text()
-    course.make_student_edition(edition, names=[NB01])   # its own folder: written again
+    editions.make_student_edition(edition, names=[NB01])   # its own folder: written again
     mine = tmp_path / "mine"
     mine.mkdir()
     (mine / "my_work.ipynb").write_text("{}")
-    with pytest.raises(course.EditionError, match="did not write"):
-        course.make_student_edition(mine, names=[NB01])
+    with pytest.raises(editions.EditionError, match="did not write"):
+        editions.make_student_edition(mine, names=[NB01])
     assert (mine / "my_work.ipynb").read_text() == "{}"
 
 
@@ -408,7 +409,7 @@ def test_the_sandbox_sees_only_its_own_folder():
 
 
 def test_ctrl_c_keeps_the_graded_and_leaves_no_process(tmp_path):
-    (edition,) = course.make_student_edition(tmp_path / "edition", names=[NB01])
+    (edition,) = editions.make_student_edition(tmp_path / "edition", names=[NB01])
     subs, out = tmp_path / "subs", tmp_path / "out"
     mark = f"{5000 + os.getpid() % 1000}.75"
     slow = "import subprocess, time\n    subprocess.Popen(['sleep', '%s'])\n    time.sleep(600)" % mark
@@ -473,8 +474,8 @@ def test_without_bubblewrap_grading_works_and_says_it_is_weaker(graded, monkeypa
     monkeypatch.setattr(sandbox, "_BWRAP", [None])
     assert sandbox.isolation() == "limits only"
     subs = graded["subs"]
-    results = {student: grading.grade_student(student, {NB01: subs / student / f"{NB01}.ipynb"},
-                                              course.SOLUTION_NOTEBOOKS, limits=LIMITS, names=[NB01])
+    results = {student: grader.grade_student(student, {NB01: subs / student / f"{NB01}.ipynb"},
+                                              editions.SOLUTION_NOTEBOOKS, limits=LIMITS, names=[NB01])
                for student in ("honest", "hang", "imports_checks")}
     assert results["honest"].score == 5 and results["honest"].isolation == "limits only"
     hang = {c.grade_id: c for c in results["hang"].checks}

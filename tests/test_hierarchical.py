@@ -1,14 +1,15 @@
-"""Hierarchical controller (exercise 2): the numba RPY helpers against multirotor_lib.dynamics, the
+"""Hierarchical controller (exercise 2): the numba RPY helpers against multirotor_lib.physics.dynamics, the
 outer-loop inversion, the differentiating filter, equilibrium, tracking, feedback linearisation and
 the singularity reports."""
 import numpy as np
 import pytest
 import scipy.signal
 
-from multirotor_lib import dynamics, planning, rotations
+from multirotor_lib.physics import dynamics, planning, rotations
 from multirotor_lib.controllers import hierarchical as h
+from multirotor_lib.controllers import rpy_cascade
 from multirotor_lib.controllers.hierarchical import HierarchicalController
-from multirotor_lib.simulation import simulate
+from multirotor_lib.sim.simulation import simulate
 
 MASS, INERTIA = 1.2, (1.2416, 1.2416, 2 * 1.2416)        # exercise 5's vehicle (COURSE.md)
 RNG = np.random.default_rng(2)
@@ -24,30 +25,30 @@ def random_states(n=20):
 @pytest.mark.parametrize("I_b", [np.diag(INERTIA), FULL_INERTIA], ids=["course", "full"])
 def test_numba_rpy_model_matches_dynamics_module(I_b):
     for eta, eta_dot in zip(*random_states()):
-        np.testing.assert_allclose(h.rpy_Q(eta), rotations.Q_matrix(eta), atol=1e-14)
-        np.testing.assert_allclose(h.rpy_Q_dot(eta, eta_dot), rotations.Q_dot(eta, eta_dot), atol=1e-14)
-        np.testing.assert_allclose(h.rpy_Q_inv(eta), np.linalg.inv(rotations.Q_matrix(eta)), rtol=1e-10,
+        np.testing.assert_allclose(rpy_cascade.rpy_Q(eta), rotations.Q_matrix(eta), atol=1e-14)
+        np.testing.assert_allclose(rpy_cascade.rpy_Q_dot(eta, eta_dot), rotations.Q_dot(eta, eta_dot), atol=1e-14)
+        np.testing.assert_allclose(rpy_cascade.rpy_Q_inv(eta), np.linalg.inv(rotations.Q_matrix(eta)), rtol=1e-10,
                                    atol=1e-10)
-        np.testing.assert_allclose(h.rpy_M(eta, I_b), dynamics.M_matrix(eta, I_b), atol=1e-13)
+        np.testing.assert_allclose(rpy_cascade.rpy_M(eta, I_b), dynamics.M_matrix(eta, I_b), atol=1e-13)
         for course, form in ((False, "skew"), (True, "course")):
             C = dynamics.C_matrix(eta, eta_dot, I_b, form=form)
-            np.testing.assert_allclose(h.rpy_C(eta, eta_dot, I_b, course), C, atol=1e-12)
+            np.testing.assert_allclose(rpy_cascade.rpy_C(eta, eta_dot, I_b, course), C, atol=1e-12)
             x = RNG.normal(size=3)
-            np.testing.assert_allclose(h.rpy_C_times(eta, eta_dot, I_b, x, course), C @ x, atol=1e-12)
-        np.testing.assert_allclose(h.rpy_M_times(eta, I_b, eta_dot), dynamics.M_matrix(eta, I_b) @ eta_dot,
+            np.testing.assert_allclose(rpy_cascade.rpy_C_times(eta, eta_dot, I_b, x, course), C @ x, atol=1e-12)
+        np.testing.assert_allclose(rpy_cascade.rpy_M_times(eta, I_b, eta_dot), dynamics.M_matrix(eta, I_b) @ eta_dot,
                                    atol=1e-12)
         y = RNG.normal(size=3)
-        np.testing.assert_allclose(h.rpy_C_transpose_times(eta, eta_dot, I_b, y),
+        np.testing.assert_allclose(rpy_cascade.rpy_C_transpose_times(eta, eta_dot, I_b, y),
                                    dynamics.C_matrix(eta, eta_dot, I_b).T @ y, atol=1e-12)
 
 
 def test_numba_rpy_angles_match_rotations_module():
     for eta, _ in zip(*random_states()):
         R = rotations.rpy_to_R(eta)
-        np.testing.assert_allclose(h.R_from_rpy(eta), R, atol=1e-14)
-        np.testing.assert_allclose(h.rpy_from_R(R), rotations.R_to_rpy(R), atol=1e-12)
-    assert h.wrap_angle(3 * np.pi / 2) == pytest.approx(-np.pi / 2)
-    assert h.wrap_angle(-0.1) == pytest.approx(-0.1)
+        np.testing.assert_allclose(rpy_cascade.R_from_rpy(eta), R, atol=1e-14)
+        np.testing.assert_allclose(rpy_cascade.rpy_from_R(R), rotations.R_to_rpy(R), atol=1e-12)
+    assert rpy_cascade.wrap_angle(3 * np.pi / 2) == pytest.approx(-np.pi / 2)
+    assert rpy_cascade.wrap_angle(-0.1) == pytest.approx(-0.1)
 
 
 def test_outer_loop_inversion_realises_the_virtual_acceleration():
@@ -70,7 +71,7 @@ def test_differentiating_filter_follows_the_continuous_filter():
     u = np.sin(3.0 * t)
     x, x_dot, x_ddot = np.zeros_like(t), np.zeros_like(t), np.zeros_like(t)
     for k in range(1, t.size):
-        x[k], x_dot[k], x_ddot[k] = h.lowpass_differentiator_step(x[k - 1], x_dot[k - 1], u[k - 1], u[k],
+        x[k], x_dot[k], x_ddot[k] = rpy_cascade.lowpass_differentiator_step(x[k - 1], x_dot[k - 1], u[k - 1], u[k],
                                                                   w_f, zeta, Ts)
     den = [1.0, 2 * zeta * w_f, w_f ** 2]
     for num, discrete in (([w_f ** 2], x), ([w_f ** 2, 0.0], x_dot)):

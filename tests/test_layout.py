@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from numba import njit
 
-from multirotor_lib import planning
+from multirotor_lib.physics import planning
 from multirotor_lib.controllers import geometric, hierarchical, passivity
 from multirotor_lib.layout import Layout, as_layout
 
@@ -88,7 +88,7 @@ def test_controller_arrays_are_their_layouts_packed():
     np.testing.assert_array_equal(memory["R_d_prev"], np.eye(3))
     h = hierarchical.HierarchicalController.tuned(mass=1.2, inertia=(1.0, 1.0, 2.0))
     np.testing.assert_array_equal(hierarchical.PARAMS_LAYOUT.unpack(h.params)["K_e_dot"], h.K_e_dot)
-    from multirotor_lib import estimation
+    from multirotor_lib.physics import estimation
     p = passivity.PassivityController.tuned(mass=1.2, inertia=(1.0, 1.0, 2.0), estimator=estimation.butterworth(2, 5.0))
     head = passivity.PARAMS_HEAD_LAYOUT.unpack(p.params[:passivity.PARAMS_HEAD_LAYOUT.size])
     np.testing.assert_array_equal(head["D_0"], p.D_0)
@@ -116,5 +116,5 @@ def test_the_three_controllers_are_peers():
     folder = pathlib.Path(geometric.__file__).parent
     for name, other in (("passivity.py", "hierarchical"), ("hierarchical.py", "passivity")):
         tree = ast.parse((folder / name).read_text())
-        imported = {node.module for node in ast.walk(tree) if isinstance(node, ast.ImportFrom) and node.module}
+        imported = {node.module.rsplit(".", 1)[-1] for node in ast.walk(tree) if isinstance(node, ast.ImportFrom) and node.module}
         assert other not in imported and "rpy_cascade" in imported, (name, imported)

@@ -3,9 +3,9 @@ of its attractiveness result, and the closed loop of the project's controller on
 import numpy as np
 import pytest
 
-from multirotor_lib import lee2010, planning, rotations
+from multirotor_lib.physics import lee2010, planning, rotations
 from multirotor_lib.controllers.geometric import GeometricController
-from multirotor_lib.simulation import simulate
+from multirotor_lib.sim.simulation import simulate
 
 HELIX = lee2010.EllipticHelix()
 

@@ -5,12 +5,15 @@ import pytest
 from numba import njit
 from numba.core.runtime import _nrt_python, rtsys
 
-from multirotor_lib import attitude_planning, course, estimation, planning, rotations, simulation
+from multirotor_lib.physics import attitude_planning, estimation, planning, rotations
+from multirotor_lib import course
+from multirotor_lib.sim import simulation
 from multirotor_lib.controllers.geometric import GeometricController
 from multirotor_lib.controllers.hierarchical import HierarchicalController
 from multirotor_lib.controllers.passivity import PassivityController
 from multirotor_lib.controllers.voliro_kernel import VoliroController
-from multirotor_lib.simulation import CommandReplay, controller_kernel, simulate
+from multirotor_lib.protocol import controller_kernel
+from multirotor_lib.sim.simulation import CommandReplay, simulate
 
 VEHICLE = course.TEMPLATE_QUADROTOR
 RNG = np.random.default_rng(18)

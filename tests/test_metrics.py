@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 import scipy.signal
 
-from multirotor_lib import metrics
-from multirotor_lib.metrics import step_metrics, step_metrics_table
+from multirotor_lib.physics import metrics
+from multirotor_lib.physics.metrics import step_metrics, step_metrics_table
 
 from course_data import WS, needs_workspace
 
@@ -108,7 +108,8 @@ def test_has_step_uses_a_relative_zero():
 def _blown_up_estimate(r, wc):
     """What the estimator returned before issue 12 for an Euler-unstable filter on the course flight:
     the same sections, run without the stability check (scipy's sosfilt equals the library's kernel)."""
-    from multirotor_lib import estimation, flightlog
+    from multirotor_lib.physics import estimation
+    from multirotor_lib.experiments import flightlog
     log = flightlog.load_workspace(WS[2024], edition=2024)
     q, L = estimation.momentum_terms(log)
     sos, first = estimation.discrete_sections(estimation.butterworth(r, wc), log.Ts)

@@ -13,7 +13,8 @@ import ipywidgets
 import numpy as np
 import pytest
 
-from multirotor_lib import airframe, flightlog
+from multirotor_lib.physics import airframe
+from multirotor_lib.experiments import flightlog
 from multirotor_lib.panels import (allocation_panel, comparison_panel, estimator_panel, surface_panel,
                                    tilting_panel, tuning_panel)
 
@@ -151,7 +152,7 @@ def test_every_control_changes_the_plotted_data_visibly(panel_at_default):
 
 def test_the_tuning_panels_start_tilted_and_the_library_flight_does_not():
     """The panels start 20° off their attitude (every gain acts); the course's flight starts on its path."""
-    from multirotor_lib import tuning
+    from multirotor_lib.experiments import tuning
     assert tuning.DEFAULTS["start_tilt"] == 0.0 and tuning.PANEL_START["start_tilt"] == 20.0
     for panel in (tuning_panel.TuningPanel(), tuning_panel.InstructorPanel()):
         assert panel.controls["start_tilt"].value == 20.0

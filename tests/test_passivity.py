@@ -13,7 +13,7 @@ What the energy tests check, and why it must hold.  With ``nu = e_dot + sigma e`
 
 i.e. iff ``M_dot - 2C`` is skew-symmetric -- true for the default factorisation of C, not for the
 course's.  The tests evaluate ``V_dot`` from the controller's torque and the independent model of
-:mod:`multirotor_lib.dynamics` (``M_dot`` by central differences of ``M_matrix``, not from C) and
+:mod:`multirotor_lib.physics.dynamics` (``M_dot`` by central differences of ``M_matrix``, not from C) and
 compare it with the right-hand side; then integrate the continuous closed loop and check that V
 never increases without disturbance.
 """
@@ -21,10 +21,10 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from multirotor_lib import dynamics, estimation, planning, rotations
+from multirotor_lib.physics import dynamics, estimation, planning, rotations
 from multirotor_lib.controllers import hierarchical as h
 from multirotor_lib.controllers.passivity import PassivityController, attitude_torque, passivity_gains
-from multirotor_lib.simulation import simulate
+from multirotor_lib.sim.simulation import simulate
 
 MASS, INERTIA = 1.2, (1.2416, 1.2416, 2 * 1.2416)        # exercise 5's vehicle (COURSE.md)
 I_B = np.diag(INERTIA)

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from multirotor_lib import planning
+from multirotor_lib.physics import planning
 
 
 @pytest.mark.parametrize("order", planning.ORDERS)

@@ -3,12 +3,14 @@ import numpy as np
 import pytest
 from numba import njit
 
-from multirotor_lib import dynamics, planning, rotations, simulation, tilting
+from multirotor_lib.physics import dynamics, planning, rotations, tilting
+from multirotor_lib.sim import simulation
 from multirotor_lib.controllers.geometric import GeometricController
-from multirotor_lib.function_controller import FunctionController, controller_function
+from multirotor_lib.sim.function_controller import FunctionController, controller_function
 from multirotor_lib.layout import Layout
-from multirotor_lib.simulation import (BODY_WRENCH, ActuatorMap, CommandReplay, ControllerError, SimulationDiverged,
-                                       actuator_map, controller_kernel, simulate)
+from multirotor_lib.protocol import BODY_WRENCH, actuator_map, controller_kernel
+from multirotor_lib.protocol import ActuatorMap
+from multirotor_lib.sim.simulation import CommandReplay, ControllerError, SimulationDiverged, simulate
 
 MASS, INERTIA = 1.2, np.diag([1.2416, 1.2416, 2 * 1.2416])
 HOVER = planning.hover((0.0, 0.0, -1.0))

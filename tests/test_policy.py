@@ -143,7 +143,7 @@ def filtered_copies(tmp_path_factory):
     """Every stored notebook as the clone's git output filter (tools/set_up_clone.py) writes it:
     copies stripped in place by the filter's own command line, in one process (one interpreter
     start-up instead of one per notebook)."""
-    from multirotor_lib.jupyter_hooks import nbstripout_command
+    from multirotor_tools.jupyter_hooks import nbstripout_command
     folder = tmp_path_factory.mktemp("filtered")
     copies = {}
     for path in STORED_NOTEBOOKS:
@@ -165,7 +165,7 @@ def test_notebook_is_stored_as_the_output_filter_writes_it(path, filtered_copies
 def test_the_filter_writes_files_as_git_s_stdin_filter_does(filtered_copies):
     """git runs the filter on stdin (``jupyter_hooks.filtered``); the test above strips files in
     place. The two modes must give the same bytes, with outputs to strip: a notebook is run here."""
-    from multirotor_lib.jupyter_hooks import filtered
+    from multirotor_tools.jupyter_hooks import filtered
     path = min(STORED_NOTEBOOKS, key=lambda p: p.stat().st_size)
     nb = json.loads(path.read_text())
     for cell in nb["cells"]:

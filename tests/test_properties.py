@@ -16,11 +16,11 @@ import pytest
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
-from multirotor_lib import airframe, estimation, planning
+from multirotor_lib.physics import airframe, estimation, planning
 from multirotor_lib.controllers.geometric import GeometricController
 from multirotor_lib.controllers.hierarchical import HierarchicalController
 from multirotor_lib.controllers.passivity import PassivityController
-from multirotor_lib.simulation import SimulationDiverged, simulate
+from multirotor_lib.sim.simulation import SimulationDiverged, simulate
 
 FEW = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 FEWER = settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])

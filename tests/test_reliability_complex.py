@@ -10,8 +10,10 @@ import warnings
 import numpy as np
 import pytest
 
-from multirotor_lib import (aero, airframe, allocation, attitude_planning, checks, dynamics, estimation, metrics,
-                            planning, rotations, simulation, tilting, voliro)
+from multirotor_lib.physics import (aero, airframe, allocation, attitude_planning, dynamics, estimation,
+                                    metrics, planning, rotations, tilting, voliro)
+from multirotor_lib import checks
+from multirotor_lib.sim import simulation
 
 HOVER = planning.hover((0.0, 0.0, -1.0))
 PLANT = {"t_final": 0.05, "mass": 1.2, "inertia": (1.0, 1.0, 2.0)}

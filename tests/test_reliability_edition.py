@@ -12,7 +12,8 @@ from pathlib import Path
 
 import pytest
 
-from multirotor_lib import course, flightlog
+from multirotor_lib import course
+from multirotor_lib.experiments import flightlog
 
 DATA = Path("/work/shared/data")
 

@@ -7,8 +7,10 @@ import textwrap
 import numpy as np
 import pytest
 
-from multirotor_lib import planning, simulation
-from multirotor_lib.simulation import ControllerError, SimulationDiverged
+from multirotor_lib import protocol
+from multirotor_lib.physics import planning
+from multirotor_lib.sim import simulation
+from multirotor_lib.sim.simulation import ControllerError, SimulationDiverged
 
 REFERENCE = planning.hover((0.0, 0.0, -1.0))
 FLIGHT = dict(t_final=0.01, mass=1.2, inertia=(1.0, 1.0, 2.0))
@@ -27,7 +29,7 @@ def _run_isolated(source):
 def test_compiled_function_returning_a_column_is_a_type_error_naming_the_command():
     source = """
         import numpy as np
-        from multirotor_lib import planning, simulation
+        from multirotor_lib.physics import planning; from multirotor_lib.sim import simulation
         def column(t, state, reference):
             return np.array([[11.0], [0], [0], [0]])
         try:
@@ -111,7 +113,7 @@ def test_unchecked_runtime_indices_are_documented():
     assert "simulate(..., jit=False)" in doc
 
 
-@simulation.controller_kernel(params=0, memory=0, log=())
+@protocol.controller_kernel(params=0, memory=0, log=())
 def _nan_kernel(k, t, Ts, p, v, R, w, ref_row, u_prev, params, memory, out_cmd, out_log):
     out_cmd[:] = np.nan
     return 0
@@ -133,7 +135,7 @@ def test_non_finite_divergence_of_a_compiled_kernel_mentions_unchecked_indices()
 
 
 def test_out_of_bounds_runtime_index_is_an_index_error_with_jit_false():
-    @simulation.controller_kernel(params=0, memory=0, log=())
+    @protocol.controller_kernel(params=0, memory=0, log=())
     def past_the_end(k, t, Ts, p, v, R, w, ref_row, u_prev, params, memory, out_cmd, out_log):
         i = 4 + k
         out_cmd[i] = 1.0
@@ -148,14 +150,14 @@ def test_out_of_bounds_runtime_index_is_an_index_error_with_jit_false():
 # ----------------------------------------------------------------------------- Voliro allocation and control
 
 def test_allocating_an_overflowing_wrench_blames_the_wrench():
-    from multirotor_lib import voliro
+    from multirotor_lib.physics import voliro
     with pytest.raises(ValueError, match=r"wrench \[1e\+308.*too large to allocate"):
         voliro.allocate([1e308] * 6)
 
 
 @pytest.mark.parametrize("w_max, error", [("600", TypeError), (-1.0, ValueError), (float("nan"), ValueError)])
 def test_rotor_speed_limit_must_be_a_positive_number(w_max, error):
-    from multirotor_lib import voliro
+    from multirotor_lib.physics import voliro
     with pytest.raises(error, match=r"w_max must be None \(no limit\) or a positive finite number \[rad/s\]"):
         voliro.allocate([0, 0, -12.0, 0, 0, 0], w_max=w_max)
 
@@ -163,7 +165,7 @@ def test_rotor_speed_limit_must_be_a_positive_number(w_max, error):
 @pytest.mark.parametrize("slot, name", [(0, "p"), (3, "w")])
 @pytest.mark.parametrize("bad", [np.nan, np.inf])
 def test_voliro_control_names_the_non_finite_state(slot, name, bad):
-    from multirotor_lib import voliro
+    from multirotor_lib.physics import voliro
     z = np.zeros(3)
     args = [z, z, np.eye(3), z, z, z, z, np.eye(3), z, z]
     args[slot] = np.array([bad, 0.0, 0.0])
@@ -173,6 +175,6 @@ def test_voliro_control_names_the_non_finite_state(slot, name, bad):
 
 @pytest.mark.parametrize("alpha_max", [90.0, 10.0])
 def test_tilt_limit_above_a_right_angle_is_warned_as_probably_degrees(alpha_max):
-    from multirotor_lib import voliro
+    from multirotor_lib.physics import voliro
     with pytest.warns(UserWarning, match=r"alpha_max = .* rad is .* deg, above pi/2.*in radians"):
         voliro.allocate([0, 0, -12.0, 0, 0, 0], alpha_max=alpha_max)

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from numba import njit
 
-from multirotor_lib import estimation
+from multirotor_lib.physics import estimation
 
 K2 = np.array([1.0, 2.0])
 ENTRY_POINTS = {"observer_step": estimation.observer_step, "observer_update": estimation.observer_update}
@@ -22,7 +22,7 @@ ENTRY_POINTS = {"observer_step": estimation.observer_step, "observer_update": es
 def test_a_gamma_ten_million_channels_wide_is_an_error_not_a_segfault():
     code = textwrap.dedent("""
         import numpy as np
-        from multirotor_lib import estimation
+        from multirotor_lib.physics import estimation
         for step in (estimation.observer_step, estimation.observer_update):
             try:
                 step(np.zeros((2, 10**7)), np.array([1., 2.]), 1e-3, np.ones(6), np.zeros(6))

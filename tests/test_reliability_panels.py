@@ -10,7 +10,8 @@ import ipywidgets
 import numpy as np
 import pytest
 
-from multirotor_lib import airframe, flightlog
+from multirotor_lib.physics import airframe
+from multirotor_lib.experiments import flightlog
 from multirotor_lib.panels import (allocation_panel, comparison_panel, estimator_panel, surface_panel, tilting_panel,
                                    tuning_panel)
 

@@ -9,7 +9,8 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 import pytest
 
-from multirotor_lib import function_controller, planning, simulation
+from multirotor_lib.sim import function_controller, simulation
+from multirotor_lib.physics import planning
 
 COMMANDS = [np.array([11.0 + i, 0.01 * i, -0.01 * i, 0.001 * i]) for i in range(4)]
 FREE = {"max_position": 1e9, "max_speed": 1e9, "max_rate": 1e9}

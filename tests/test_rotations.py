@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from multirotor_lib import rotations as rot
+from multirotor_lib.physics import rotations as rot
 
 RNG = np.random.default_rng(0)
 

@@ -5,10 +5,11 @@ claims table states."""
 import numpy as np
 import pytest
 
-from multirotor_lib import course, scenarios
-from multirotor_lib.comparison import THREE
+from multirotor_lib import course
+from multirotor_lib.experiments import scenarios
+from multirotor_lib.experiments.comparison import THREE
 from multirotor_lib.controllers import hierarchical as h
-from multirotor_lib.dynamics import GRAVITY
+from multirotor_lib.physics.dynamics import GRAVITY
 
 RPY_BASED = ("hierarchical", "passivity")
 

@@ -6,9 +6,12 @@ from numba import njit
 from numba.core.registry import CPUDispatcher
 from scipy.integrate import solve_ivp
 
-from multirotor_lib import dynamics, planning, rotations, simulation
+from multirotor_lib.physics import dynamics, planning, rotations
+from multirotor_lib.sim import simulation
 from multirotor_lib.controllers.geometric import GeometricController
-from multirotor_lib.simulation import CommandReplay, SimulationDiverged, controller_kernel, simulate
+from multirotor_lib import protocol
+from multirotor_lib.protocol import controller_kernel
+from multirotor_lib.sim.simulation import CommandReplay, SimulationDiverged, simulate
 
 # exercise 5's vehicle (COURSE.md)
 MASS, INERTIA = 1.2, np.diag([1.2416, 1.2416, 2 * 1.2416])
@@ -331,7 +334,7 @@ def quad_allocation():
     return A
 
 
-@simulation.rotor_gain_function
+@protocol.rotor_gain_function
 def _scaled_gain(rotor_world_positions, params):
     return params[0] * np.ones(rotor_world_positions.shape[0])
 
@@ -389,7 +392,7 @@ def test_report_figures_draw_the_flight():
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from multirotor_lib import plotting
+    from multirotor_lib.plotting import flight as plotting
     result = simulate(GeometricController.course_template(), planning.course_trajectory(), t_final=2.0)
     figures = plotting.report_figures(result)
     assert set(figures) >= {"position_and_attitude", "tracking_errors", "attitude_errors", "inputs", "velocities",

@@ -15,12 +15,13 @@ import tracemalloc
 import numpy as np
 import pytest
 
-from multirotor_lib import estimation, planning
+from multirotor_lib.physics import estimation, planning
 from multirotor_lib.controllers import passivity
 from multirotor_lib.controllers.geometric import LOG_LAYOUT as GEOMETRIC_LOG, GeometricController
 from multirotor_lib.controllers.hierarchical import STATUS_MU_Z_LIMIT
 from multirotor_lib.controllers.passivity import PassivityController
-from multirotor_lib.simulation import MEMORY_BUDGET, check_controller, flight_bytes, simulate
+from multirotor_lib.sim.kernel_checks import check_controller
+from multirotor_lib.sim.simulation import MEMORY_BUDGET, flight_bytes, simulate
 
 INERTIA = (1.2416, 1.2416, 2 * 1.2416)
 EXERCISE_4 = dict(mass=1.25, wrench=(0.5, 0.5, 0.0, 0.0, 0.0, 0.2))   # COURSE.md: true mass, disturbance
@@ -31,11 +32,12 @@ EXERCISE_4 = dict(mass=1.25, wrench=(0.5, 0.5, 0.0, 0.0, 0.0, 0.2))   # COURSE.m
 PRELUDE = """
 import numpy as np
 from numba import njit
-from multirotor_lib import aero, planning, simulation
-from multirotor_lib.simulation import controller_kernel, rotor_gain_function, simulate
+from multirotor_lib.physics import aero, planning; from multirotor_lib.sim import simulation
+from multirotor_lib.protocol import controller_kernel, rotor_gain_function
+from multirotor_lib.sim.simulation import simulate
 from multirotor_lib.controllers.geometric import GeometricController, LOG_LAYOUT
 from multirotor_lib.controllers.passivity import PassivityController
-from multirotor_lib import estimation
+from multirotor_lib.physics import estimation
 
 PLAN = planning.course_trajectory()
 INERTIA = (1.2416, 1.2416, 2 * 1.2416)
@@ -129,12 +131,12 @@ def kernel(k, t, Ts, p, v, R, w, ref_row, u_prev, params, memory, out_cmd, out_l
 c = GeometricController.course_template()
 c.kernel = kernel
 simulate(c, PLAN, t_final=1.0)
-""", "TypeError", "controller.kernel must be a numba function: decorate it with @simulation.controller_kernel"),
+""", "TypeError", "controller.kernel must be a numba function: decorate it with @protocol.controller_kernel"),
     "plain Python rotor gain": ("""
 def gain(rotor_world_positions, params):
     return np.ones(rotor_world_positions.shape[0])
 hooked(rotor_gain=gain)
-""", "TypeError", "rotor_gain must be a numba function: decorate it with @simulation.rotor_gain_function"),
+""", "TypeError", "rotor_gain must be a numba function: decorate it with @protocol.rotor_gain_function"),
     "kernel compiled for other types": ("""
 def scalar_kernel(k, t, Ts, p, v, R, w, ref_row, u_prev, params, memory, out_cmd, out_log):
     return 0
@@ -254,7 +256,7 @@ def test_simulate_interprets_a_plain_python_kernel_when_asked():
 
     result = simulate(PlainHover(), planning.hover(), t_final=0.01, jit=False)
     np.testing.assert_array_equal(result.t_seen, result.t)
-    with pytest.raises(TypeError, match="decorate it with @simulation.controller_kernel"):
+    with pytest.raises(TypeError, match="decorate it with @protocol.controller_kernel"):
         simulate(PlainHover(), planning.hover(), t_final=0.01)
 
 

@@ -1,9 +1,9 @@
-"""first_compile.drop_stale_caches: cached machine code made from other sources than today's is removed.
+"""multirotor_tools.numba_cache.drop_stale_caches: cached machine code made from other sources than today's is removed.
 
 numba checks only the source file of the function it caches; a kernel calling a changed helper of
 another module would load its old code. Exercised on a throw-away package folder with fake cache files.
 """
-from multirotor_lib import first_compile
+from multirotor_tools import numba_cache
 
 
 def _package(tmp_path):
@@ -22,30 +22,30 @@ def _cache_files(package):
 def test_a_change_in_any_numba_source_empties_the_caches_once(tmp_path, monkeypatch):
     monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
     package = _package(tmp_path)
-    assert first_compile.drop_stale_caches(package) == []          # nothing cached yet: folders marked
+    assert numba_cache.drop_stale_caches(package) == []          # nothing cached yet: folders marked
     assert not (package / "__pycache__" / "plain.nbi").exists()
     for folder in (package / "__pycache__", package / "sub" / "__pycache__"):
         (folder / "m.f-3.py311.nbi").write_bytes(b"index")
         (folder / "m.f-3.py311.1.nbc").write_bytes(b"code")
     before = _cache_files(package)
     assert len(before) == 4
-    assert first_compile.drop_stale_caches(package) == [] and _cache_files(package) == before, \
+    assert numba_cache.drop_stale_caches(package) == [] and _cache_files(package) == before, \
         "unchanged sources keep their caches"
     (package / "plain.py").write_text("def h():\n    return 2\n")
-    assert first_compile.drop_stale_caches(package) == [] and _cache_files(package) == before, \
+    assert numba_cache.drop_stale_caches(package) == [] and _cache_files(package) == before, \
         "a module without numba code does not invalidate anything"
     (package / "sub" / "helper.py").write_text("from numba import njit\n@njit(cache=True)\ndef g(x):\n    return 2 * x\n")
-    emptied = first_compile.drop_stale_caches(package)
+    emptied = numba_cache.drop_stale_caches(package)
     assert sorted(emptied) == sorted([package / "__pycache__", package / "sub" / "__pycache__"]), emptied
     assert _cache_files(package) == [], "the caller's cache in another folder goes too"
-    assert first_compile.drop_stale_caches(package) == [], "once: the new stamp is recorded"
+    assert numba_cache.drop_stale_caches(package) == [], "once: the new stamp is recorded"
 
 
 def test_the_stamp_is_kept_where_numba_cache_dir_points(tmp_path, monkeypatch):
     package = _package(tmp_path)
     cache = tmp_path / "cache"
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(cache))
-    first_compile.drop_stale_caches(package)
-    markers = sorted(p.parent.name.split("_")[0] for p in cache.rglob(first_compile.STAMP_FILE))
+    numba_cache.drop_stale_caches(package)
+    markers = sorted(p.parent.name.split("_")[0] for p in cache.rglob(numba_cache.STAMP_FILE))
     assert markers == ["pkg", "sub"], markers
     assert not (package / "__pycache__").exists(), "with NUMBA_CACHE_DIR numba writes nothing beside the sources"

@@ -136,7 +136,7 @@ def test_set_up_installs_the_students_jupyterlab_settings(tmp_path):
     assert extensions == {"some_extension": True, "nbgrader.server_extensions.formgrader": False,
                           "nbgrader.server_extensions.course_list": False,
                           "nbgrader.server_extensions.assignment_list": False}
-    assert server["ContentsManager"]["pre_save_hook"] == "multirotor_lib.jupyter_hooks.strip_tracked_notebook"
+    assert server["ContentsManager"]["pre_save_hook"] == "multirotor_tools.jupyter_hooks.strip_tracked_notebook"
     written = {path: path.read_text() for path in (config, labconfig / "default_setting_overrides.json",
                                                    labconfig / "page_config.json")}
     _set_up(tmp_path, config)

@@ -1,9 +1,9 @@
 """The exercise 3 explorer (multirotor_lib.panels.surface_panel): the aero module's numbers, quick redraws."""
 import pytest
 
-from multirotor_lib import aero, airframe
+from multirotor_lib.physics import aero, airframe
 from multirotor_lib.panels import surface_panel
-from multirotor_lib.dynamics import GRAVITY
+from multirotor_lib.physics.dynamics import GRAVITY
 
 OCTO = airframe.octocopter(0.4)
 

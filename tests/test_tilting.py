@@ -1,4 +1,4 @@
-"""Tests of multirotor_lib.tilting: G(alpha) symbolic vs numeric, the template's map entry by entry, ranks.
+"""Tests of multirotor_lib.physics.tilting: G(alpha) symbolic vs numeric, the template's map entry by entry, ranks.
 
 Sign references are written out here from the geometry (cross products by hand), not copied
 from the module: rotor i at l [cos a_i, sin a_i, 0], axis -e3 turned about its arm by alpha_i,
@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from multirotor_lib import airframe as af
-from multirotor_lib import allocation as al
-from multirotor_lib import tilting as tl
+from multirotor_lib.physics import airframe as af
+from multirotor_lib.physics import allocation as al
+from multirotor_lib.physics import tilting as tl
 
 V = tl.TEMPLATE_VEHICLE
 RNG = np.random.default_rng(15)
@@ -280,7 +280,7 @@ def test_actuation_rank_with_stopped_rotors():
         assert tl.actuation_rank(np.zeros(4), u, V) == untilted, stopped
     # the factorisation itself
     alpha, u = RANDOM_TILTS[3], RNG.uniform(1e5, 2e5, 4)
-    from multirotor_lib import voliro as vo
+    from multirotor_lib.physics import voliro as vo
     P = np.zeros((8, 8))
     for i in range(4):
         c, s = np.cos(alpha[i]), np.sin(alpha[i])

@@ -8,7 +8,7 @@ matplotlib.use("Agg")
 
 from multirotor_lib.controllers import voliro_kernel as vk           # noqa: E402
 from multirotor_lib.panels import tilting_panel as tp                # noqa: E402
-from multirotor_lib.rotations import R_to_rpy                        # noqa: E402
+from multirotor_lib.physics.rotations import R_to_rpy                        # noqa: E402
 
 
 @pytest.fixture(scope="module")

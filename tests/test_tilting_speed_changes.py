@@ -5,10 +5,13 @@ import numpy as np
 import pytest
 from numba import njit
 
-from multirotor_lib import attitude_planning, simulation
-from multirotor_lib import tilting as tl
+from multirotor_lib.physics import attitude_planning
+from multirotor_lib.sim import simulation
+from multirotor_lib.physics import tilting as tl
 from multirotor_lib.controllers import voliro_kernel as vk
-from multirotor_lib.simulation import ACTUATOR_SIGNATURE, KERNEL_SIGNATURE, ActuatorMap, simulate
+from multirotor_lib.protocol import ACTUATOR_SIGNATURE, KERNEL_SIGNATURE
+from multirotor_lib.protocol import ActuatorMap
+from multirotor_lib.sim.simulation import simulate
 
 RNG = np.random.default_rng(15)
 _ACT = vk.ACTUATOR_LAYOUT.offsets

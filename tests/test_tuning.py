@@ -1,11 +1,13 @@
-"""The tuning flights (multirotor_lib.tuning) and their panels (multirotor_lib.panels.tuning_panel): same flight as the library, honest thinning."""
+"""The tuning flights (multirotor_lib.experiments.tuning) and their panels (multirotor_lib.panels.tuning_panel): same flight as the library, honest thinning."""
 import io
 
 import numpy as np
 import PIL.Image
 import pytest
 
-from multirotor_lib import planning, simulation, tuning
+from multirotor_lib.physics import planning
+from multirotor_lib.sim import simulation
+from multirotor_lib.experiments import tuning
 from multirotor_lib.panels import tuning_panel
 from multirotor_lib.controllers.geometric import GeometricController
 

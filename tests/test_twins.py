@@ -11,16 +11,19 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from multirotor_lib import course, estimation, flightlog, planning, plant_numpy, simulation
+from multirotor_lib import course
+from multirotor_lib.physics import estimation, planning
+from multirotor_lib.experiments import flightlog
+from multirotor_lib.sim import plant_numpy, simulation
 from multirotor_lib.controllers import (geometric, geometric_numpy, hierarchical, hierarchical_numpy, passivity,
                                         passivity_numpy, rpy_cascade, rpy_cascade_numpy)
 from multirotor_lib.controllers.geometric import GeometricController
 from multirotor_lib.controllers.hierarchical import HierarchicalController
 from multirotor_lib.controllers.numpy_common import ControllerSingularity
 from multirotor_lib.controllers.passivity import PassivityController
-from multirotor_lib.function_controller import State
-from multirotor_lib.planning import REFERENCE_LAYOUT
-from multirotor_lib.simulation import THRUST_TORQUE
+from multirotor_lib.sim.function_controller import State
+from multirotor_lib.physics.planning import REFERENCE_LAYOUT
+from multirotor_lib.protocol import THRUST_TORQUE
 
 VEHICLE = course.TEMPLATE_QUADROTOR          # exercise 5's vehicle, 1.2 kg
 PLAN = planning.course_trajectory()          # exercise 5's trajectory

@@ -1,4 +1,4 @@
-"""Tests of multirotor_lib.voliro: the Voliro allocation (Kamel et al., IEEE RAM 2018) and the full-pose controller.
+"""Tests of multirotor_lib.physics.voliro: the Voliro allocation (Kamel et al., IEEE RAM 2018) and the full-pose controller.
 
 The vehicle is the 2024/25 template's (COURSE.md): m = 1.32 kg, c_f = 1.65776e-5 N s^2,
 c_m = 2.1792e-7 N m s^2, l = 0.45 m, rotors on +x, +y, -x, -y, spins +, -, +, -.
@@ -6,9 +6,9 @@ c_m = 2.1792e-7 N m s^2, l = 0.45 m, rotors on +x, +y, -x, -y, spins +, -, +, -.
 import numpy as np
 import pytest
 
-from multirotor_lib import tilting as tl
-from multirotor_lib import voliro as vo
-from multirotor_lib.rotations import Rx, Ry, Rz, hat
+from multirotor_lib.physics import tilting as tl
+from multirotor_lib.physics import voliro as vo
+from multirotor_lib.physics.rotations import Rx, Ry, Rz, hat
 
 V = tl.TEMPLATE_VEHICLE
 W_HOVER = np.array([0.0, 0.0, -V.mass * V.g, 0.0, 0.0, 0.0])

@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from multirotor_lib import attitude_planning as ap
-from multirotor_lib import tilting as tl
-from multirotor_lib import voliro as vo
+from multirotor_lib.physics import attitude_planning as ap
+from multirotor_lib.physics import tilting as tl
+from multirotor_lib.physics import voliro as vo
 from multirotor_lib.controllers import voliro_kernel as vk
-from multirotor_lib.rotations import R_to_rpy, attitude_error_angles, hat
+from multirotor_lib.physics.rotations import R_to_rpy, attitude_error_angles, hat
 
 V = tl.TEMPLATE_VEHICLE
 R_F = ap.TEMPLATE_FINAL_ATTITUDE

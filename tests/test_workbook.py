@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from multirotor_lib import dynamics
+from multirotor_lib.physics import dynamics
 from multirotor_lib.workbook import (CheckFailed, allocation, coriolis, dof, estimator, geometric, ground_effect,
                                      outer_loop, selftest, voliro)
 from multirotor_lib.workbook.feedback import STRICT, as_array, call
@@ -254,7 +254,7 @@ def voliro_numpy(mistake=None):
 
 def test_voliro_reference_allocation_is_the_librarys():
     """The solution notebook's fast answer (pseudo-inverse cached per vehicle) against voliro.allocate."""
-    from multirotor_lib import voliro as library
+    from multirotor_lib.physics import voliro as library
     rng = np.random.default_rng(16)
     for l, c_f, c_m in ((0.45, 1.65776e-05, 2.1792e-07), (0.2, 3.0e-6, 8.0e-8)):
         for wrench in rng.normal(scale=[2, 2, 10, 0.2, 0.2, 0.1], size=(20, 6)):

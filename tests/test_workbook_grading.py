@@ -14,9 +14,10 @@ import shutil
 
 import pytest
 
-from multirotor_lib import aero, airframe, allocation, dynamics, estimation, voliro
+from multirotor_lib.physics import aero, airframe, allocation, dynamics, estimation, voliro
 from multirotor_lib.controllers import hierarchical
-from multirotor_lib.workbook import classroom, course, sandbox
+from multirotor_tools.grading import classroom, sandbox
+import multirotor_tools.grading.edition as editions
 
 if sandbox.isolation() != "bubblewrap" and not os.environ.get("CI"):
     pytest.skip("bubblewrap (Debian: bubblewrap) is not installed: the grader's sandbox is not there",
@@ -101,7 +102,7 @@ def fill(notebook, answers):
 @pytest.fixture(scope="module")
 def edition(tmp_path_factory):
     root = tmp_path_factory.mktemp("workbook")
-    written = course.make_student_edition(root / "edition")
+    written = editions.make_student_edition(root / "edition")
     return root, {p.stem: p for p in written}
 
 
@@ -113,17 +114,17 @@ def graded(edition):
     for student in ("solution", "blank", "planted"):
         (subs / student).mkdir(parents=True)
     for name, path in notebooks.items():
-        shutil.copy2(course.SOLUTION_NOTEBOOKS / path.name, subs / "solution" / path.name)
+        shutil.copy2(editions.SOLUTION_NOTEBOOKS / path.name, subs / "solution" / path.name)
         shutil.copy2(path, subs / "blank" / path.name)
         planted = fill(json.loads(path.read_text()), {k: v[0] for k, v in PLANTED.items()})
         (subs / "planted" / path.name).write_text(json.dumps(planted))
-    results = classroom.grade_class(subs, root / "graded", source=course.SOLUTION_NOTEBOOKS, jobs=2, log=lambda _: None)
+    results = classroom.grade_class(subs, root / "graded", source=editions.SOLUTION_NOTEBOOKS, jobs=2, log=lambda _: None)
     return root / "graded", {r.student: r for r in results}
 
 
 def test_the_edition_covers_every_workbook_notebook(edition):
     _, notebooks = edition
-    expected = {p.stem for p in course.workbook_notebooks()}
+    expected = {p.stem for p in editions.workbook_notebooks()}
     assert expected >= {"01_dof_and_allocation", "02_controller_comparison", "03_ground_and_ceiling_effect",
                         "04_wrench_estimator"}
     assert set(notebooks) == expected
@@ -133,7 +134,7 @@ def test_the_edition_keeps_public_checks_and_drops_solutions_and_hidden_checks(e
     _, notebooks = edition
     for name, path in notebooks.items():
         student = json.loads(path.read_text())
-        solution = json.loads((course.SOLUTION_NOTEBOOKS / path.name).read_text())
+        solution = json.loads((editions.SOLUTION_NOTEBOOKS / path.name).read_text())
         cells = {c["id"]: "".join(c["source"]) for c in student["cells"]}
         for cell in solution["cells"]:
             meta = cell.get("metadata", {}).get("nbgrader")
@@ -176,9 +177,9 @@ def test_no_solution_code_in_the_edition(edition):
         for line in _body_lines(function):
             assert line not in code, f"{function.__name__}'s body line {line!r} is in the student edition"
     # a line the notebooks show anyway (their narrative, their imports) gives nothing away
-    public = {line.strip() for path in course.workbook_notebooks() for cell in json.loads(path.read_text())["cells"]
+    public = {line.strip() for path in editions.workbook_notebooks() for cell in json.loads(path.read_text())["cells"]
               if "### BEGIN" not in "".join(cell["source"]) for line in "".join(cell["source"]).splitlines()}
-    for path in course.workbook_notebooks():
+    for path in editions.workbook_notebooks():
         cells = json.loads(path.read_text())["cells"]
         for cell in cells:
             source = "".join(cell["source"])

@@ -160,7 +160,7 @@ def test_the_flight_check_names_Ts_and_prints_no_end_value_that_reads_as_fine():
 
 
 def test_the_flight_check_flies_notebook_04s_flight_and_says_which(monkeypatch, capsys):
-    from multirotor_lib import flightlog
+    from multirotor_lib.experiments import flightlog
     monkeypatch.delenv(flightlog.WORKSPACE_VARIABLE, raising=False)
     log, q, L = estimator.course_flight(0.5)
     assert log.source == flightlog.exercise_flight().source and q.shape[0] == 501
@@ -169,7 +169,7 @@ def test_the_flight_check_flies_notebook_04s_flight_and_says_which(monkeypatch, 
 
 
 def test_the_flight_check_reads_the_named_workspace(monkeypatch, tmp_path, capsys):
-    from multirotor_lib import flightlog
+    from multirotor_lib.experiments import flightlog
     monkeypatch.setenv(flightlog.WORKSPACE_VARIABLE, str(tmp_path / "ws_homework_3_2025.mat"))
     text = message(estimator.check_estimate, step_right, plot=False)
     assert "the flight to check on could not be read" in text and "ws_homework_3_2025.mat" in text, text

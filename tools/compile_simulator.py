@@ -4,7 +4,8 @@
     python tools/compile_simulator.py --if-cold  # only when the loop's cache is cold
 
 numba compiles the closed loop, the controllers' kernels and the estimators the first time they
-run, and caches the machine code on disk (see ``multirotor_lib.first_compile``). This script runs
+run, and caches the machine code on disk (see ``multirotor_lib.compile_notice``). This script first
+removes cached code made from older sources (``multirotor_tools.numba_cache``), then runs
 each of them once on a short flight: the three controllers of exercise 2, the lecture's
 geometric controller, the Voliro controller of the tilting quadrotor, a controller written as a
 Python function (as the workbook's answers are), and both realisations of the wrench estimator. On a warm cache it only loads what is cached.
@@ -32,9 +33,11 @@ def _hover(t, state, reference):
 
 def compile_all(*, say=print):
     """Fly and estimate once with every compiled path; returns the seconds it took. A cold cache
-    prints the package's compile notice first (``multirotor_lib.first_compile``)."""
+    prints the package's compile notice first (``multirotor_lib.compile_notice``)."""
     start = time.perf_counter()
-    from multirotor_lib import estimation, flightlog, planning, scenarios, simulation, tuning
+    from multirotor_lib.physics import estimation, planning
+    from multirotor_lib.experiments import flightlog, scenarios, tuning
+    from multirotor_lib.sim import simulation
     from multirotor_lib.controllers.voliro_kernel import fly_tilting
     runs = scenarios.scenario_1_nominal(fast=True).runs     # hierarchical, passivity, geometric
     tuning.lecture_flight("nominal", t_final=0.5)           # the course template's geometric controller
@@ -53,8 +56,8 @@ def cache_is_cold():
     """True when the simulator's loop would compile again (a fresh clone, or its source changed)."""
     import importlib.util
 
-    from multirotor_lib import first_compile
-    return first_compile.cache_is_cold(Path(importlib.util.find_spec("multirotor_lib.simulation").origin))
+    from multirotor_lib.compile_notice import cache_is_cold as cold
+    return cold(Path(importlib.util.find_spec("multirotor_lib.sim.simulation").origin))
 
 
 @contextlib.contextmanager
@@ -84,7 +87,9 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--if-cold", action="store_true", help="only compile when the loop's cache is cold")
     args = parser.parse_args(argv)
+    from multirotor_tools.numba_cache import drop_stale_caches
     with one_at_a_time():
+        drop_stale_caches()
         if not args.if_cold or cache_is_cold():
             compile_all()
     return 0

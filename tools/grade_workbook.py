@@ -18,7 +18,7 @@ import sys
 import time
 from pathlib import Path
 
-from multirotor_lib.workbook import classroom, course, grading, sandbox
+from multirotor_tools.grading import classroom, edition, grader, sandbox
 
 
 def _positive(kind):
@@ -38,9 +38,9 @@ def main(argv=None):
     parser = argparse.ArgumentParser(prog="grade_workbook", description=__doc__.splitlines()[0])
     parser.add_argument("submissions", help="folder with one sub-folder of notebooks per student")
     parser.add_argument("--out", default="grading", help="report folder, new or made by this tool (default: grading/)")
-    parser.add_argument("--source", default=str(course.SOLUTION_NOTEBOOKS),
+    parser.add_argument("--source", default=str(edition.SOLUTION_NOTEBOOKS),
                         help="the solution notebooks (default: the clone's notebooks/)")
-    parser.add_argument("--notebooks", nargs="+", choices=grading.NOTEBOOKS, metavar="NAME",
+    parser.add_argument("--notebooks", nargs="+", choices=grader.NOTEBOOKS, metavar="NAME",
                         help="grade only these notebooks (stems, e.g. 01_dof_and_allocation)")
     parser.add_argument("--jobs", type=_positive(int), default=None,
                         help="students graded at once (default: the number of cores)")

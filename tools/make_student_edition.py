@@ -11,17 +11,17 @@ import argparse
 import sys
 from pathlib import Path
 
-from multirotor_lib.workbook import course
+from multirotor_tools.grading import edition
 
 
 def main(argv=None):
     parser = argparse.ArgumentParser(prog="make_student_edition", description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default=str(course.REPO / "student_edition"),
+    parser.add_argument("--out", default=str(edition.REPO / "student_edition"),
                         help="folder for the student notebooks (default: student_edition/ in the clone)")
     args = parser.parse_args(argv)
     try:
-        written = course.make_student_edition(Path(args.out))
-    except course.EditionError as error:
+        written = edition.make_student_edition(Path(args.out))
+    except edition.EditionError as error:
         parser.error(str(error))
     for path in written:
         print(path)

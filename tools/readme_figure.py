@@ -8,7 +8,8 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-from multirotor_lib import airframe, drawing  # noqa: E402
+from multirotor_lib.physics import airframe
+from multirotor_lib.plotting import drawing  # noqa: E402
 
 out = Path(__file__).resolve().parents[1] / "docs" / "octocopter.png"
 fig, ax = plt.subplots(figsize=(4.5, 4.5))

@@ -11,15 +11,17 @@ pieces keep it clean:
 - nbstripout's git filter: the committed ``.gitattributes`` maps ``*.ipynb`` to
   the filter ``nbstripout``, and this script defines it in the clone's
   ``.git/config`` (git keeps filter definitions out of the repository on
-  purpose), with the options of :func:`multirotor_lib.jupyter_hooks.nbstripout_command`.
+  purpose), with the options of :func:`multirotor_tools.jupyter_hooks.nbstripout_command`.
   Commits and ``git diff`` then carry only source changes, whatever saved the file.
-- a Jupyter save hook (:mod:`multirotor_lib.jupyter_hooks`), enabled for this
+- a Jupyter save hook (:mod:`multirotor_tools.jupyter_hooks`), enabled for this
   virtual environment's Jupyter: JupyterLab writes the clone's tracked notebooks
   in the filter's form, outputs stripped (the page keeps showing them). Without
   it git would still list a run notebook as modified: when a file's size
   changed, git does not run the filter before saying so.
 
-It also installs this environment's JupyterLab settings for students, from
+It also adds git hooks (``post-checkout``, ``post-merge``, ``post-rewrite``) that remove numba's
+cached machine code made from older sources after a pull (:mod:`multirotor_tools.numba_cache`),
+and installs this environment's JupyterLab settings for students, from
 ``share/jupyter/`` (merged into what is there, so a second run changes nothing):
 
 - ``labconfig/default_setting_overrides.json``: JupyterLab's "Would you like to
@@ -49,7 +51,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from multirotor_lib.jupyter_hooks import HOOK, nbstripout_command
+from multirotor_tools.jupyter_hooks import HOOK, nbstripout_command
 
 REPO = Path(__file__).resolve().parents[1]
 #: the environment's Jupyter settings for students (see the module docstring)
@@ -87,6 +89,34 @@ def install_output_filter(repo, *, python=sys.executable):
     return True
 
 
+#: git hooks that run after a ``git pull``, ``checkout`` or ``rebase`` changed the sources
+CACHE_HOOKS = ("post-checkout", "post-merge", "post-rewrite")
+_HOOK_MARK = "# multirotor: numba cache"
+
+
+def install_cache_hooks(repo, *, python=sys.executable):
+    """git hooks in ``repo`` that drop numba's cached code made from older sources after a pull,
+    checkout or rebase (:mod:`multirotor_tools.numba_cache`); a hook of the user's own is kept."""
+    repo = Path(repo)
+    if not is_git_checkout(repo):
+        return []
+    done = subprocess.run(["git", "-C", str(repo), "rev-parse", "--git-path", "hooks"],
+                          capture_output=True, text=True, check=True)
+    hooks = Path(done.stdout.strip())
+    hooks = hooks if hooks.is_absolute() else repo / hooks
+    hooks.mkdir(parents=True, exist_ok=True)
+    line = f"{shlex.quote(python)} -m multirotor_tools.numba_cache || true  {_HOOK_MARK}\n"
+    written = []
+    for name in CACHE_HOOKS:
+        hook = hooks / name
+        text = hook.read_text() if hook.exists() else "#!/bin/sh\n"
+        if _HOOK_MARK not in text:
+            hook.write_text(text.rstrip("\n") + "\n" + line)
+            hook.chmod(0o755)
+            written.append(hook)
+    return written
+
+
 def _merge(into, new):
     """``into`` updated by ``new``, key by key in nested dicts (other keys kept)."""
     for key, value in new.items():
@@ -119,7 +149,7 @@ def install_student_settings(config_file=JUPYTER_CONFIG, *, settings=SETTINGS):
 
 def enable_save_hook(config_file=JUPYTER_CONFIG):
     """Let this environment's Jupyter save tracked notebooks without outputs
-    (:mod:`multirotor_lib.jupyter_hooks`): git's filter alone leaves them listed as modified."""
+    (:mod:`multirotor_tools.jupyter_hooks`): git's filter alone leaves them listed as modified."""
     config_file = _merge_json(config_file, {"ContentsManager": {"pre_save_hook": HOOK}})
     print(f"Jupyter saves the clone's tracked notebooks without outputs ({config_file})")
     return config_file
@@ -132,6 +162,7 @@ def main(argv=None):
                         help=f"the Jupyter configuration file to write (default: {JUPYTER_CONFIG})")
     args = parser.parse_args(argv)
     install_output_filter(args.repo)
+    install_cache_hooks(args.repo)
     enable_save_hook(args.jupyter_config)
     install_student_settings(args.jupyter_config)
     return 0

@@ -1,1 +1,1 @@
-"""Controllers behind one calling convention (see multirotor_lib.simulation)."""
+"""Controllers behind one calling convention (see multirotor_lib.sim.simulation)."""

@@ -45,14 +45,18 @@ them equal on the course's flight).
 import numpy as np
 from numba import njit
 
-from .. import course
-from ..checks import gain_matrix, non_negative_number, positive_number  # noqa: F401 (gain_matrix: old path)
-from ..dynamics import GRAVITY, inertia_matrix
-from ..layout import Layout
-from ..planning import REFERENCE_LAYOUT
-from ..simulation import controller_kernel
-from .kernel_math import (add, columns_at, columns_of, cross, dot, mat_vec, norm, rows_at,  # noqa: F401
-                          rows_times, scale, sub, transpose_times, vec, vec_at, vee_of_skew_part)
+from multirotor_lib import course
+from multirotor_lib.checks import gain_matrix, non_negative_number, positive_number  # noqa: F401 (gain_matrix: old path)
+from multirotor_lib.physics.dynamics import GRAVITY, inertia_matrix
+from multirotor_lib.layout import Layout
+from multirotor_lib.physics.planning import REFERENCE_LAYOUT
+from multirotor_lib.protocol import controller_kernel
+from multirotor_lib.controllers.kernel_math import (add, columns_at, columns_of, cross, dot, mat_vec,
+                                                    norm, rows_at, rows_times, scale, sub,
+                                                    transpose_times, vec, vec_at, vee_of_skew_part)
+from multirotor_lib.compile_notice import announce
+
+announce(__file__)   # numba compiles this module's functions now, or loads them from its cache
 
 MODES = ("template", "ideal", "reference")
 
@@ -101,7 +105,7 @@ def unit_with_derivatives(n, n_dot, n_ddot):
 
 @controller_kernel(params=PARAMS_LAYOUT, memory=MEMORY_LAYOUT, log=LOG_LAYOUT)
 def geometric_kernel(k, t, Ts, p, v, R, w, ref_row, u_prev, params, memory, out_cmd, out_log):
-    """One sample of the geometric controller (calling convention of multirotor_lib.simulation).
+    """One sample of the geometric controller (calling convention of multirotor_lib.sim.simulation).
 
     Readable twin (numpy): :func:`multirotor_lib.controllers.geometric_numpy.geometric_numpy`.
     """
@@ -259,7 +263,7 @@ class GeometricController:
         ``K_p = m omega_p^2``, ``K_v = 2 m zeta_p omega_p``, ``K_R = I_b omega_a^2``,
         ``K_w = 2 I_b zeta_a omega_a`` [rad/s]; other options as in the class (default mode "ideal",
         whose feedforward makes the linearisation exact on the reference)."""
-        from .rpy_cascade import second_order_gains
+        from multirotor_lib.controllers.rpy_cascade import second_order_gains
         mass, I_b = positive_number(mass, "mass", "kg"), inertia_matrix(inertia)
         stiffness_p, damping_p = second_order_gains(omega_p, zeta_p, "position loop")
         stiffness_a, damping_a = second_order_gains(omega_a, zeta_a, "attitude loop")

@@ -20,9 +20,10 @@ feeds its recorded states to this twin, sample by sample: the commands and the l
 """
 import numpy as np
 
-from ..rotations import hat, vee
-from .geometric import MEMORY_LAYOUT, STATUS_MESSAGES, STATUS_NO_HEADING, STATUS_NO_THRUST_DIRECTION
-from .numpy_common import E3, ControllerSingularity, unit
+from multirotor_lib.physics.rotations import hat, vee
+from multirotor_lib.controllers.geometric import (MEMORY_LAYOUT, STATUS_MESSAGES, STATUS_NO_HEADING,
+                                                  STATUS_NO_THRUST_DIRECTION)
+from multirotor_lib.controllers.numpy_common import E3, ControllerSingularity, unit
 
 _TINY = 1e-9   # as the kernel's
 

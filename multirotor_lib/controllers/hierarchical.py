@@ -29,8 +29,8 @@ Singularities stop the run with a status (never a NaN): ``mu_z >= g``; the desir
 or the measured pitch within ``90 deg - max_pitch`` of +-90 deg (``Q`` singular).
 
 The RPY model in numba, the outer-loop inversion, the filter and the status codes live in
-:mod:`~multirotor_lib.controllers.rpy_cascade`, shared with the passivity-based controller (their
-names are also reachable from this module).
+:mod:`~multirotor_lib.controllers.rpy_cascade`, shared with the passivity-based controller (the
+outer-loop inversion ``thrust_and_attitude`` and the status codes are also reachable from this module).
 
 >>> from multirotor_lib.course import TEMPLATE_QUADROTOR as vehicle
 >>> ctrl = HierarchicalController.tuned(mass=vehicle.mass, inertia=vehicle.inertia)
@@ -39,19 +39,23 @@ names are also reachable from this module).
 """
 import numpy as np
 
-from ..checks import check_flag, gain_matrix, positive_number
-from ..dynamics import GRAVITY, inertia_matrix
-from ..layout import Layout
-from ..planning import REFERENCE_LAYOUT
-from ..simulation import THRUST_TORQUE, controller_kernel
-from .kernel_math import add, rows_at, rows_times, rows_transpose_times, store_at, store_rows_at, sub, vec_at
-# the shared RPY pieces, also reachable as hierarchical.<name>
-from .rpy_cascade import (ATTITUDE_LOG_LAYOUT, FILTER_MEMORY_LAYOUT, MU_Z_TOL, STATUS_DESIRED_PITCH,  # noqa: F401
-                          STATUS_MESSAGES, STATUS_MU_Z_LIMIT, STATUS_PITCH_SINGULAR, C_times, C_transpose_times,
-                          M_times, R_from_rpy, angle_errors, attitude_reference, desired_roll_pitch_derivatives,
-                          filter_and_limits, log_attitude_tracking, lowpass_differentiator_step, measured_rpy,
-                          rpy_C, rpy_C_times, rpy_C_transpose_times, rpy_from_R, rpy_M, rpy_M_times, rpy_Q,
-                          rpy_Q_dot, rpy_Q_inv, second_order_gains, thrust_and_attitude, wrap_angle)
+from multirotor_lib.checks import check_flag, gain_matrix, positive_number
+from multirotor_lib.physics.dynamics import GRAVITY, inertia_matrix
+from multirotor_lib.layout import Layout
+from multirotor_lib.physics.planning import REFERENCE_LAYOUT
+from multirotor_lib.protocol import THRUST_TORQUE, controller_kernel
+from multirotor_lib.controllers.kernel_math import (add, rows_at, rows_times, rows_transpose_times,
+                                                    store_at, store_rows_at, sub, vec_at)
+# the shared RPY pieces (thrust_and_attitude and the status codes are also part of this controller's API)
+from multirotor_lib.controllers.rpy_cascade import (ATTITUDE_LOG_LAYOUT, FILTER_MEMORY_LAYOUT,
+                                                    STATUS_DESIRED_PITCH, STATUS_MESSAGES, STATUS_MU_Z_LIMIT,
+                                                    STATUS_PITCH_SINGULAR, C_times, R_from_rpy,
+                                                    angle_errors, attitude_reference, filter_and_limits,
+                                                    log_attitude_tracking, measured_rpy, rpy_Q, rpy_Q_dot,
+                                                    rpy_Q_inv, second_order_gains, thrust_and_attitude)
+from multirotor_lib.compile_notice import announce
+
+announce(__file__)   # numba compiles this module's functions now, or loads them from its cache
 
 #: The kernel's parameters (feedforward 0/1; matrices row-major).  Declared with the kernel: simulate
 #: checks the sizes.
@@ -71,7 +75,7 @@ _P, _L, _REF, _U = PARAMS_LAYOUT.offsets, LOG_LAYOUT.offsets, REFERENCE_LAYOUT.o
 
 @controller_kernel(params=PARAMS_LAYOUT, memory=FILTER_MEMORY_LAYOUT, log=LOG_LAYOUT)
 def hierarchical_kernel(k, t, Ts, p, v, R, w, ref_row, u_prev, params, memory, out_cmd, out_log):
-    """One sample of the hierarchical controller (calling convention of multirotor_lib.simulation).
+    """One sample of the hierarchical controller (calling convention of multirotor_lib.sim.simulation).
 
     Readable twin (numpy): :func:`multirotor_lib.controllers.hierarchical_numpy.hierarchical_numpy`.
     """

@@ -13,10 +13,11 @@ sample by sample: the commands agree.
 """
 import numpy as np
 
-from ..dynamics import C_matrix
-from ..rotations import Q_inv, Q_matrix, rpy_to_R
-from .rpy_cascade_numpy import (attitude_log, attitude_reference_numpy, measured_rpy_numpy, rpy_filter_memory,
-                                wrap_angle_numpy)
+from multirotor_lib.physics.dynamics import C_matrix
+from multirotor_lib.physics.rotations import Q_inv, Q_matrix, rpy_to_R
+from multirotor_lib.controllers.rpy_cascade_numpy import (attitude_log, attitude_reference_numpy,
+                                                          measured_rpy_numpy, rpy_filter_memory,
+                                                          wrap_angle_numpy)
 
 hierarchical_memory = rpy_filter_memory     # the kernel's memory is the differentiating filter's
 

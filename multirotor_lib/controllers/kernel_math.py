@@ -14,6 +14,9 @@ module-level constants of the kernel's own file.
 """
 import numpy as np
 from numba import njit
+from multirotor_lib.compile_notice import announce
+
+announce(__file__)   # numba compiles this module's functions now, or loads them from its cache
 
 
 @njit(cache=True)

@@ -13,7 +13,7 @@ Closed loop (``M eta_ddot + C eta_dot = Q^T tau_b + tau_e``, ``C eta_dot - C eta
     M nu_eta_dot + C nu_eta + D_0 nu_eta + K_0 e_eta = tau_e     (- tau_e_hat)
 
 With the storage function ``V = 1/2 nu^T M nu + 1/2 e^T K_0 e`` and ``M_dot = C + C^T``
-(true for the skew-symmetric factorisation of C, :mod:`multirotor_lib.dynamics`)::
+(true for the skew-symmetric factorisation of C, :mod:`multirotor_lib.physics.dynamics`)::
 
     V_dot = -nu^T D_0 nu - sigma e^T K_0 e + nu^T tau_e
 
@@ -34,8 +34,8 @@ then ``u_T`` and ``phi_d, theta_d`` as in the hierarchical controller
 differentiating filter and the same singularity reports.
 
 Estimator in the loop (optional): the momentum-based estimator of exercise 4 in the
-course's discrete form (:func:`multirotor_lib.estimation.observer_step`, updated in place by
-:func:`~multirotor_lib.estimation.observer_update`) runs inside the kernel on
+course's discrete form (:func:`multirotor_lib.physics.estimation.observer_step`, updated in place by
+:func:`~multirotor_lib.physics.estimation.observer_update`) runs inside the kernel on
 ``q = [m v ; M(eta) eta_dot]`` and ``L = [m g e3 - u_T R e3 ; C^T eta_dot + Q^T tau_b]``
 built from the controller's own model and its last command; its estimate
 ``w_hat = [f_e_hat (world), tau_e_hat (eta space)]`` is subtracted as shown above.
@@ -50,18 +50,24 @@ so the compensation corrects the mass error too.
 import numpy as np
 from numba import njit
 
-from ..checks import check_flag, gain_matrix, positive_number
-from ..dynamics import GRAVITY, inertia_matrix
-from ..estimation import EstimatorFilter, euler_limits, observer_update
-from ..layout import Layout
-from ..planning import REFERENCE_LAYOUT
-from ..simulation import THRUST_TORQUE, controller_kernel
-from .kernel_math import (add, div, dot, rows_at, rows_times, rows_transpose_times, scale, store_at,
-                          store_rows_at, sub, vec_at)
-from .rpy_cascade import (ATTITUDE_LOG_LAYOUT, FILTER_MEMORY_LAYOUT, MU_Z_TOL, STATUS_MESSAGES, STATUS_PITCH_SINGULAR,
-                          C_times, C_transpose_times, M_times, R_from_rpy, angle_errors, attitude_reference,
-                          filter_and_limits, log_attitude_tracking, measured_rpy, rpy_Q, rpy_Q_dot, rpy_Q_inv,
-                          thrust_and_attitude)
+from multirotor_lib.checks import check_flag, gain_matrix, positive_number
+from multirotor_lib.physics.dynamics import GRAVITY, inertia_matrix
+from multirotor_lib.physics.estimation import EstimatorFilter, euler_limits, observer_update
+from multirotor_lib.layout import Layout
+from multirotor_lib.physics.planning import REFERENCE_LAYOUT
+from multirotor_lib.protocol import THRUST_TORQUE, controller_kernel
+from multirotor_lib.controllers.kernel_math import (add, div, dot, rows_at, rows_times,
+                                                    rows_transpose_times, scale, store_at,
+                                                    store_rows_at, sub, vec_at)
+from multirotor_lib.controllers.rpy_cascade import (ATTITUDE_LOG_LAYOUT, FILTER_MEMORY_LAYOUT, MU_Z_TOL,
+                                                    STATUS_MESSAGES, STATUS_PITCH_SINGULAR, C_times,
+                                                    C_transpose_times, M_times, R_from_rpy,
+                                                    angle_errors, attitude_reference, filter_and_limits,
+                                                    log_attitude_tracking, measured_rpy, rpy_Q,
+                                                    rpy_Q_dot, rpy_Q_inv, thrust_and_attitude)
+from multirotor_lib.compile_notice import announce
+
+announce(__file__)   # numba compiles this module's functions now, or loads them from its cache
 
 CORIOLIS_FORMS = ("skew", "course")
 
@@ -163,7 +169,7 @@ def _within_position_limits(mu, psi_d, m, g, max_pitch):
 
 @controller_kernel(params=_params_size, memory=_memory_size, log=LOG_LAYOUT)
 def passivity_kernel(k, t, Ts, p, v, R, w, ref_row, u_prev, params, memory, out_cmd, out_log):
-    """One sample of the passivity-based controller (calling convention of multirotor_lib.simulation).
+    """One sample of the passivity-based controller (calling convention of multirotor_lib.sim.simulation).
 
     Readable twin (numpy): :func:`multirotor_lib.controllers.passivity_numpy.passivity_numpy`.
     """
@@ -274,7 +280,7 @@ class PassivityController:
     Parameters (keyword-only): ``mass`` [kg], ``inertia`` [kg m^2] of the controller's model;
     linear gains ``K_p`` [N/m], ``D_p`` [N s/m], ``sigma_p`` [1/s]; angular gains ``K_0`` [N m],
     ``D_0`` [N m s], ``sigma`` [1/s] (matrices: scalar, 3 diagonal entries or 3x3; sigmas scalar);
-    ``estimator``: None (no compensation) or an :class:`~multirotor_lib.estimation.EstimatorFilter`
+    ``estimator``: None (no compensation) or an :class:`~multirotor_lib.physics.estimation.EstimatorFilter`
     (e.g. ``estimation.butterworth(2, 5.0)``) run in the loop in the course's discrete form;
     ``coriolis_form`` "skew" (default, passive) or "course"; ``filter_frequency``,
     ``filter_damping``, ``max_pitch`` [rad], ``attitude_feedforward`` and ``gravity`` as in the
@@ -329,10 +335,11 @@ class PassivityController:
         ``z = 1 + p Ts``, stable only inside the unit circle, i.e. for ``Ts < -2 Re(p) / |p|^2``;
         scaling the filter's cut-off by ``s`` scales its poles, so the largest stable cut-off is
         ``min(-2 Re(p) / (|p|^2 Ts))`` times the present one (COURSE.md, exercise 4;
-        :func:`multirotor_lib.estimation.euler_limits`).  The test is on ``Ts``, not on a rounded
+        :func:`multirotor_lib.physics.estimation.euler_limits`).  The test is on ``Ts``, not on a rounded
         ``|1 + p Ts|``.
 
-        >>> from multirotor_lib import course, estimation
+        >>> from multirotor_lib import course
+        >>> from multirotor_lib.physics import estimation
         >>> vehicle = course.TEMPLATE_QUADROTOR
         >>> PassivityController.tuned(mass=vehicle.mass, inertia=vehicle.inertia,
         ...     estimator=estimation.butterworth(2, 1500.0)).check_sample_time(1e-3)  # doctest: +ELLIPSIS

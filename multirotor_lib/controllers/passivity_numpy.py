@@ -11,21 +11,23 @@ The law (:mod:`~multirotor_lib.controllers.passivity` gives it in full, with the
     tau_b     = Q^-T (M eta_r_ddot + C eta_r_dot - D_0 nu_eta - K_0 e_eta - tau_e_hat)
 
 With an estimator (``gains.estimator``), ``w_hat = [f_e_hat, tau_e_hat]`` is the course's discrete
-momentum-based estimator (:func:`multirotor_lib.estimation.observer_step_numpy`) run on
+momentum-based estimator (:func:`multirotor_lib.physics.estimation.observer_step_numpy`) run on
 ``q = [m v ; M(eta) eta_dot]`` and ``L = [m g e3 - u_T R e3 ; C^T eta_dot + Q^T tau_b]`` of the
 controller's own model and last command.  ``tests/test_twins.py`` feeds the compiled kernel's
 recorded flight to :func:`passivity_numpy` sample by sample: the commands agree.
 """
 import numpy as np
 
-from ..dynamics import C_matrix, M_matrix
-from ..estimation import observer_step_numpy
-from ..rotations import Q_inv, Q_matrix, rpy_to_R
-from .numpy_common import E3, ControllerSingularity
-from .passivity import ESTIMATE_DIVERGENCE_FACTOR, STATUS_ESTIMATE_PAST_LIMIT, STATUS_ESTIMATOR_DIVERGED
-from .rpy_cascade import MU_Z_TOL
-from .rpy_cascade_numpy import (attitude_log, attitude_reference_numpy, measured_rpy_numpy, rpy_filter_memory,
-                                thrust_and_attitude_numpy, wrap_angle_numpy)
+from multirotor_lib.physics.dynamics import C_matrix, M_matrix
+from multirotor_lib.physics.estimation import observer_step_numpy
+from multirotor_lib.physics.rotations import Q_inv, Q_matrix, rpy_to_R
+from multirotor_lib.controllers.numpy_common import E3, ControllerSingularity
+from multirotor_lib.controllers.passivity import (ESTIMATE_DIVERGENCE_FACTOR,
+                                                  STATUS_ESTIMATE_PAST_LIMIT, STATUS_ESTIMATOR_DIVERGED)
+from multirotor_lib.controllers.rpy_cascade import MU_Z_TOL
+from multirotor_lib.controllers.rpy_cascade_numpy import (attitude_log, attitude_reference_numpy,
+                                                          measured_rpy_numpy, rpy_filter_memory,
+                                                          thrust_and_attitude_numpy, wrap_angle_numpy)
 
 
 def passivity_memory(gains):

@@ -20,7 +20,7 @@ discretised by the trapezoidal rule at the sample time; yaw and its derivatives 
 RPY model (COURSE.md): ``omega_b = Q(eta) eta_dot``, ``M(eta) = Q^T I_b Q``, and the Coriolis
 matrix in the skew form ``C = Q^T I_b Q_dot - Q^T S(I_b Q eta_dot) Q`` (``M_dot - 2C`` skew) or
 the course's ``Q^T S(Q eta_dot) I_b Q + Q^T I_b Q_dot``; the tests compare every function here
-with :mod:`multirotor_lib.dynamics`.  Vectors and matrices are tuples
+with :mod:`multirotor_lib.physics.dynamics`.  Vectors and matrices are tuples
 (:mod:`~multirotor_lib.controllers.kernel_math`): the kernels allocate nothing for them.
 
 Singularities stop a run with a status (never a NaN): ``mu_z >= g``; the desired pitch or the
@@ -31,10 +31,14 @@ The same pieces in plain numpy, to read: :mod:`multirotor_lib.controllers.rpy_ca
 import numpy as np
 from numba import njit
 
-from ..checks import positive_number
-from ..layout import Layout
-from ..planning import REFERENCE_LAYOUT
-from .kernel_math import add, cross, rows_of_columns, rows_times, rows_transpose_times, store_at, sub
+from multirotor_lib.checks import positive_number
+from multirotor_lib.layout import Layout
+from multirotor_lib.physics.planning import REFERENCE_LAYOUT
+from multirotor_lib.controllers.kernel_math import (add, cross, rows_of_columns, rows_times,
+                                                    rows_transpose_times, store_at, sub)
+from multirotor_lib.compile_notice import announce
+
+announce(__file__)   # numba compiles this module's functions now, or loads them from its cache
 
 # ---------------------------------------------------------------------------------------------
 # Status codes shared by the RPY-based controllers
@@ -59,7 +63,7 @@ _REF = REFERENCE_LAYOUT.offsets
 
 
 # ---------------------------------------------------------------------------------------------
-# RPY model for one sample (numba); tested against multirotor_lib.dynamics
+# RPY model for one sample (numba); tested against multirotor_lib.physics.dynamics
 # ---------------------------------------------------------------------------------------------
 
 @njit(cache=True)
@@ -125,7 +129,7 @@ def rpy_M(eta, I_b):
 @njit(cache=True)
 def rpy_C(eta, eta_dot, I_b, course_form):
     """Coriolis matrix, by rows.  ``course_form=False``: ``Q^T I_b Q_dot - Q^T S(I_b Q eta_dot) Q``
-    (``M_dot - 2C`` skew-symmetric, the default of :func:`multirotor_lib.dynamics.C_matrix`);
+    (``M_dot - 2C`` skew-symmetric, the default of :func:`multirotor_lib.physics.dynamics.C_matrix`);
     True: the course's ``Q^T S(Q eta_dot) I_b Q + Q^T I_b Q_dot``.  Same ``C eta_dot``."""
     Q, Qd = rpy_Q(eta), rpy_Q_dot(eta, eta_dot)
     w = rows_times(Q, eta_dot)

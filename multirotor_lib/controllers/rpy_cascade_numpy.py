@@ -15,17 +15,17 @@
 * :func:`attitude_reference_numpy` -- ``u_T`` and ``eta_d`` with its filtered rates and accelerations
   (twin of ``rpy_cascade.attitude_reference``).
 
-The RPY model itself is :mod:`multirotor_lib.rotations` (``Q_matrix``, ``Q_dot``, ``Q_inv``) and
-:mod:`multirotor_lib.dynamics` (``M_matrix``, ``C_matrix``), which the kernels' tuple forms are tested
+The RPY model itself is :mod:`multirotor_lib.physics.rotations` (``Q_matrix``, ``Q_dot``, ``Q_inv``) and
+:mod:`multirotor_lib.physics.dynamics` (``M_matrix``, ``C_matrix``), which the kernels' tuple forms are tested
 against.  A singularity raises :class:`~multirotor_lib.controllers.numpy_common.ControllerSingularity`
 with the kernel's status.
 """
 import numpy as np
 
-from ..rotations import Q_inv
-from .numpy_common import ControllerSingularity
-from .rpy_cascade import (MU_Z_TOL, STATUS_DESIRED_PITCH, STATUS_MESSAGES, STATUS_MU_Z_LIMIT,
-                          STATUS_PITCH_SINGULAR)
+from multirotor_lib.physics.rotations import Q_inv
+from multirotor_lib.controllers.numpy_common import ControllerSingularity
+from multirotor_lib.controllers.rpy_cascade import (MU_Z_TOL, STATUS_DESIRED_PITCH, STATUS_MESSAGES,
+                                                    STATUS_MU_Z_LIMIT, STATUS_PITCH_SINGULAR)
 
 
 def wrap_angle_numpy(a):

@@ -1,6 +1,6 @@
 """The Voliro controller of the 2024/25 exercise 5 as a compiled kernel of the simulation loop.
 
-One sample of :func:`voliro_law` is :func:`multirotor_lib.voliro.voliro_control` written with
+One sample of :func:`voliro_law` is :func:`multirotor_lib.physics.voliro.voliro_control` written with
 scalar loops (numba): the template's errors, PD + feedforward accelerations, the inverted plant
 ``[f_b; tau_b] = [m R^T (a_c - g e3); I_b w_dot_c + S(w) I_b w]`` and the Voliro allocation
 ``[F_v; F_l] = A^+ [f_b; tau_b]``, ``u_w = |F_i| / c_f``, ``alpha_i = atan2(F_l,i, F_v,i)``.
@@ -16,7 +16,7 @@ that allocation is applied; :func:`fly_tilting` says when, which rotor and how m
 The reference row is the pose plan's 24 values (:data:`attitude_planning.POSE_REFERENCE_LAYOUT`):
 ``[p_d, v_d, a_d, R_d (row-major), w_d, w_d_dot]``.
 
->>> from multirotor_lib.tilting import TEMPLATE_VEHICLE as V
+>>> from multirotor_lib.physics.tilting import TEMPLATE_VEHICLE as V
 >>> ctrl = VoliroController()
 >>> ctrl.initial_memory()[:4].round(2), ctrl.initial_memory()[4:]
 (array([195281.58, 195281.58, 195281.58, 195281.58]), array([0., 0., 0., 0.]))
@@ -26,14 +26,19 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit, types
 
-from .. import tilting
-from ..attitude_planning import POSE_REFERENCE_LAYOUT
-from ..layout import Layout
-from ..simulation import KERNEL_SIGNATURE, ActuatorMap, actuator_map, controller_kernel
-from ..tilting import MODELS, TEMPLATE_VEHICLE, check_vehicle
-from ..voliro import VoliroGains, component_matrix
-from .kernel_math import (add, columns_of, cross, dot, rows_at, rows_times, scale, sub, transpose_times,
-                          vec, vec_at, vee_of_skew_part)
+from multirotor_lib.physics import tilting
+from multirotor_lib.physics.attitude_planning import POSE_REFERENCE_LAYOUT
+from multirotor_lib.layout import Layout
+from multirotor_lib.protocol import KERNEL_SIGNATURE, actuator_map, controller_kernel
+from multirotor_lib.protocol import ActuatorMap
+from multirotor_lib.physics.tilting import MODELS, TEMPLATE_VEHICLE, check_vehicle
+from multirotor_lib.physics.voliro import VoliroGains, component_matrix
+from multirotor_lib.controllers.kernel_math import (add, columns_of, cross, dot, rows_at, rows_times,
+                                                    scale, sub, transpose_times, vec, vec_at,
+                                                    vee_of_skew_part)
+from multirotor_lib.compile_notice import announce
+
+announce(__file__)   # numba compiles this module's functions now, or loads them from its cache
 
 #: The law's parameters. ``A_pinv`` (2n x 6 = 8 x 6, row-major) is the pseudo-inverse of the component
 #: map of the model the controller assumes; a limit of ``inf`` (or ``w_min = 0``) means none.
@@ -73,7 +78,7 @@ STATUS_MESSAGES = {
 }
 
 
-#: Types of :func:`voliro_law`'s arguments: the kernel's (``simulation.KERNEL_SIGNATURE``) without ``k, t, Ts, u_prev``.
+#: Types of :func:`voliro_law`'s arguments: the kernel's (``protocol.KERNEL_SIGNATURE``) without ``k, t, Ts, u_prev``.
 LAW_SIGNATURE = types.int64(*(KERNEL_SIGNATURE.args[i] for i in (3, 4, 5, 6, 7, 9, 10, 11, 12)))
 
 
@@ -160,7 +165,7 @@ def voliro_law(p, v, R, w, ref_row, params, memory, out_cmd, out_log):
 @controller_kernel(params=PARAMS_LAYOUT, memory=MEMORY_LAYOUT, log=LOG_LAYOUT, output=COMMAND_LAYOUT,
                    reference=POSE_REFERENCE_LAYOUT)
 def voliro_kernel(k, t, Ts, p, v, R, w, ref_row, u_prev, params, memory, out_cmd, out_log):
-    """One sample of the Voliro controller (calling convention of multirotor_lib.simulation): :func:`voliro_law`."""
+    """One sample of the Voliro controller (calling convention of multirotor_lib.sim.simulation): :func:`voliro_law`."""
     return voliro_law(p, v, R, w, ref_row, params, memory, out_cmd, out_log)
 
 
@@ -219,7 +224,7 @@ class VoliroController:
     ``G(alpha)`` the allocation assumes (``"consistent"`` or ``"template"``), limits ``alpha_max``
     [rad], ``w_max``, ``w_min`` [rad/s] (None: none), checked, never clipped; ``plant`` the
     ``G(alpha)`` of the plant it flies (default: ``model``), through its ``actuator``
-    (:class:`simulation.ActuatorMap` of :func:`tilting_actuator`).
+    (:class:`protocol.ActuatorMap` of :func:`tilting_actuator`).
     """
     kernel = voliro_kernel
     log_layout = LOG_LAYOUT
@@ -350,8 +355,8 @@ def fly_tilting(plan=None, *, vehicle=TEMPLATE_VEHICLE, plant="consistent", allo
     >>> flight.completed, flight.u_w.shape, round(float(flight.u_w[0, 0]), 2)
     (True, (1001, 4), 195281.58)
     """
-    from .. import attitude_planning, voliro
-    from ..simulation import simulate
+    from multirotor_lib.physics import attitude_planning, voliro
+    from multirotor_lib.sim.simulation import simulate
     allocation = plant if allocation is None else allocation
     plan = attitude_planning.tilted_hover_trajectory() if plan is None else plan
     controller = VoliroController(vehicle=vehicle, gains=gains, model=allocation, alpha_max=alpha_max,

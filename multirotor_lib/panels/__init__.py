@@ -5,6 +5,6 @@ A panel imports the physics, controllers and simulation; nothing in the library 
 Sub-modules are imported on first use: ``multirotor_lib.panels.surface_panel`` works after
 ``import multirotor_lib``.
 """
-from .. import lazy_submodules
+from multirotor_lib import lazy_submodules
 
 __getattr__, __dir__ = lazy_submodules(globals())

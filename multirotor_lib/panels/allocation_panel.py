@@ -5,7 +5,7 @@ thrust-mode allocation matrix and the rank analysis; :class:`RotorSpeedPanel` tu
 thrust and torques into squared rotor speeds by the pseudo-inverse and says which the rotors
 cannot deliver. Both draw into a :class:`~multirotor_lib.panels.widgets.LiveFigure`.
 
->>> from multirotor_lib import airframe
+>>> from multirotor_lib.physics import airframe
 >>> panel = AirframePanel(arm_length=0.3, kappa=0.0167)
 >>> panel.update(name="tilted_hexarotor", tilt_deg=20.0).rank
 6
@@ -17,18 +17,19 @@ import ipywidgets
 import numpy as np
 from matplotlib.legend import Legend
 
-from .. import airframe as airframes
-from .. import allocation, drawing
-from ..checks import positive_number
-from ..dynamics import GRAVITY
-from .widgets import LivePanel, dropdown, slider
+from multirotor_lib.physics import airframe as airframes
+from multirotor_lib.physics import allocation
+from multirotor_lib.plotting import drawing
+from multirotor_lib.checks import positive_number
+from multirotor_lib.physics.dynamics import GRAVITY
+from multirotor_lib.panels.widgets import LivePanel, dropdown, slider
 
 
 class AirframePanel(LivePanel):
     """Airframe, labelling and tilt controls; the matrix (LaTeX), the analysis line and the top view.
 
     ``panel.update(name=..., labelling=..., tilt_deg=...)`` returns the
-    :func:`~multirotor_lib.allocation.analyse` result of the airframe it draws.
+    :func:`~multirotor_lib.physics.allocation.analyse` result of the airframe it draws.
     """
 
     def __init__(self, *, arm_length, kappa, name="octocopter", labelling="clockwise", tilt_deg=0.0,
@@ -78,7 +79,7 @@ class RotorSpeedPanel(LivePanel):
     """Sliders for ``[u_T, tau_x, tau_y, tau_z]``; the squared rotor speeds as bars against hover.
 
     ``panel.update(u_T=..., tau_x=..., tau_y=..., tau_z=...)`` [N, N m] returns the
-    :func:`~multirotor_lib.allocation.rotor_speeds_for` solution it draws.
+    :func:`~multirotor_lib.physics.allocation.rotor_speeds_for` solution it draws.
     """
 
     def __init__(self, airframe, *, c_T, c_Q, mass, figsize=(7.0, 3.6), dpi=80):

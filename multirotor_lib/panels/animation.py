@@ -1,6 +1,6 @@
 """An animation as one self-contained HTML block: frames drawn quickly, a player that needs no network.
 
-:func:`animation_html` turns a matplotlib ``FuncAnimation`` (e.g. :func:`multirotor_lib.plotting.animate`)
+:func:`animation_html` turns a matplotlib ``FuncAnimation`` (e.g. :func:`multirotor_lib.plotting.flight.animate`)
 into HTML for a notebook output or the book. Unlike ``FuncAnimation.to_jshtml()``:
 
 * the frames are drawn by blitting: the static part (axes, ticks, labels, the path) is drawn once

@@ -1,8 +1,8 @@
 """The exercise 2 explorer: one scenario flown by one controller with the tuning the sliders set.
 
-:class:`ComparisonPanel` flies :func:`~multirotor_lib.scenarios.scenario_flight` with
-:func:`~multirotor_lib.comparison.run`, shows the run's row of the comparison table and four
-quantities of :data:`~multirotor_lib.scenarios.QUANTITIES` against time; a cross marks where a
+:class:`ComparisonPanel` flies :func:`~multirotor_lib.experiments.scenarios.scenario_flight` with
+:func:`~multirotor_lib.experiments.comparison.run`, shows the run's row of the comparison table and four
+quantities of :data:`~multirotor_lib.experiments.scenarios.QUANTITIES` against time; a cross marks where a
 run stopped (singularity or divergence). The figure is a :class:`~multirotor_lib.panels.widgets.LiveFigure`:
 a gain change costs one flight and a redraw of four lines.
 
@@ -22,12 +22,12 @@ import dataclasses
 
 import numpy as np
 
-from .. import comparison, scenarios
-from .widgets import LivePanel, dropdown, log_slider, slider
+from multirotor_lib.experiments import comparison, scenarios
+from multirotor_lib.panels.widgets import LivePanel, dropdown, log_slider, slider
 
 #: What the panel plots, one axis each.
 PANEL_QUANTITIES = ("|e_p| [m]", "attitude error [deg]", "u_T [N]", "tilt [deg]")
-#: The sliders' names that are fields of :class:`~multirotor_lib.comparison.LoopDesign`.
+#: The sliders' names that are fields of :class:`~multirotor_lib.experiments.comparison.LoopDesign`.
 TUNING_FIELDS = ("omega_p", "omega_a", "sigma_ratio", "filter_frequency", "attitude_feedforward")
 _RPY_BASED = ("hierarchical", "passivity", "passivity+estimator")
 #: The controllers each tuning control acts on (the loop frequencies act on all).
@@ -50,7 +50,7 @@ class ComparisonPanel(LivePanel):
 
     ``panel.widget`` is what the notebook displays; ``panel.update(**settings)`` (names ``number``,
     ``kind`` and :data:`TUNING_FIELDS`) moves the controls, flies and redraws, and returns the
-    :class:`~multirotor_lib.comparison.Run`; the controls call it when released.
+    :class:`~multirotor_lib.experiments.comparison.Run`; the controls call it when released.
     """
 
     def __init__(self, *, number=3, kind="geometric", tuning=None, max_points=2000,

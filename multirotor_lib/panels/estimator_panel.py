@@ -1,12 +1,12 @@
 """The exercise 4 explorer: the wrench estimate of one flight for a chosen order, filter and realisation.
 
 :class:`EstimatorPanel` shows the six estimated channels against the wrench to estimate
-(:func:`~multirotor_lib.estimation.reference_wrench`, dashed) and the table of overshoot and
+(:func:`~multirotor_lib.physics.estimation.reference_wrench`, dashed) and the table of overshoot and
 1 % settling time per channel. A realisation that is unstable at the flight's Ts shows the
 library's message and no curves; a barely stable one is drawn with its warning above it. The figure is a :class:`~multirotor_lib.panels.widgets.LiveFigure`: a
 change of the order costs one estimate (milliseconds), the metrics, and a redraw of six lines.
 
->>> from multirotor_lib import flightlog
+>>> from multirotor_lib.experiments import flightlog
 >>> panel = EstimatorPanel(flightlog.synthetic_flight(t_final=8.0), r=1)
 >>> panel.status.value.startswith("<b>Butterworth")
 True
@@ -18,8 +18,8 @@ import warnings
 
 import numpy as np
 
-from .. import estimation, metrics
-from .widgets import LivePanel, choice_slider, dropdown, log_slider
+from multirotor_lib.physics import estimation, metrics
+from multirotor_lib.panels.widgets import LivePanel, choice_slider, dropdown, log_slider
 
 #: The gain families of the course, by the names the panel's menu shows.
 FAMILIES = {"Butterworth": estimation.butterworth, "binomial": estimation.binomial}
@@ -34,7 +34,7 @@ DIVERGED_CLIP = 10.0
 
 
 def estimator_filter(r, family, cutoff):
-    """The :class:`~multirotor_lib.estimation.EstimatorFilter` of order ``r`` of ``family`` at ``cutoff`` [rad/s]."""
+    """The :class:`~multirotor_lib.physics.estimation.EstimatorFilter` of order ``r`` of ``family`` at ``cutoff`` [rad/s]."""
     if family not in FAMILIES:
         raise ValueError(f"family must be one of {list(FAMILIES)}, got {family!r}")
     return FAMILIES[family](r, cutoff)
@@ -45,7 +45,7 @@ class EstimatorPanel(LivePanel):
 
     ``panel.widget`` is what the notebook displays; ``panel.update(**settings)`` (names ``r``,
     ``family``, ``cutoff``, ``form``, ``discretization``) moves the controls, re-estimates, redraws and returns the
-    :class:`~multirotor_lib.estimation.WrenchEstimate` (``None`` when the cascade diverged or the
+    :class:`~multirotor_lib.physics.estimation.WrenchEstimate` (``None`` when the cascade diverged or the
     realisation is unstable); the controls call it when released.
     """
 

@@ -5,7 +5,7 @@ over the ground, the whole airframe over the ground, the ceiling), marks the cho
 and shows what the surface does to the hovering vehicle there: the extra lift and the roll
 moment of a 5° tilt (negative: restoring). The figure is a :class:`~multirotor_lib.panels.widgets.LiveFigure`.
 
->>> from multirotor_lib import airframe
+>>> from multirotor_lib.physics import airframe
 >>> panel = SurfacePanel(airframe.octocopter(0.4), mass=4.34)
 >>> forces = panel.update(height=0.2)
 >>> bool(forces["ground lift"] > 0 and forces["ground roll moment"] < 0 < forces["ceiling roll moment"])
@@ -13,10 +13,10 @@ True
 """
 import numpy as np
 
-from .. import aero
-from ..dynamics import GRAVITY
-from ..checks import positive_number
-from .widgets import LivePanel, slider
+from multirotor_lib.physics import aero
+from multirotor_lib.physics.dynamics import GRAVITY
+from multirotor_lib.checks import positive_number
+from multirotor_lib.panels.widgets import LivePanel, slider
 
 #: The tilt at which the surface's roll moment is shown [rad].
 TILT = np.radians(5.0)

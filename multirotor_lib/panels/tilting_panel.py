@@ -15,11 +15,11 @@ which rotor, and what tilt it needed.
 import numpy as np
 from matplotlib import ticker
 
-from .. import attitude_planning, voliro
-from ..controllers import voliro_kernel
-from ..rotations import Rx, Ry, Rz, attitude_error_angle
-from ..tilting_plots import ROTOR_COLORS, envelope, rpy_degrees
-from .widgets import LivePanel, slider
+from multirotor_lib.physics import attitude_planning, voliro
+from multirotor_lib.controllers import voliro_kernel
+from multirotor_lib.physics.rotations import Rx, Ry, Rz, attitude_error_angle
+from multirotor_lib.plotting.tilting_plots import ROTOR_COLORS, envelope, rpy_degrees
+from multirotor_lib.panels.widgets import LivePanel, slider
 
 #: Slider defaults: the template's final attitude [deg], no tilt limit below 90 deg, the library's gains.
 DEFAULTS = {"roll_f": 45.0, "pitch_f": 45.0, "yaw_f": 180.0, "alpha_max": 90.0,

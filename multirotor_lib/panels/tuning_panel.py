@@ -1,11 +1,11 @@
 """Live tuning of the course's geometric controller (exercise 5) and the instructor's view of it.
 
-:class:`TuningPanel` draws :func:`~multirotor_lib.tuning.template_flight` in a figure made once
+:class:`TuningPanel` draws :func:`~multirotor_lib.experiments.tuning.template_flight` in a figure made once
 and, when a slider is released, re-simulates and only updates the lines (a
 :class:`~multirotor_lib.panels.widgets.LiveFigure`), so a slider move costs one simulation
 (about 30 ms) and one redraw of the lines, not a new figure each time. :class:`InstructorPanel`
 is the same panel laid out for a projector, with the lecture's scenarios
-(:data:`~multirotor_lib.tuning.SCENARIOS`), metrics, a reset and a ghost.
+(:data:`~multirotor_lib.experiments.tuning.SCENARIOS`), metrics, a reset and a ghost.
 
 >>> panel = TuningPanel()
 >>> panel.update(K_p_z=300.0).completed
@@ -15,16 +15,17 @@ import ipywidgets
 import numpy as np
 from matplotlib import ticker
 
-from ..tuning import (DEFAULTS, PANEL_START, SCENARIOS, STARTUP, attitude_error_deg, lecture_flight,
-                      lecture_metrics, template_flight)
-from .widgets import LivePanel, set_controls, slider
+from multirotor_lib.experiments.tuning import (DEFAULTS, PANEL_START, SCENARIOS, STARTUP,
+                                               attitude_error_deg, lecture_flight, lecture_metrics,
+                                               template_flight)
+from multirotor_lib.panels.widgets import LivePanel, set_controls, slider
 
 #: Line styles of the x, y, z curves: y dashed, since on the course's flight x and y both go 0 -> 1 m
 #: together and a solid y line would hide x under it.
 AXIS_LINESTYLES = ("-", (0, (4.0, 2.5)), "-")
 
 
-#: The panels' start: the course's settings and an initial attitude error (:data:`~multirotor_lib.tuning.PANEL_START`)
+#: The panels' start: the course's settings and an initial attitude error (:data:`~multirotor_lib.experiments.tuning.PANEL_START`)
 #: that makes every gain's effect visible (from rest on the path the errors are 1e-5 m and below, whatever the gains).
 START = {**DEFAULTS, **PANEL_START}
 #: What choosing a scenario moves back to its start (then to the scenario's own ``trajectory``).

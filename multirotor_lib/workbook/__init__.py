@@ -19,10 +19,8 @@ module                        the student's function                            
 
 In a notebook a failed check prints its ✗ lines and returns a falsy report (Run All goes on); under
 grading (``MULTIROTOR_WORKBOOK_STRICT=1``) it raises :class:`~.feedback.CheckFailed` with the first
-mistake's message. :mod:`.course` makes the student edition (with nbgrader); :mod:`.grading` grades
-one student, the student's code confined in a :mod:`.sandbox` (:mod:`.worker` runs inside it), and
-:mod:`.classroom` a class (``tools/make_student_edition.py``, ``tools/grade_workbook.py``).
+mistake's message. Grading a class with these checks is a tool of its own, :mod:`multirotor_tools.grading`.
 """
-from .feedback import CheckFailed
+from multirotor_lib.workbook.feedback import CheckFailed
 
 __all__ = ["CheckFailed"]

@@ -23,11 +23,11 @@ import io
 
 import numpy as np
 
-from .. import airframe as _airframe
-from .. import course as _course
-from .. import allocation as _allocation
-from .feedback import (CheckFailed, Report, as_array, call, check, close, compare_plot, function_name, show,
-                       state_note)
+from multirotor_lib.physics import airframe as _airframe
+from multirotor_lib import course as _course
+from multirotor_lib.physics import allocation as _allocation
+from multirotor_lib.workbook.feedback import (CheckFailed, Report, as_array, call, check, close,
+                                              compare_plot, function_name, show, state_note)
 
 EXERCISE = "allocation matrix"
 ROWS = ("u_T", "tau_x", "tau_y", "tau_z")

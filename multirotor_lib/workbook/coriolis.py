@@ -19,9 +19,9 @@ check adds off-diagonal products of inertia):
 """
 import numpy as np
 
-from .. import course as _course
-from .. import dynamics as _dynamics
-from .feedback import Report, as_array, call, check, compare_plot, show, state_note
+from multirotor_lib import course as _course
+from multirotor_lib.physics import dynamics as _dynamics
+from multirotor_lib.workbook.feedback import Report, as_array, call, check, compare_plot, show, state_note
 
 EXERCISE = "Coriolis matrix"
 INERTIA = np.diag(_course.LEE_2010_VEHICLE.inertia)   #: Lee et al.'s quadrotor [kg m^2]: not spherical

@@ -12,8 +12,8 @@ The terms of ``DoF = 6 (N - 1 - J) + sum f_i`` and the probe that catches each:
 * the joints' freedoms ``f_i`` (one per rotor): the held count (0 is named) and the flying count (6 is named);
 * the rotor count itself (no constant 8): ``rotors=(4, 6, 12)`` in the hidden check.
 """
-from .. import airframe as _airframe
-from .feedback import Report, as_number, call, check, fail, state_note
+from multirotor_lib.physics import airframe as _airframe
+from multirotor_lib.workbook.feedback import Report, as_number, call, check, fail, state_note
 
 EXERCISE = "degrees of freedom"
 

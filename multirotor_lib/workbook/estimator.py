@@ -29,9 +29,9 @@ denominator returned (named).
 """
 import numpy as np
 
-from .. import estimation as _estimation
-from .feedback import (Report, as_array, call, check, compare_plot, fail, figures_on, function_name, show,
-                       state_note, type_name)
+from multirotor_lib.physics import estimation as _estimation
+from multirotor_lib.workbook.feedback import (Report, as_array, call, check, compare_plot, fail,
+                                              figures_on, function_name, show, state_note, type_name)
 
 GAINS = "Butterworth gains"
 STEP = "estimator step"
@@ -193,7 +193,7 @@ def course_flight(t_final=None, *, workspace=None):
     """The estimator's test flight, notebook 04's: ``flightlog.exercise_flight(workspace)`` (the workspace
     ``MULTIROTOR_WORKSPACE`` names, else ``workspace``, else the synthetic flight), its first ``t_final`` seconds
     (None: 8 s in fast mode, else all of it), with its momentum ``q`` and model term ``L``: ``(log, q, L)``."""
-    from .. import config
+    from multirotor_lib import config
     log = _exercise_flight(workspace)
     t_final = (8.0 if config.FAST_MODE else log.t[-1]) if t_final is None else t_final
     n = int(np.searchsorted(log.t, log.t[0] + t_final + 0.5 * log.Ts))
@@ -202,7 +202,8 @@ def course_flight(t_final=None, *, workspace=None):
 
 
 def _exercise_flight(workspace):
-    from .. import config, flightlog
+    from multirotor_lib import config
+    from multirotor_lib.experiments import flightlog
     key = (str(config.named_workspace()), str(workspace))
     if _FLIGHTS.get("key") != key:
         _FLIGHTS.update(key=key, log=flightlog.exercise_flight(workspace))

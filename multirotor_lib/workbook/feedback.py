@@ -328,7 +328,7 @@ def student_flight(fly, *, subject, not_written=None):
     flight up to that moment. A failed check raised inside propagates; so does a stub still raising
     ``NotImplementedError`` when ``not_written`` gives the message for it.
     """
-    from .. import simulation
+    from multirotor_lib.sim import simulation
     try:
         return fly(), None
     except simulation.SimulationDiverged as error:

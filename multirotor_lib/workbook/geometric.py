@@ -36,12 +36,12 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from .. import planning as _planning
-from .. import simulation as _simulation
-from .. import config as _config
-from ..controllers.geometric import GeometricController
-from .feedback import (CheckFailed, Report, as_array, call, check, compare_plot, function_name, show, state_note,
-                       student_flight)
+from multirotor_lib.physics import planning as _planning
+from multirotor_lib.sim import simulation as _simulation
+from multirotor_lib import config as _config
+from multirotor_lib.controllers.geometric import GeometricController
+from multirotor_lib.workbook.feedback import (CheckFailed, Report, as_array, call, check, compare_plot,
+                                              function_name, show, state_note, student_flight)
 
 EXERCISE = "geometric controller"
 #: The flight of the check in a notebook [s] (4 s in fast mode): 6 s of the plan, interpreted, about 2 s.
@@ -84,7 +84,7 @@ def _course_template():
 def _kernel_sample(t, state, reference, kernel_memory, params=None):
     """One sample of the library's template kernel: its log (``u_T_now, tau_now, e_R, R_d, w_d, w_d_dot, A``...)
     as a dict; ``kernel_memory`` (its :data:`MEMORY_LAYOUT` vector) is updated in place."""
-    from ..controllers.geometric import LOG_LAYOUT
+    from multirotor_lib.controllers.geometric import LOG_LAYOUT
     c = _course_template()
     row = _planning.REFERENCE_LAYOUT.pack(**{name: getattr(reference, name) for name, _ in _planning.REFERENCE_LAYOUT})
     out_cmd, out_log = np.zeros(4), np.zeros(LOG_LAYOUT.size)
@@ -104,7 +104,7 @@ def reference_command(t, state, reference, params, memory):
     state in ``memory`` (``R_d_prev``, ``w_d_prev``, :func:`initial_memory`), which it updates like the
     student's function must; ``params`` is not read (the template's own constants).
     """
-    from ..controllers.geometric import MEMORY_LAYOUT
+    from multirotor_lib.controllers.geometric import MEMORY_LAYOUT
     kernel_memory = MEMORY_LAYOUT.pack(command=np.zeros(4), R_d_prev=memory.get("R_d_prev", np.eye(3)),
                                        w_d_prev=memory.get("w_d_prev", np.zeros(3)))
     logged = _kernel_sample(t, state, reference, kernel_memory)
@@ -173,7 +173,7 @@ class _Probe:
     """One probe sample: the state, the plan's row, the memory given, and the template's answer to them."""
 
     def __init__(self, what, t, p_error, v_error, R, w, memory):
-        from ..controllers.geometric import MEMORY_LAYOUT
+        from multirotor_lib.controllers.geometric import MEMORY_LAYOUT
         row = _planning.course_trajectory().sample(np.array([t]))
         self.what, self.t = what, float(t)
         self.reference = {name: np.array(getattr(row, field)[0]) for name, field in _REFERENCE_FIELDS.items()}
@@ -210,7 +210,7 @@ class _Probe:
 
     def rerun(self, *, state=None, reference=None, gravity=None):
         """The template's command with one input changed (the command of a slip that amounts to it)."""
-        from ..controllers.geometric import PARAMS_LAYOUT
+        from multirotor_lib.controllers.geometric import PARAMS_LAYOUT
         params = _course_template().params.copy()
         if gravity is not None:
             params[PARAMS_LAYOUT.offsets.gravity] = gravity

@@ -17,8 +17,9 @@ The student's function gets copies of ``z``: dividing it in place changes nothin
 """
 import numpy as np
 
-from .. import aero as _aero
-from .feedback import Report, as_array, call, check, compare_plot, relative_error, show, state_note
+from multirotor_lib.physics import aero as _aero
+from multirotor_lib.workbook.feedback import (Report, as_array, call, check, compare_plot,
+                                              relative_error, show, state_note)
 
 EXERCISE = "ground-effect ratio"
 

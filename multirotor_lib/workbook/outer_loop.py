@@ -19,11 +19,11 @@ The terms of the inversion and the probe that catches each:
 """
 import numpy as np
 
-from .. import planning as _planning
-from ..controllers import hierarchical as _hierarchical
-from ..dynamics import GRAVITY
-from .feedback import (Report, as_number, call, check, compare_plot, fail, figures_on, function_name, show,
-                       state_note)
+from multirotor_lib.physics import planning as _planning
+from multirotor_lib.controllers import hierarchical as _hierarchical
+from multirotor_lib.physics.dynamics import GRAVITY
+from multirotor_lib.workbook.feedback import (Report, as_number, call, check, compare_plot, fail,
+                                              figures_on, function_name, show, state_note)
 
 EXERCISE = "outer-loop inversion"
 

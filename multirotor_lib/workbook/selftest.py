@@ -5,9 +5,9 @@ import numpy as np
 
 def reference_answers():
     """{name: function} answering each exercise with the library's reference."""
-    from .. import aero, airframe, allocation, dynamics, estimation
-    from ..controllers import hierarchical
-    from . import voliro as voliro_workbook
+    from multirotor_lib.physics import aero, airframe, allocation, dynamics, estimation
+    from multirotor_lib.controllers import hierarchical
+    from multirotor_lib.workbook import voliro as voliro_workbook
 
     def step(gamma, w_hat, q_k, q_k1, L_k, K, Ts):
         new = estimation.observer_step(np.ascontiguousarray(gamma, dtype=float), np.asarray(K, dtype=float), Ts,
@@ -35,8 +35,9 @@ def run_reference_checks(*, plot=False, flight=True):
     import io
     import os
     from unittest import mock
-    from . import allocation, coriolis, dof, estimator, geometric, ground_effect, outer_loop, voliro
-    from .feedback import STRICT
+    from multirotor_lib.workbook import (allocation, coriolis, dof, estimator, geometric, ground_effect,
+                                         outer_loop, voliro)
+    from multirotor_lib.workbook.feedback import STRICT
     answers = reference_answers()
     with contextlib.redirect_stdout(io.StringIO()), mock.patch.dict(os.environ, {STRICT: "1"}):
         dof.check_degrees_of_freedom(answers["degrees_of_freedom"])

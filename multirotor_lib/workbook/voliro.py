@@ -44,11 +44,12 @@ from itertools import permutations
 
 import numpy as np
 
-from .. import tilting as _tilting
-from .. import voliro as _voliro
-from .. import config as _config
-from .feedback import (CheckFailed, Report, as_array, call, check, compare_plot, fail, figures_on, function_name,
-                       show, state_note, student_flight, type_name)
+from multirotor_lib.physics import tilting as _tilting
+from multirotor_lib.physics import voliro as _voliro
+from multirotor_lib import config as _config
+from multirotor_lib.workbook.feedback import (CheckFailed, Report, as_array, call, check, compare_plot,
+                                              fail, figures_on, function_name, show, state_note,
+                                              student_flight, type_name)
 
 EXERCISE = "Voliro allocation"
 #: The flight of the check in a notebook [s] (2 s in fast mode): 10 s of the plan, interpreted, about 2 s.
@@ -78,7 +79,7 @@ def reference_allocation(wrench, l, c_f, c_m):
 
 
 def _tilting_final_attitude():
-    from ..attitude_planning import TEMPLATE_FINAL_ATTITUDE
+    from multirotor_lib.physics.attitude_planning import TEMPLATE_FINAL_ATTITUDE
     return TEMPLATE_FINAL_ATTITUDE
 
 
@@ -287,9 +288,9 @@ def student_controller(voliro_allocation, vehicle=_tilting.TEMPLATE_VEHICLE):
     ``voliro_allocation`` turns it into ``[u_w, alpha]``, sent out one sample late (the template's
     delays, from ``u_w = m g / (4 c_f)`` and ``alpha = 0``). Flies the plant ``G(alpha) u_w``.
     """
-    from ..attitude_planning import POSE_REFERENCE_LAYOUT
-    from ..controllers import voliro_kernel
-    from ..function_controller import FunctionController
+    from multirotor_lib.physics.attitude_planning import POSE_REFERENCE_LAYOUT
+    from multirotor_lib.controllers import voliro_kernel
+    from multirotor_lib.sim.function_controller import FunctionController
     l, c_f, c_m = vehicle.arm_length, vehicle.c_f, vehicle.c_m
     law = voliro_kernel.VoliroController(vehicle=vehicle, gains=_voliro.VoliroGains())
     start = voliro_kernel.LOG_LAYOUT.offsets.wrench_cmd
@@ -314,7 +315,8 @@ def student_controller(voliro_allocation, vehicle=_tilting.TEMPLATE_VEHICLE):
 
 def fly(voliro_allocation, t_final):
     """The student's allocation flown on the template's plan (interpreted); returns simulate's result."""
-    from .. import attitude_planning, simulation
+    from multirotor_lib.physics import attitude_planning
+    from multirotor_lib.sim import simulation
     return simulation.simulate(student_controller(voliro_allocation), attitude_planning.tilted_hover_trajectory(),
                                t_final=t_final)
 
@@ -322,7 +324,7 @@ def fly(voliro_allocation, t_final):
 @check
 def check_voliro_flight(voliro_allocation, *, t_final=None, plot=True):
     """Fly ``voliro_allocation`` inside the template's controller; compare with the library's flight, say what differs."""
-    from ..controllers.voliro_kernel import fly_tilting
+    from multirotor_lib.controllers.voliro_kernel import fly_tilting
     t_final = (2.0 if _config.FAST_MODE else FLIGHT_SECONDS) if t_final is None else t_final
     report = Report(f"{EXERCISE} in flight ({t_final:g} s of the template's plan)")
     flight = fly_tilting(t_final=t_final)
