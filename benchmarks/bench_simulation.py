@@ -69,6 +69,7 @@ def breakdown(repeats, t_final):
     """CPU nanoseconds per sample of each part of the template flight's step (medians of ``repeats``)."""
     from numba import njit, types
     from multirotor_lib.sim import simulation
+    from multirotor_lib.sim import plant
     from multirotor_lib.protocol import KERNEL_SIGNATURE, controller_kernel
     from multirotor_lib.sim.kernel_checks import check_controller
     from multirotor_lib.sim.simulation import CommandReplay
@@ -88,11 +89,11 @@ def breakdown(repeats, t_final):
 
     @njit
     def rk4_loop(x, n, inertia, inertia_inv):
-        state = simulation.load_state(x)
+        state = plant.load_state(x)
         for k in range(n):
-            state = simulation.rk4_state(state, 1e-3, (0.0, 0.0, -11.8), (0.01, -0.02, 0.003), (0.0, 0.0, 0.0),
+            state = plant.rk4_state(state, 1e-3, (0.0, 0.0, -11.8), (0.01, -0.02, 0.003), (0.0, 0.0, 0.0),
                                          (0.0, 0.0, 0.0), 1.2, 9.81, inertia, inertia_inv)
-        simulation.store_state(state, x)
+        plant.store_state(state, x)
         return x
 
     @njit
@@ -100,14 +101,14 @@ def breakdown(repeats, t_final):
         total = 0.0
         for k in range(states.shape[0]):
             x = states[k]
-            projected, _ = simulation.newton_schulz((x[6] + 1e-13, x[7], x[8], x[9], x[10], x[11], x[12], x[13],
+            projected, _ = plant.newton_schulz((x[6] + 1e-13, x[7], x[8], x[9], x[10], x[11], x[12], x[13],
                                                       x[14]))
             total += projected[0]
         return total
 
     kernel = check_controller(controller).kernel
-    inertia = simulation.rows_of(controller.inertia)
-    inertia_inv = simulation.rows_of(np.linalg.inv(controller.inertia))
+    inertia = plant.rows_of(controller.inertia)
+    inertia_inv = plant.rows_of(np.linalg.inv(controller.inertia))
     replay = CommandReplay([[controller.mass * 9.81, 0.0, 0.0, 0.0]], mass=controller.mass, inertia=controller.inertia)
     parts = {
         "controller kernel, through the loop's function type": lambda: through_type(

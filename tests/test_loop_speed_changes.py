@@ -8,6 +8,7 @@ from numba.core.runtime import _nrt_python, rtsys
 from multirotor_lib.physics import attitude_planning, estimation, planning, rotations
 from multirotor_lib import course
 from multirotor_lib.sim import simulation
+from multirotor_lib.sim import plant
 from multirotor_lib.controllers.geometric import GeometricController
 from multirotor_lib.controllers.hierarchical import HierarchicalController
 from multirotor_lib.controllers.passivity import PassivityController
@@ -38,12 +39,12 @@ def tumble(t_final=60.0):
 @njit(cache=True)
 def _tumble_without_projection(x, torques, h, inertia, inertia_inv):
     """The same RK4 steps as the loop, with R never put back on SO(3): the final state (18,)."""
-    state = simulation.load_state(x)
+    state = plant.load_state(x)
     for k in range(torques.shape[0]):
         tau = (torques[k, 0], torques[k, 1], torques[k, 2])
-        state = simulation.rk4_state(state, h, (0.0, 0.0, -9.81), tau, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0),
+        state = plant.rk4_state(state, h, (0.0, 0.0, -9.81), tau, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0),
                                      1.0, 9.81, inertia, inertia_inv)
-    simulation.store_state(state, x)
+    plant.store_state(state, x)
     return x
 
 
@@ -57,8 +58,8 @@ def test_R_stays_a_rotation_over_a_long_aggressive_flight():
     # the test can fail: the same RK4 steps without the projection drift far past round-off
     torques = tumbling_torques(result.t)
     final = _tumble_without_projection(np.concatenate([result.p[0], result.v[0], result.R[0].ravel(), result.w[0]]),
-                                       torques[:-1], 1e-3, simulation.rows_of(TUMBLER_INERTIA),
-                                       simulation.rows_of(np.linalg.inv(TUMBLER_INERTIA)))
+                                       torques[:-1], 1e-3, plant.rows_of(TUMBLER_INERTIA),
+                                       plant.rows_of(np.linalg.inv(TUMBLER_INERTIA)))
     R = final[6:15].reshape(3, 3)
     drift = np.abs(R.T @ R - np.eye(3)).max()
     assert drift > 1e-10 and drift > 1e4 * result.orthonormality_error.max()
@@ -92,12 +93,12 @@ def test_one_newton_schulz_step_squares_the_drift_and_keeps_the_polar_factor():
         E = 0.5 * (E + E.T)                       # R0 (I + E): polar factor R0, drift about 2 |E|
         A = R0 @ (np.eye(3) + E)
         drift = np.abs(A.T @ A - np.eye(3)).max()
-        projected, near = simulation.newton_schulz(tuple(A.ravel()))
+        projected, near = plant.newton_schulz(tuple(A.ravel()))
         assert near
         projected = np.array(projected).reshape(3, 3)
         np.testing.assert_allclose(projected, R0, rtol=0, atol=1e-14)
-        assert np.abs(projected.T @ projected - np.eye(3)).max() < simulation.ROTATION_TOLERANCE
-        assert drift > 1e3 * simulation.ROTATION_TOLERANCE   # there was something to correct
+        assert np.abs(projected.T @ projected - np.eye(3)).max() < plant.ROTATION_TOLERANCE
+        assert drift > 1e3 * plant.ROTATION_TOLERANCE   # there was something to correct
 
 
 def test_newton_schulz_leaves_far_or_reflected_matrices_to_the_svd():
@@ -105,14 +106,14 @@ def test_newton_schulz_leaves_far_or_reflected_matrices_to_the_svd():
     far = R0 @ np.diag([1.05, 1.0, 1.0])                     # drift 0.1 > NEWTON_SCHULZ_RANGE
     reflected = R0 @ np.diag([1.0, 1.0, -1.0])                # orthogonal, det = -1
     for A in (far, reflected):
-        projected, near = simulation.newton_schulz(tuple(A.ravel()))
+        projected, near = plant.newton_schulz(tuple(A.ravel()))
         assert not near and np.array_equal(np.array(projected), A.ravel())
         B = A.copy()
-        simulation.orthonormalise(B)                           # the SVD: the closest rotation
+        plant.orthonormalise(B)                           # the SVD: the closest rotation
         np.testing.assert_allclose(B, rotations.project_to_SO3(A), atol=1e-13)
         assert np.linalg.det(B) == pytest.approx(1.0, abs=1e-14)
     # an exact rotation is returned as it is
-    projected, near = simulation.newton_schulz(tuple(R0.ravel()))
+    projected, near = plant.newton_schulz(tuple(R0.ravel()))
     assert near and np.abs(np.array(projected) - R0.ravel()).max() < 1e-15
 
 
@@ -121,14 +122,14 @@ def test_the_compiled_plant_step_and_its_python_twin_agree_bit_for_bit():
     x = tuple(np.concatenate([RNG.normal(size=6), R.ravel(), 5.0 * RNG.normal(size=3)]))
     inertia = ((0.08, 0.001, 0.0), (0.001, 0.0845, 0.002), (0.0, 0.002, 0.1377))
     args = (x, 1e-3, (0.1, 0.2, -12.0), (0.01, -0.02, 0.03), (0.3, 0.0, 0.0), (0.0, 0.0, 0.01), 1.2, 9.81,
-            inertia, simulation.rows_of(np.linalg.inv(np.array(inertia))))
-    compiled, python = simulation.rk4_state(*args), simulation.pure_python(simulation.rk4_state)(*args)
+            inertia, plant.rows_of(np.linalg.inv(np.array(inertia))))
+    compiled, python = plant.rk4_state(*args), simulation.pure_python(plant.rk4_state)(*args)
     assert compiled == python
-    assert simulation._projected_state(compiled) == simulation.pure_python(simulation._projected_state)(compiled)
+    assert plant._projected_state(compiled) == simulation.pure_python(plant._projected_state)(compiled)
     # and the array forms the tests and notebooks call are the same step
     state = np.array(x)
-    plant = simulation.PlantModel(1.2, np.array(inertia), np.linalg.inv(np.array(inertia)), 9.81)
-    simulation.rk4_step(state, 1e-3, np.array(args[2]), np.array(args[3]), np.array(args[4]), np.array(args[5]), plant)
+    model = plant.PlantModel(1.2, np.array(inertia), np.linalg.inv(np.array(inertia)), 9.81)
+    plant.rk4_step(state, 1e-3, np.array(args[2]), np.array(args[3]), np.array(args[4]), np.array(args[5]), model)
     assert tuple(state) == compiled
 
 
@@ -222,10 +223,10 @@ def test_a_step_too_coarse_for_newton_schulz_falls_back_to_the_svd():
     np.testing.assert_allclose(np.linalg.det(fast.R), 1.0, atol=1e-14)
     np.testing.assert_allclose(slow.R, fast.R, rtol=0, atol=1e-13)
     # a single RK4 step of this spin, without a projection, is indeed far from SO(3)
-    x = simulation.load_state(np.concatenate([np.zeros(6), np.eye(3).ravel(), [0.0, 0.0, 1500.0]]))
-    inertia = simulation.rows_of(np.diag([1.0, 1.0, 2.0]))
-    stepped = simulation.rk4_state(x, 1e-3, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0),
-                                   1.0, 0.0, inertia, simulation.rows_of(np.diag([1.0, 1.0, 0.5])))
+    x = plant.load_state(np.concatenate([np.zeros(6), np.eye(3).ravel(), [0.0, 0.0, 1500.0]]))
+    inertia = plant.rows_of(np.diag([1.0, 1.0, 2.0]))
+    stepped = plant.rk4_state(x, 1e-3, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0),
+                                   1.0, 0.0, inertia, plant.rows_of(np.diag([1.0, 1.0, 0.5])))
     R = np.array(stepped[6:15]).reshape(3, 3)
-    assert np.abs(R.T @ R - np.eye(3)).max() > simulation.NEWTON_SCHULZ_RANGE
-    assert not simulation.newton_schulz(stepped[6:15])[1]
+    assert np.abs(R.T @ R - np.eye(3)).max() > plant.NEWTON_SCHULZ_RANGE
+    assert not plant.newton_schulz(stepped[6:15])[1]

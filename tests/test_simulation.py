@@ -8,6 +8,7 @@ from scipy.integrate import solve_ivp
 
 from multirotor_lib.physics import dynamics, planning, rotations
 from multirotor_lib.sim import simulation
+from multirotor_lib.sim import plant
 from multirotor_lib.controllers.geometric import GeometricController
 from multirotor_lib import protocol
 from multirotor_lib.protocol import controller_kernel
@@ -38,15 +39,15 @@ def test_plant_rates_match_the_equations():
     u_T, tau, f_e, tau_e = 13.0, rng.normal(size=3), rng.normal(size=3), rng.normal(size=3)
     x = np.concatenate([p, v, R.ravel(), w])
     dx = np.empty(18)
-    plant = simulation.PlantModel(MASS, INERTIA, np.linalg.inv(INERTIA), 9.81)
-    simulation.plant_rates(x, np.array([0.0, 0.0, -u_T]), tau, f_e, tau_e, plant, dx)
+    model = plant.PlantModel(MASS, INERTIA, np.linalg.inv(INERTIA), 9.81)
+    plant.plant_rates(x, np.array([0.0, 0.0, -u_T]), tau, f_e, tau_e, model, dx)
     np.testing.assert_allclose(dx[0:3], v)
     np.testing.assert_allclose(dx[3:6], 9.81 * dynamics.E3 - u_T / MASS * R @ dynamics.E3 + f_e / MASS)
     np.testing.assert_allclose(dx[6:15].reshape(3, 3), R @ rotations.hat(w))
     np.testing.assert_allclose(dx[15:18], np.linalg.solve(INERTIA, -np.cross(w, INERTIA @ w) + tau + tau_e))
     # the full body wrench: p_ddot = g e3 + (R f_b + f_e)/m
     f_b = rng.normal(size=3)
-    simulation.plant_rates(x, f_b, tau, f_e, tau_e, plant, dx)
+    plant.plant_rates(x, f_b, tau, f_e, tau_e, model, dx)
     np.testing.assert_allclose(dx[3:6], 9.81 * dynamics.E3 + (R @ f_b + f_e) / MASS)
 
 
@@ -57,7 +58,7 @@ def test_orthonormalise_is_the_svd_projection(size):
         R = rotations.rpy_to_R(rng.uniform(-1.5, 1.5, 3)) + size * rng.normal(size=(3, 3))
         expected = rotations.project_to_SO3(R)
         projected = R.copy()
-        simulation.orthonormalise(projected)
+        plant.orthonormalise(projected)
         np.testing.assert_allclose(projected, expected, atol=1e-13)
         rotations.check_rotation(projected, tol=1e-14)
 
@@ -306,9 +307,11 @@ def test_jit_and_pure_python_paths_agree():
 def test_pure_python_twin_really_is_python():
     twin = simulation.pure_python(simulation._closed_loop)
     assert not isinstance(twin, CPUDispatcher)
-    for name in ("rk4_state", "state_rates", "newton_schulz", "_projected_state", "orthonormalise",
-                 "load_state", "store_state", "_divergence_code"):
+    for name in ("rk4_state", "_projected_state", "orthonormalise", "load_state", "store_state", "_divergence_code"):
         assert not isinstance(twin.__globals__[name], CPUDispatcher), name
+    # and, one module down, what the plant's twins call (sim/plant.py)
+    for function, name in ((plant.rk4_state, "state_rates"), (plant.orthonormalise, "newton_schulz")):
+        assert not isinstance(simulation.pure_python(function).__globals__[name], CPUDispatcher), name
 
 
 def test_one_compiled_loop_serves_every_controller():

@@ -14,7 +14,7 @@ import pytest
 from multirotor_lib import course
 from multirotor_lib.physics import estimation, planning
 from multirotor_lib.experiments import flightlog
-from multirotor_lib.sim import plant_numpy, simulation
+from multirotor_lib.sim import plant, plant_numpy, simulation
 from multirotor_lib.controllers import (geometric, geometric_numpy, hierarchical, hierarchical_numpy, passivity,
                                         passivity_numpy, rpy_cascade, rpy_cascade_numpy)
 from multirotor_lib.controllers.geometric import GeometricController
@@ -157,7 +157,7 @@ def test_rpy_pieces_equal_their_kernels():
 # --------------------------------------------------------------------------- plant
 
 def plant_of(result):
-    return simulation.PlantModel(result.mass, result.inertia, np.linalg.inv(result.inertia), result.gravity)
+    return plant.PlantModel(result.mass, result.inertia, np.linalg.inv(result.inertia), result.gravity)
 
 
 def flight_states(result):
@@ -174,19 +174,19 @@ def disturbed_flight():
 @pytest.mark.parametrize("which", ["template", "disturbed"])
 def test_plant_twin_rates_and_rk4_equal_the_compiled_step(which, template_flight, disturbed_flight):
     result = template_flight[1] if which == "template" else disturbed_flight
-    plant, X = plant_of(result), flight_states(result)
-    I_b, I_b_inv = simulation.rows_of(plant.inertia), simulation.rows_of(plant.inertia_inv)
+    model, X = plant_of(result), flight_states(result)
+    I_b, I_b_inv = plant.rows_of(model.inertia), plant.rows_of(model.inertia_inv)
     twin_rates, fast_rates, twin_steps, fast_steps = [], [], [], []
     dx = np.empty(18)
     for k in range(0, X.shape[0] - 1, 5):
         f_b, tau_b = result.body_wrench[k, :3], result.body_wrench[k, 3:]
         f_e, tau_e = result.wrench[k, :3], result.wrench[k, 3:]
-        twin_rates.append(plant_numpy.state_rates_numpy(X[k], f_b, tau_b, f_e, tau_e, plant))
-        simulation.plant_rates(X[k], f_b, tau_b, f_e, tau_e, plant, dx)
+        twin_rates.append(plant_numpy.state_rates_numpy(X[k], f_b, tau_b, f_e, tau_e, model))
+        plant.plant_rates(X[k], f_b, tau_b, f_e, tau_e, model, dx)
         fast_rates.append(dx.copy())
-        twin_steps.append(plant_numpy.rk4_state_numpy(X[k], result.Ts, f_b, tau_b, f_e, tau_e, plant))
-        fast_steps.append(simulation.rk4_state(tuple(X[k]), result.Ts, tuple(f_b), tuple(tau_b), tuple(f_e),
-                                               tuple(tau_e), plant.mass, plant.gravity, I_b, I_b_inv))
+        twin_steps.append(plant_numpy.rk4_state_numpy(X[k], result.Ts, f_b, tau_b, f_e, tau_e, model))
+        fast_steps.append(plant.rk4_state(tuple(X[k]), result.Ts, tuple(f_b), tuple(tau_b), tuple(f_e),
+                                               tuple(tau_e), model.mass, model.gravity, I_b, I_b_inv))
     twin_rates, fast_rates = np.array(twin_rates), np.array(fast_rates)
     twin_steps, fast_steps = np.array(twin_steps), np.array(fast_steps)
     for block, columns in STATE_BLOCKS.items():
@@ -198,10 +198,10 @@ def test_plant_twin_rates_and_rk4_equal_the_compiled_step(which, template_flight
 def test_plant_twin_step_replays_the_compiled_flight(template_flight):
     # the loop's step (RK4, then R back on SO(3)) from each recorded state lands on the next recorded state
     result = template_flight[1]
-    plant, X = plant_of(result), flight_states(result)
+    model, X = plant_of(result), flight_states(result)
     steps = np.array([plant_numpy.plant_step_numpy(X[k], result.Ts, result.body_wrench[k, :3],
                                                    result.body_wrench[k, 3:], result.wrench[k, :3],
-                                                   result.wrench[k, 3:], plant) for k in range(X.shape[0] - 1)])
+                                                   result.wrench[k, 3:], model) for k in range(X.shape[0] - 1)])
     for block, columns in STATE_BLOCKS.items():
         error = relative_error(steps[:, columns], X[1:, columns])
         # R: the twin projects by SVD, the loop by Newton-Schulz steps: the same rotation to round-off
@@ -235,10 +235,10 @@ def test_observer_twin_and_the_cascade_are_the_compiled_step(momentum, r):
 # --------------------------------------------------------------------------- the pairs name each other
 
 PAIRS = [
-    (simulation.state_rates, plant_numpy.state_rates_numpy),
-    (simulation.plant_rates, plant_numpy.state_rates_numpy),
-    (simulation.rk4_state, plant_numpy.rk4_state_numpy),
-    (simulation.rk4_step, plant_numpy.rk4_state_numpy),
+    (plant.state_rates, plant_numpy.state_rates_numpy),
+    (plant.plant_rates, plant_numpy.state_rates_numpy),
+    (plant.rk4_state, plant_numpy.rk4_state_numpy),
+    (plant.rk4_step, plant_numpy.rk4_state_numpy),
     (simulation._closed_loop, plant_numpy.plant_step_numpy),
     (geometric.geometric_kernel, geometric_numpy.geometric_numpy),
     (geometric.unit_with_derivatives, geometric_numpy.unit_with_derivatives_numpy),

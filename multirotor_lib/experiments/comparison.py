@@ -156,7 +156,7 @@ class RunMetrics:
 
 @dataclass
 class Run:
-    """A flight of one controller: its :class:`RunMetrics` and the :class:`~multirotor_lib.sim.simulation.SimulationResult`."""
+    """A flight of one controller: its :class:`RunMetrics` and the :class:`~multirotor_lib.sim.result.SimulationResult`."""
     kind: str
     variant: str
     flight: Flight
@@ -165,7 +165,7 @@ class Run:
 
 
 def flight_metrics(result, *, kind, variant="", outcome=None, runtime=0.0):
-    """:class:`RunMetrics` of a :class:`~multirotor_lib.sim.simulation.SimulationResult`."""
+    """:class:`RunMetrics` of a :class:`~multirotor_lib.sim.result.SimulationResult`."""
     if outcome is None:
         outcome = "completed" if result.completed else "singularity"
     n = len(result.t)

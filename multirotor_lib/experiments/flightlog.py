@@ -719,7 +719,7 @@ def synthetic_flight(*, edition=2024, wrench=None, t_final=None, Ts=COURSE_TS,
 
 
 def from_simulation(result, *, mass=None, inertia=None, inputs="applied", with_truth=False, source="simulated flight"):
-    """The :class:`FlightLog` of a :class:`~multirotor_lib.sim.simulation.SimulationResult`.
+    """The :class:`FlightLog` of a :class:`~multirotor_lib.sim.result.SimulationResult`.
 
     ``mass``, ``inertia``: the model the estimator assumes (default: the plant's). ``inputs``:
     ``"applied"`` logs the thrust and torques the plant received, ``"commanded"`` those the

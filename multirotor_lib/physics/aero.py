@@ -576,7 +576,7 @@ def rotor_hook(airframe, gain, *, kappa):
 def aerodynamic_wrench(result):
     """The wrench the surface adds in a simulated flight: what an estimator should see as external.
 
-    From a :class:`~multirotor_lib.sim.simulation.SimulationResult` flown with a rotor hook:
+    From a :class:`~multirotor_lib.sim.result.SimulationResult` flown with a rotor hook:
     ``du = u_applied - u_cmd`` (the rotors deliver more than commanded), so the extra
     world force is ``f = -du_T R_b e3`` [N] (NED: negative z is up) and the extra body
     torque ``du_tau`` [N m]. Returns (N, 6) ``[f_world, tau_body]``.

@@ -1,6 +1,6 @@
 """Figures of a closed-loop flight, one call each (the homework report's plots).
 
-Every function takes a :class:`~multirotor_lib.sim.simulation.SimulationResult` and returns a
+Every function takes a :class:`~multirotor_lib.sim.result.SimulationResult` and returns a
 matplotlib Figure (the notebook calls ``plt.show()``).  Positions are NED: the 3-D views
 are drawn east-north-up (``[y, x, -z]``) so that the picture keeps its handedness and
 "up" is up.

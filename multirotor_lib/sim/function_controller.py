@@ -20,7 +20,7 @@ mode) and the function runs as Python (a 30 s flight at 1 kHz takes a few second
 with numba (bounds checked) inside a generated kernel, and the whole flight runs compiled; ``params``
 and ``memory`` must then be 1-D float arrays.  Either way an exception inside the function, a command
 of the wrong shape or a non-finite command stops the flight with a
-:class:`~multirotor_lib.sim.simulation.ControllerError` naming the function, the sample and the time.
+:class:`~multirotor_lib.sim.result.ControllerError` naming the function, the sample and the time.
 
 >>> import numpy as np
 >>> from multirotor_lib.physics import planning

@@ -13,14 +13,12 @@ import numpy as np
 from numba.core.dispatcher import Dispatcher
 from numba.core.errors import NumbaError
 
-from multirotor_lib.checks import real_array
 from multirotor_lib.layout import as_layout
 from multirotor_lib.physics.planning import REFERENCE_LAYOUT
 from multirotor_lib.protocol import (ACTUATOR_SIGNATURE, BODY_WRENCH, KERNEL_SIGNATURE, OUTPUT_ACTUATOR,
                                      OUTPUT_BODY_WRENCH, OUTPUT_THRUST_TORQUE, ROTOR_GAIN_SIGNATURE,
-                                     THRUST_TORQUE, KernelLayouts, _layout_width, actuator_map,
-                                     controller_kernel, layout_size)
-from multirotor_lib.protocol import ActuatorMap, _float_vector, _function_name
+                                     THRUST_TORQUE, ActuatorMap, KernelLayouts, _float_vector, _function_name,
+                                     _layout_width, layout_size)
 
 
 def _loop_array(value, dtype=float):

@@ -1,8 +1,8 @@
-"""The plant and its RK4 step in plain numpy: the readable twins of :mod:`multirotor_lib.sim.simulation`'s
+"""The plant and its RK4 step in plain numpy: the readable twins of :mod:`multirotor_lib.sim.plant`'s
 compiled step.
 
-The compiled loop integrates the rigid body on 18-tuples (``simulation.state_rates``,
-``simulation.rk4_state``, unrolled so that a sample allocates nothing); the same equations are
+The compiled loop integrates the rigid body on 18-tuples (``sim.plant.state_rates``,
+``sim.plant.rk4_state``, unrolled so that a sample allocates nothing); the same equations are
 written here as a student reads them on the slide (world frame NED, body frame FRD)::
 
     p_dot = v
@@ -18,7 +18,7 @@ of the SVD; the compiled loop reaches the same matrix by Newton-Schulz steps).
 
 ``tests/test_twins.py`` flies the compiled loop and checks these twins against it, state by state.
 
->>> from multirotor_lib.sim.simulation import PlantModel
+>>> from multirotor_lib.sim.plant import PlantModel
 >>> plant = PlantModel(1.2, np.diag([1.2416, 1.2416, 2.4832]), np.diag(1 / np.array([1.2416, 1.2416, 2.4832])), 9.81)
 >>> hover = np.concatenate([[0.0, 0.0, -1.0], np.zeros(3), np.eye(3).ravel(), np.zeros(3)])
 >>> f_b = np.array([0.0, 0.0, -1.2 * 9.81])             # thrust m g along -z_b: hovering
@@ -46,9 +46,9 @@ def pack_state(p, v, R, w):
 def state_rates_numpy(x, f_b, tau_b, f_e, tau_e, plant):
     """Time derivative of the state ``x = [p, v, R (row-major), w]`` (18,) under the body wrench (numpy).
 
-    ``plant`` a :class:`~multirotor_lib.sim.simulation.PlantModel` (``mass`` [kg], ``inertia`` (3, 3)
-    [kg m^2], ``gravity`` [m/s^2]).  The readable twin of ``simulation.state_rates`` (the compiled
-    form on 18-tuples, called by the loop) and ``simulation.plant_rates`` (the same on arrays).
+    ``plant`` a :class:`~multirotor_lib.sim.plant.PlantModel` (``mass`` [kg], ``inertia`` (3, 3)
+    [kg m^2], ``gravity`` [m/s^2]).  The readable twin of ``sim.plant.state_rates`` (the compiled
+    form on 18-tuples, called by the loop) and ``sim.plant.plant_rates`` (the same on arrays).
     """
     p, v, R, w = unpack_state(x)
     m, I_b, g = plant.mass, np.asarray(plant.inertia), plant.gravity
@@ -62,7 +62,7 @@ def state_rates_numpy(x, f_b, tau_b, f_e, tau_e, plant):
 def rk4_state_numpy(x, h, f_b, tau_b, f_e, tau_e, plant):
     """One classical Runge-Kutta step of :func:`state_rates_numpy` over ``h`` [s], inputs held: the new state (18,).
 
-    The readable twin of ``simulation.rk4_state`` (compiled, on 18-tuples; ``simulation.rk4_step``
+    The readable twin of ``sim.plant.rk4_state`` (compiled, on 18-tuples; ``sim.plant.rk4_step``
     on arrays).  ``R`` is not projected: :func:`plant_step_numpy` does that.
     """
     x = np.asarray(x, dtype=float)
@@ -82,7 +82,7 @@ def plant_step_numpy(x, Ts, f_b, tau_b, f_e, tau_e, plant, *, substeps=1):
     of ``Ts / substeps``, each followed by the projection of ``R`` onto SO(3) (SVD).
 
     The readable twin of the inner loop of ``simulation._closed_loop``
-    (``simulation._projected_state(simulation.rk4_state(...))``, whose Newton-Schulz steps reach the
+    (``sim.plant._projected_state(sim.plant.rk4_state(...))``, whose Newton-Schulz steps reach the
     same rotation as the SVD to round-off).
     """
     h = Ts / substeps

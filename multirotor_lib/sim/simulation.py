@@ -113,7 +113,6 @@ True
 """
 import contextlib
 import sys
-from dataclasses import dataclass, field
 from types import FunctionType as _PyFunction
 from typing import Any, NamedTuple
 
@@ -123,256 +122,25 @@ from numba.core.errors import NumbaError
 from numba.core.registry import CPUDispatcher
 
 from multirotor_lib.checks import check_flag, finite_number, finite_vector, positive_number, real_array
-from multirotor_lib.layout import as_layout
 from multirotor_lib.physics.dynamics import GRAVITY, inertia_matrix
-from multirotor_lib.physics.rotations import Q_inv
 from multirotor_lib.protocol import (ACTUATOR_SIGNATURE, KERNEL_SIGNATURE, OUTPUT_BODY_WRENCH, OUTPUT_THRUST_TORQUE,
-                                     ROTOR_GAIN_SIGNATURE, THRUST_TORQUE, _f8_1d, _f8_2d, _f8_2d_readonly,
+                                     ROTOR_GAIN_SIGNATURE, _f8_1d, _f8_2d, _f8_2d_readonly,
                                      controller_kernel)
 from multirotor_lib.sim.kernel_checks import (_check_compiled, _float_vector, _function_name, _loop_array,
                                              check_controller, source_index_needs)
+from multirotor_lib.sim.plant import (STATE_SIZE, _projected_state, load_state, orthonormalise, rk4_state, rows_of,
+                                     store_state)
+from multirotor_lib.sim.result import ControllerError, SimulationDiverged, SimulationResult, _first_samples
 from multirotor_lib.compile_notice import announce
 
 announce(__file__)   # numba compiles this module's functions now, or loads them from its cache
 
-STATE_SIZE = 18  #: plant state ``[p, v, R (row-major), w]``
 #: Loop status codes below zero: divergence of the named quantity.
 _DIVERGENCE = {-1: "state (non-finite)", -2: "position |p|", -3: "velocity |v|",
                -4: "angular velocity |w|", -5: "command (non-finite)",
                -6: "rotor thrust gain (non-finite: a rotor left the rotor-gain model's domain, "
                    "e.g. it reached the ground or was drawn into the ceiling)",
                -7: "actuator map (it refused the command or gave a non-finite wrench)"}
-
-
-class SimulationDiverged(RuntimeError):
-    """The simulated state (or a command) left its bounds; ``result`` holds the flight up to then.
-
-    Attributes: ``t`` [s] when it was detected, ``quantity`` (text), ``result``.
-    """
-
-    def __init__(self, message, *, t, quantity, result):
-        super().__init__(message)
-        self.t, self.quantity, self.result = t, quantity, result
-
-
-# --------------------------------------------------------------------------- plant (numba)
-
-class PlantModel(NamedTuple):
-    """The rigid body's constants: ``mass`` [kg], ``inertia`` and its inverse (3, 3) [kg m^2], ``gravity`` [m/s^2]."""
-    mass: float
-    inertia: np.ndarray
-    inertia_inv: np.ndarray
-    gravity: float
-
-
-class RK4Work(NamedTuple):
-    """Scratch arrays of one RK4 step (each (18,)), kept for callers of :func:`rk4_step` (which no
-    longer needs them: the stages are tuples)."""
-    k1: np.ndarray
-    k2: np.ndarray
-    k3: np.ndarray
-    k4: np.ndarray
-    xs: np.ndarray
-
-
-@njit(cache=True)
-def rows_of(M):
-    """A (3, 3) array by rows, as a tuple of 3-tuples."""
-    return ((M[0, 0], M[0, 1], M[0, 2]), (M[1, 0], M[1, 1], M[1, 2]), (M[2, 0], M[2, 1], M[2, 2]))
-
-
-@njit(cache=True)
-def state_rates(x, f_b, tau_b, f_e, tau_e, mass, gravity, inertia, inertia_inv):
-    """Time derivative of the state ``x = (p, v, R (row-major), w)`` (an 18-tuple) under the body wrench.
-
-    ``p_dot = v``; ``v_dot = g e3 + (R f_b + f_e)/m``; ``R_dot = R S(w)``, i.e. each row
-    ``r_i`` of R obeys ``r_i_dot = r_i x w``; ``w_dot = I^-1 (-w x I w + tau_b + tau_e)``.
-    ``f_b``, ``tau_b`` body frame, ``f_e`` world, ``tau_e`` body (3-tuples or (3,) arrays);
-    ``inertia`` and ``inertia_inv`` by rows (tuples).  Returns an 18-tuple: tuples stay in
-    registers, so an RK4 step allocates and reference-counts nothing.  Readable twin (numpy):
-    :func:`multirotor_lib.sim.plant_numpy.state_rates_numpy`.
-    """
-    (p0, p1, p2, v0, v1, v2, r00, r01, r02, r10, r11, r12, r20, r21, r22, w0, w1, w2) = x
-    f0, f1, f2 = f_b[0], f_b[1], f_b[2]
-    I0, I1, I2 = inertia
-    J0, J1, J2 = inertia_inv
-    Iw0 = I0[0] * w0 + I0[1] * w1 + I0[2] * w2
-    Iw1 = I1[0] * w0 + I1[1] * w1 + I1[2] * w2
-    Iw2 = I2[0] * w0 + I2[1] * w1 + I2[2] * w2
-    net0 = tau_b[0] + tau_e[0] - (w1 * Iw2 - w2 * Iw1)              # tau_b + tau_e - w x I w
-    net1 = tau_b[1] + tau_e[1] - (w2 * Iw0 - w0 * Iw2)
-    net2 = tau_b[2] + tau_e[2] - (w0 * Iw1 - w1 * Iw0)
-    return (v0, v1, v2,                                             # p_dot = v
-            (r00 * f0 + r01 * f1 + r02 * f2 + f_e[0]) / mass,       # (R f_b + f_e)/m + g e3
-            (r10 * f0 + r11 * f1 + r12 * f2 + f_e[1]) / mass,
-            (r20 * f0 + r21 * f1 + r22 * f2 + f_e[2]) / mass + gravity,
-            r01 * w2 - r02 * w1, r02 * w0 - r00 * w2, r00 * w1 - r01 * w0,     # r_i x w
-            r11 * w2 - r12 * w1, r12 * w0 - r10 * w2, r10 * w1 - r11 * w0,
-            r21 * w2 - r22 * w1, r22 * w0 - r20 * w2, r20 * w1 - r21 * w0,
-            J0[0] * net0 + J0[1] * net1 + J0[2] * net2,            # I^-1 (...)
-            J1[0] * net0 + J1[1] * net1 + J1[2] * net2,
-            J2[0] * net0 + J2[1] * net1 + J2[2] * net2)
-
-
-@njit(cache=True)
-def plant_rates(x, f_b, tau_b, f_e, tau_e, plant, dx):
-    """Time derivative ``dx`` (18,) of the state ``x = [p, v, R (row-major), w]`` (18,) under the body
-    wrench: :func:`state_rates` on arrays, ``plant`` a :class:`PlantModel` (readable twin:
-    :func:`multirotor_lib.sim.plant_numpy.state_rates_numpy`)."""
-    rates = state_rates(load_state(x), f_b, tau_b, f_e, tau_e, plant.mass, plant.gravity,
-                        rows_of(plant.inertia), rows_of(plant.inertia_inv))
-    store_state(rates, dx)
-
-
-@njit(cache=True)
-def load_state(x):
-    """The state array (18,) as an 18-tuple."""
-    return (x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7], x[8], x[9], x[10], x[11], x[12], x[13], x[14],
-            x[15], x[16], x[17])
-
-
-@njit(cache=True)
-def store_state(state, x):
-    """Write the 18-tuple ``state`` into the array ``x`` (18,)."""
-    for i in range(STATE_SIZE):
-        x[i] = state[i]
-
-
-@njit(cache=True)
-def _plus_times(x, c, k):
-    """``x + c k`` for 18-tuples (an RK4 stage)."""
-    return (x[0] + c * k[0], x[1] + c * k[1], x[2] + c * k[2],
-            x[3] + c * k[3], x[4] + c * k[4], x[5] + c * k[5],
-            x[6] + c * k[6], x[7] + c * k[7], x[8] + c * k[8],
-            x[9] + c * k[9], x[10] + c * k[10], x[11] + c * k[11],
-            x[12] + c * k[12], x[13] + c * k[13], x[14] + c * k[14],
-            x[15] + c * k[15], x[16] + c * k[16], x[17] + c * k[17])
-
-
-@njit(cache=True)
-def _rk4_combination(x, c, k1, k2, k3, k4):
-    """``x + c (k1 + 2 k2 + 2 k3 + k4)`` for 18-tuples (``c = h/6``)."""
-    return (x[0] + c * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
-            x[1] + c * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
-            x[2] + c * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2]),
-            x[3] + c * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3]),
-            x[4] + c * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4]),
-            x[5] + c * (k1[5] + 2.0 * k2[5] + 2.0 * k3[5] + k4[5]),
-            x[6] + c * (k1[6] + 2.0 * k2[6] + 2.0 * k3[6] + k4[6]),
-            x[7] + c * (k1[7] + 2.0 * k2[7] + 2.0 * k3[7] + k4[7]),
-            x[8] + c * (k1[8] + 2.0 * k2[8] + 2.0 * k3[8] + k4[8]),
-            x[9] + c * (k1[9] + 2.0 * k2[9] + 2.0 * k3[9] + k4[9]),
-            x[10] + c * (k1[10] + 2.0 * k2[10] + 2.0 * k3[10] + k4[10]),
-            x[11] + c * (k1[11] + 2.0 * k2[11] + 2.0 * k3[11] + k4[11]),
-            x[12] + c * (k1[12] + 2.0 * k2[12] + 2.0 * k3[12] + k4[12]),
-            x[13] + c * (k1[13] + 2.0 * k2[13] + 2.0 * k3[13] + k4[13]),
-            x[14] + c * (k1[14] + 2.0 * k2[14] + 2.0 * k3[14] + k4[14]),
-            x[15] + c * (k1[15] + 2.0 * k2[15] + 2.0 * k3[15] + k4[15]),
-            x[16] + c * (k1[16] + 2.0 * k2[16] + 2.0 * k3[16] + k4[16]),
-            x[17] + c * (k1[17] + 2.0 * k2[17] + 2.0 * k3[17] + k4[17]))
-
-
-@njit(cache=True)
-def rk4_state(x, h, f_b, tau_b, f_e, tau_e, mass, gravity, inertia, inertia_inv):
-    """One classical Runge-Kutta step of :func:`state_rates` over ``h`` [s] (inputs held): the new 18-tuple.
-
-    Readable twin (numpy): :func:`multirotor_lib.sim.plant_numpy.rk4_state_numpy`.
-    """
-    k1 = state_rates(x, f_b, tau_b, f_e, tau_e, mass, gravity, inertia, inertia_inv)
-    k2 = state_rates(_plus_times(x, 0.5 * h, k1), f_b, tau_b, f_e, tau_e, mass, gravity, inertia, inertia_inv)
-    k3 = state_rates(_plus_times(x, 0.5 * h, k2), f_b, tau_b, f_e, tau_e, mass, gravity, inertia, inertia_inv)
-    k4 = state_rates(_plus_times(x, h, k3), f_b, tau_b, f_e, tau_e, mass, gravity, inertia, inertia_inv)
-    return _rk4_combination(x, h / 6.0, k1, k2, k3, k4)
-
-
-@njit(cache=True)
-def rk4_step(x, h, f_b, tau_b, f_e, tau_e, plant, work=None):
-    """One classical Runge-Kutta step of :func:`plant_rates` (inputs held), in place on ``x`` (18,).
-
-    ``plant`` a :class:`PlantModel`; ``work`` (an :class:`RK4Work`) is not needed any more.  Readable
-    twin (numpy): :func:`multirotor_lib.sim.plant_numpy.rk4_state_numpy`.
-    """
-    store_state(rk4_state(load_state(x), h, f_b, tau_b, f_e, tau_e, plant.mass, plant.gravity,
-                          rows_of(plant.inertia), rows_of(plant.inertia_inv)), x)
-
-
-#: Drift ``max |R^T R - I|`` below which R counts as a rotation (a few units of round-off).
-ROTATION_TOLERANCE = 1e-15
-#: Largest drift that the Newton-Schulz iteration corrects; beyond it (or det R <= 0) the SVD is used.
-NEWTON_SCHULZ_RANGE = 1e-2
-#: Most Newton-Schulz steps per projection (each squares the drift: 1e-2 -> 1e-4 -> 1e-8 -> 1e-16).
-NEWTON_SCHULZ_STEPS = 8
-
-
-@njit(cache=True)
-def newton_schulz(R):
-    """Polar factor of a near-rotation ``R`` (a row-major 9-tuple): ``(R, near)``.
-
-    The Newton-Schulz iteration ``R <- R (3 I - R^T R) / 2`` until ``max |R^T R - I|`` is below
-    :data:`ROTATION_TOLERANCE` (at most :data:`NEWTON_SCHULZ_STEPS` steps; after an RK4 step, whose
-    drift is at most about 1e-7, one or two, or none).  Each step maps ``R = U (I + E) V^T`` (E diagonal, small) to
-    ``U (I - 3/2 E^2 - 1/2 E^3) V^T``: the polar factor ``U V^T`` is kept, the drift squared, and
-    ``det R`` stays positive.  ``near`` is False, and R returned unchanged, when the drift exceeds
-    :data:`NEWTON_SCHULZ_RANGE` or ``det R <= 0``: the caller then takes the SVD.
-    """
-    for step in range(NEWTON_SCHULZ_STEPS + 1):
-        (r00, r01, r02, r10, r11, r12, r20, r21, r22) = R
-        # Gram matrix R^T R (symmetric): column i of R dotted with column j
-        g00 = r00 * r00 + r10 * r10 + r20 * r20
-        g01 = r00 * r01 + r10 * r11 + r20 * r21
-        g02 = r00 * r02 + r10 * r12 + r20 * r22
-        g11 = r01 * r01 + r11 * r11 + r21 * r21
-        g12 = r01 * r02 + r11 * r12 + r21 * r22
-        g22 = r02 * r02 + r12 * r12 + r22 * r22
-        drift = max(abs(g00 - 1.0), abs(g11 - 1.0), abs(g22 - 1.0), abs(g01), abs(g02), abs(g12))
-        if step == 0 and (drift > NEWTON_SCHULZ_RANGE or _det3_rows(R) <= 0.0):
-            return R, False             # a reflection, or far from SO(3)
-        if drift < ROTATION_TOLERANCE:
-            return R, True
-        if step == NEWTON_SCHULZ_STEPS:
-            break
-        # G = (3 I - R^T R) / 2, then R <- R G row by row
-        h00, h11, h22 = -0.5 * g00 + 1.5, -0.5 * g11 + 1.5, -0.5 * g22 + 1.5
-        h01, h02, h12 = -0.5 * g01, -0.5 * g02, -0.5 * g12
-        R = (r00 * h00 + r01 * h01 + r02 * h02, r00 * h01 + r01 * h11 + r02 * h12, r00 * h02 + r01 * h12 + r02 * h22,
-             r10 * h00 + r11 * h01 + r12 * h02, r10 * h01 + r11 * h11 + r12 * h12, r10 * h02 + r11 * h12 + r12 * h22,
-             r20 * h00 + r21 * h01 + r22 * h02, r20 * h01 + r21 * h11 + r22 * h12, r20 * h02 + r21 * h12 + r22 * h22)
-    return R, True
-
-
-@njit(cache=True)
-def _det3_rows(R):
-    """``det R`` of a row-major 9-tuple."""
-    return (R[0] * (R[4] * R[8] - R[5] * R[7]) - R[1] * (R[3] * R[8] - R[5] * R[6])
-            + R[2] * (R[3] * R[7] - R[4] * R[6]))
-
-
-@njit(cache=True)
-def orthonormalise(R):
-    """Closest rotation ``U diag(1, 1, det(U V^T)) V^T`` to a near-rotation ``R`` (3, 3), in place.
-
-    For a small drift (``max |R^T R - I| <= 1e-2``, ``det R > 0``) the same matrix, the polar factor
-    ``U V^T``, is reached faster by :func:`newton_schulz`; farther from SO(3) the SVD itself is used.
-    """
-    projected, near = newton_schulz((R[0, 0], R[0, 1], R[0, 2], R[1, 0], R[1, 1], R[1, 2],
-                                     R[2, 0], R[2, 1], R[2, 2]))
-    if near:
-        for i in range(3):
-            for j in range(3):
-                R[i, j] = projected[3 * i + j]
-        return
-    U, _, Vt = np.linalg.svd(R)
-    D = np.eye(3)
-    D[2, 2] = np.linalg.det(U @ Vt)
-    R[:, :] = U @ D @ Vt
-
-
-@njit(cache=True)
-def _projected_state(x):
-    """The 18-tuple state with its R put back on SO(3) by :func:`newton_schulz`: ``(state, near)``."""
-    R, near = newton_schulz((x[6], x[7], x[8], x[9], x[10], x[11], x[12], x[13], x[14]))
-    return (x[0], x[1], x[2], x[3], x[4], x[5], R[0], R[1], R[2], R[3], R[4], R[5], R[6], R[7], R[8],
-            x[15], x[16], x[17]), near
 
 
 @njit(ROTOR_GAIN_SIGNATURE, cache=True)
@@ -543,186 +311,6 @@ def pure_python(function):
                        f.__closure__)
 
 
-# --------------------------------------------------------------------------- result
-
-@dataclass
-class SimulationResult:
-    """Time series of a closed-loop flight (N samples at ``t = k Ts``), SI units, NED/FRD.
-
-    Arrays: ``t`` (N,), ``p, v, w`` (N, 3), ``R`` (N, 3, 3), ``u_cmd`` (N, n_u) the controller's
-    output as it issued it (``[u_T, tau]`` for the default :data:`THRUST_TORQUE`; its entries by
-    name in ``command``), ``body_wrench`` (N, 6) the plant's input ``[f_b; tau_b]`` (body frame:
-    what the rotors delivered, through the rotor hook or the actuator map), ``u_applied`` (N, 4)
-    its ``[u_T, tau_b]`` with ``u_T = -f_b,z`` (equal to ``u_cmd`` for a ``[u_T, tau]``
-    controller without the rotor hook), ``wrench`` (N, 6) external ``[f_e (world), tau_e (body)]``,
-    ``reference`` (the plan sampled on ``t``, e.g. :class:`~multirotor_lib.physics.planning.Reference`),
-    ``log`` (dict of the controller's diagnostics, each (N, ...)); the log entries are also
-    attributes (``result.e_R``).  ``completed`` is False when the controller stopped the run;
-    ``reason`` says why.
-    """
-    t: np.ndarray
-    p: np.ndarray
-    v: np.ndarray
-    R: np.ndarray
-    w: np.ndarray
-    u_cmd: np.ndarray
-    body_wrench: np.ndarray
-    wrench: np.ndarray
-    reference: Any
-    log: dict
-    mass: float
-    inertia: np.ndarray
-    gravity: float
-    Ts: float
-    status: int = 0
-    reason: str = "completed"
-    controller_name: str = ""
-    output_layout: tuple = THRUST_TORQUE
-    _cache: dict = field(default_factory=dict, repr=False)
-
-    def __getattr__(self, name):
-        if name.startswith("_") or name == "log":
-            raise AttributeError(name)
-        if name in self.log:
-            return self.log[name]
-        raise AttributeError(f"SimulationResult has no attribute {name!r} (the controller logs "
-                             f"{sorted(self.log)})")
-
-    @property
-    def completed(self):
-        return self.status == 0
-
-    def until(self, t_end):
-        """The same flight cut at ``t <= t_end`` [s] (e.g. to plot or animate the first seconds)."""
-        from dataclasses import replace
-        n_keep = int(np.searchsorted(self.t, float(t_end) + 1e-12, side="right"))
-        keep = slice(0, n_keep)
-        arrays = {name: getattr(self, name)[keep] for name in ("t", "p", "v", "R", "w", "u_cmd", "body_wrench", "wrench")}
-        return replace(self, **arrays, reference=_first_samples(self.reference, self.t.size, n_keep),
-                       log={k: v[keep] for k, v in self.log.items()}, _cache={})
-
-    # reference and errors
-    @property
-    def p_d(self):
-        return self.reference.p
-
-    @property
-    def v_d(self):
-        return self.reference.v
-
-    @property
-    def a_d(self):
-        return self.reference.a
-
-    @property
-    def psi_d(self):
-        return self.reference.psi
-
-    @property
-    def e_p(self):
-        """Position error ``p - p_d`` [m]."""
-        return self.p - self.reference.p
-
-    @property
-    def e_v(self):
-        """Velocity error ``v - v_d`` [m/s]."""
-        return self.v - self.reference.v
-
-    # inputs
-    @property
-    def command(self):
-        """The controller's commands by name (``output_layout``), e.g. ``command["u_T"]`` (N,)."""
-        return as_layout(self.output_layout, "output_layout").unpack(self.u_cmd)
-
-    @property
-    def u_applied(self):
-        """``[u_T, tau_b]`` of the plant's input, ``u_T = -f_b,z`` [N, N m] (N, 4)."""
-        return np.column_stack([-self.body_wrench[:, 2], self.body_wrench[:, 3:6]])
-
-    @property
-    def u_T(self):
-        """Commanded thrust [N] (of a ``[u_T, tau]`` controller; else ``-f_b,z`` of the plant's input)."""
-        return self.u_cmd[:, 0] if self._thrust_torque else -self.body_wrench[:, 2]
-
-    @property
-    def tau(self):
-        """Commanded body torque [N m] (of a ``[u_T, tau]`` controller; else ``tau_b`` of the plant's input)."""
-        return self.u_cmd[:, 1:4] if self._thrust_torque else self.body_wrench[:, 3:6]
-
-    @property
-    def _thrust_torque(self):
-        return tuple(self.output_layout) == tuple(THRUST_TORQUE)
-
-    @property
-    def u_T_applied(self):
-        return -self.body_wrench[:, 2]
-
-    @property
-    def tau_applied(self):
-        return self.body_wrench[:, 3:6]
-
-    @property
-    def f_b(self):
-        """Body force of the plant's input [N] (body frame)."""
-        return self.body_wrench[:, 0:3]
-
-    @property
-    def tau_b(self):
-        """Body torque of the plant's input [N m]."""
-        return self.body_wrench[:, 3:6]
-
-    @property
-    def f_e(self):
-        """External force, world frame [N]."""
-        return self.wrench[:, 0:3]
-
-    @property
-    def tau_e(self):
-        """External torque, body frame [N m]."""
-        return self.wrench[:, 3:6]
-
-    # derived kinematics
-    @property
-    def eta(self):
-        """Roll-pitch-yaw ``[phi, theta, psi]`` [rad] of R, unwrapped in time."""
-        if "eta" not in self._cache:
-            from scipy.spatial.transform import Rotation
-            import warnings
-            if len(self.t) == 0:
-                return np.zeros((0, 3))
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", UserWarning)   # gimbal lock, flagged in eta_dot
-                zyx = Rotation.from_matrix(self.R).as_euler("ZYX")
-            self._cache["eta"] = np.unwrap(zyx[:, ::-1], axis=0)
-        return self._cache["eta"]
-
-    @property
-    def eta_dot(self):
-        """RPY rates ``Q(eta)^-1 w`` [rad/s]; NaN where theta is at +-pi/2 (Q singular)."""
-        return (Q_inv(self.eta, singular="nan") @ self.w[..., None])[..., 0]
-
-    @property
-    def a(self):
-        """Linear acceleration ``g e3 + (R f_b + f_e)/m`` [m/s^2] (plant model, applied inputs; for
-        ``f_b = [0, 0, -u_T]`` the familiar ``g e3 - (u_T/m) R e3 + f_e/m``)."""
-        f_b = self.body_wrench[:, 0:3] / self.mass
-        return (self.gravity * np.array([0.0, 0.0, 1.0]) + f_b[:, 2:3] * self.R[:, :, 2]
-                + f_b[:, 0:1] * self.R[:, :, 0] + f_b[:, 1:2] * self.R[:, :, 1] + self.f_e / self.mass)
-
-    @property
-    def w_dot(self):
-        """Angular acceleration ``I^-1 (-w x I w + tau + tau_e)`` [rad/s^2] (body)."""
-        Iw = self.w @ self.inertia.T
-        net = self.tau_applied + self.tau_e - np.cross(self.w, Iw)
-        return np.linalg.solve(self.inertia, net.T).T
-
-    @property
-    def orthonormality_error(self):
-        """``max |R^T R - I|`` per sample."""
-        RtR = np.swapaxes(self.R, 1, 2) @ self.R
-        return np.abs(RtR - np.eye(3)).max(axis=(1, 2))
-
-
 # --------------------------------------------------------------------------- driver
 
 def _read_only(table):
@@ -757,16 +345,6 @@ def _initial_state(reference, p0, v0, R0, w0):
     else:
         R0 = check_rotation(R0, "R0")
     return np.concatenate([p0, finite_vector(v0, "v0"), R0.ravel(), finite_vector(w0, "w0")])
-
-
-def _first_samples(reference, n_samples, n_keep):
-    """The sampled reference cut to its first ``n_keep`` samples (every array field of length ``n_samples``)."""
-    import dataclasses
-    if n_keep == n_samples or not dataclasses.is_dataclass(reference):
-        return reference
-    cut = {f.name: getattr(reference, f.name)[:n_keep] for f in dataclasses.fields(reference)
-           if isinstance(getattr(reference, f.name), np.ndarray) and getattr(reference, f.name).shape[:1] == (n_samples,)}
-    return dataclasses.replace(reference, **cut)
 
 
 #: Slots of a kernel's arguments (see KERNEL_SIGNATURE) whose sizes the controller sets.
@@ -853,16 +431,6 @@ def _format_bytes(n):
     return f"{n:.0f} B"
 
 
-class ControllerError(RuntimeError):
-    """The controller failed during the flight: it raised, or (a controller function) returned a command
-    of the wrong shape or not finite.  The message names the function, the sample ``k`` and the time
-    ``t`` [s]; ``result`` holds the flight before that sample (``__cause__`` the original exception)."""
-
-    def __init__(self, message, *, k, t, result):
-        super().__init__(message)
-        self.k, self.t, self.result = k, t, result
-
-
 def simulate(controller, reference, *, t_final=30.0, Ts=1e-3, substeps=1,
              p0=None, v0=(0.0, 0.0, 0.0), R0=None, w0=(0.0, 0.0, 0.0),
              mass=None, inertia=None, gravity=GRAVITY, wrench=None,
@@ -870,6 +438,10 @@ def simulate(controller, reference, *, t_final=30.0, Ts=1e-3, substeps=1,
              max_position=1e3, max_speed=1e2, max_rate=1e2, memory_budget=MEMORY_BUDGET, jit=True,
              params=None, memory=None, compile=None):
     """Fly ``controller`` along ``reference`` from 0 to ``t_final`` with a fixed step.
+
+    Four steps, each its own function: the arguments are checked (:func:`_checked_controller`,
+    :func:`_checked_settings`), the flight's arrays prepared (:class:`_Flight`), the compiled loop
+    run (:meth:`_Flight.run`), and its status turned into the result or an error (:meth:`_Flight.end`).
 
     Parameters
     ----------
@@ -914,6 +486,29 @@ def simulate(controller, reference, *, t_final=30.0, Ts=1e-3, substeps=1,
         sizes disagree with it (:func:`check_controller`), rotor-gain parameters the gain would read
         past, a flight above ``memory_budget``, ``t_final < Ts``.
     """
+    settings = _checked_settings(t_final, Ts, substeps, memory_budget, jit, compile, reference)
+    controller, checked, interpreted, is_function, n_samples = _checked_controller(controller, params, memory, settings)
+    settings = settings._replace(n_samples=n_samples)
+    flight = _Flight(controller, checked, interpreted, is_function, reference, settings,
+                     _checked_plant(controller, mass, inertia, gravity, max_position, max_speed, max_rate),
+                     wrench=wrench, initial=(p0, v0, R0, w0),
+                     rotor=(rotor_positions, allocation, rotor_gain, rotor_gain_params))
+    return flight.end(*flight.run())
+
+
+class _Settings(NamedTuple):
+    """The checked time grid and switches of one flight."""
+    t_final: float
+    Ts: float
+    substeps: int
+    n_samples: Any      # set once the memory budget allows the flight
+    budget: float
+    jit: bool
+    compile: Any
+
+
+def _checked_settings(t_final, Ts, substeps, memory_budget, jit, compile, reference):
+    """Step 1a: the time grid, the flags and the plan's kind, checked (a clear error each)."""
     jit = check_flag(jit, "jit")
     if compile is not None:
         compile = check_flag(compile, "compile")
@@ -929,23 +524,30 @@ def simulate(controller, reference, *, t_final=30.0, Ts=1e-3, substeps=1,
     budget = positive_number(memory_budget, "memory_budget", "bytes")
     if not hasattr(reference, "sample"):
         raise TypeError("reference must be a plan with a sample(t) method, e.g. planning.course_trajectory()")
+    return _Settings(t_final, Ts, int(substeps), None, budget, jit, compile)   # n_samples: once the budget allows
+
+
+def _checked_controller(controller, params, memory, settings):
+    """Step 1b: the controller as the loop flies it (a function wrapped, a kernel checked), and its
+    flight's size against the memory budget; ``(controller, checked, interpreted, is_function, n_samples)``."""
     function_controller = sys.modules.get(f"{__package__}.function_controller")
-    if function_controller is None and (any(option is not None for option in (params, memory, compile))
+    if function_controller is None and (any(option is not None for option in (params, memory, settings.compile))
                                         or (callable(controller) and not hasattr(controller, "kernel"))):
         from multirotor_lib.sim import function_controller       # imported (and its call-back kernel loaded) when first needed
     is_function = function_controller is not None
     if is_function:
-        controller = function_controller.as_controller(controller, params=params, memory=memory, compile=compile)
+        controller = function_controller.as_controller(controller, params=params, memory=memory,
+                                                       compile=settings.compile)
         is_function = isinstance(controller, function_controller.FunctionController)
     interpreted = is_function and not controller.compiled
-    checked = controller.checked() if interpreted else check_controller(controller, jit=jit)
-    params, memory, layout, log_width = checked.params, checked.memory, checked.log_layout, checked.log_width
+    checked = controller.checked() if interpreted else check_controller(controller, jit=settings.jit)
+    t_final, Ts = settings.t_final, settings.Ts
     samples = t_final / Ts + 1.0
-    needed = flight_bytes(samples, log_width)
-    if not needed <= budget:
-        raise ValueError(f"the flight is too long for memory_budget = {_format_bytes(budget)}: t_final = {t_final:g} s "
-                         f"at Ts = {Ts:g} s is {samples:.4g} samples, whose arrays would take about "
-                         f"{_format_bytes(needed)} ({flight_bytes(1, log_width):.0f} B per sample); shorten "
+    needed = flight_bytes(samples, checked.log_width)
+    if not needed <= settings.budget:
+        raise ValueError(f"the flight is too long for memory_budget = {_format_bytes(settings.budget)}: t_final = "
+                         f"{t_final:g} s at Ts = {Ts:g} s is {samples:.4g} samples, whose arrays would take about "
+                         f"{_format_bytes(needed)} ({flight_bytes(1, checked.log_width):.0f} B per sample); shorten "
                          f"t_final, raise Ts, or pass a larger memory_budget [bytes]")
     n_samples = int(round(t_final / Ts)) + 1
     if abs((n_samples - 1) * Ts - t_final) > 1e-9 * max(1.0, t_final):
@@ -953,6 +555,19 @@ def simulate(controller, reference, *, t_final=30.0, Ts=1e-3, substeps=1,
     check_sample_time = getattr(controller, "check_sample_time", None)
     if check_sample_time is not None:
         check_sample_time(Ts)
+    return controller, checked, interpreted, is_function, n_samples
+
+
+class _Plant(NamedTuple):
+    """The flown rigid body and the divergence bounds ``[|p|, |v|, |w|]`` [m, m/s, rad/s]."""
+    mass: float
+    inertia: np.ndarray
+    gravity: float
+    limits: np.ndarray
+
+
+def _checked_plant(controller, mass, inertia, gravity, max_position, max_speed, max_rate):
+    """Step 1c: the plant's mass and inertia (default the controller's) and the divergence bounds."""
     mass = positive_number(getattr(controller, "mass", None) if mass is None else mass, "mass", "kg")
     inertia = getattr(controller, "inertia", None) if inertia is None else inertia
     if inertia is None:
@@ -961,109 +576,132 @@ def simulate(controller, reference, *, t_final=30.0, Ts=1e-3, substeps=1,
     gravity = finite_number(gravity, "gravity", "m/s^2")
     limits = np.array([positive_number(max_position, "max_position", "m"), positive_number(max_speed, "max_speed", "m/s"),
                        positive_number(max_rate, "max_rate", "rad/s")])
+    return _Plant(mass, inertia, gravity, limits)
 
-    t = np.arange(n_samples) * Ts
-    ref = reference.sample(t)
-    if not callable(getattr(ref, "table", None)):
-        raise TypeError(f"reference.sample(t) must return a sampled reference with a table() method (one row "
-                        f"per sample, e.g. planning.course_trajectory().sample(t)), got {type(ref).__name__} "
-                        f"{ref!r:.60}")
-    ref_table = _read_only(np.ascontiguousarray(real_array(ref.table(), "reference.sample(t).table()")))  # the loop copies each row for the kernel
-    if ref_table.shape != (n_samples, checked.reference_width):
-        raise ValueError(f"reference.sample(t).table() must have one row of {checked.reference_width} values per "
-                         f"sample (the reference row the controller reads), got shape {ref_table.shape}")
-    if not np.all(np.isfinite(ref_table)):
-        raise ValueError("reference.sample(t) must give finite values at every sample")
-    wrench_table = _wrench_table(wrench, t)
-    x = _initial_state(ref, p0, v0, R0, w0)
-    hook = _rotor_hook(rotor_positions, allocation, rotor_gain, rotor_gain_params, x, jit)
-    if hook.on and checked.output_kind != OUTPUT_THRUST_TORQUE:
-        raise ValueError("the rotor hook (rotor_positions, allocation, rotor_gain) allocates [u_T, tau] commands; "
-                         f"this controller commands {', '.join(checked.output_layout.names)}")
-    actuator = checked.actuator
-    actuator_function = _no_actuator if actuator is None else actuator.function
-    actuator_params = np.zeros(1) if actuator is None else _loop_array(actuator.params)
 
-    # rows are written by the loop; only the rows it completed are kept
-    n_cmd = checked.output_layout.size
-    out_state = np.empty((n_samples, STATE_SIZE))
-    out_cmd = np.empty((n_samples, n_cmd))
-    out_wrench = np.empty((n_samples, 6))
-    out_log = np.zeros((n_samples, log_width))
-    u_prev, progress = np.zeros(n_cmd), np.zeros(1, dtype=np.int64)
+class _Flight:
+    """Step 2: one flight's arrays, prepared for the compiled loop: the reference table, the external
+    wrench, the initial state, the rotor hook or actuator map, and the output rows the loop fills."""
 
-    kernel = checked.kernel
-    loop, gain = _closed_loop, hook.gain
-    if not jit:
-        loop, kernel, gain = pure_python(_closed_loop), pure_python(kernel), pure_python(gain)
-        actuator_function = pure_python(actuator_function)
+    def __init__(self, controller, checked, interpreted, is_function, reference, settings, plant, *,
+                 wrench, initial, rotor):
+        self.controller, self.checked, self.settings, self.plant = controller, checked, settings, plant
+        self.interpreted, self.is_function = interpreted, is_function
+        n_samples, Ts = settings.n_samples, settings.Ts
+        self.t = np.arange(n_samples) * Ts
+        self.ref = reference.sample(self.t)
+        if not callable(getattr(self.ref, "table", None)):
+            raise TypeError(f"reference.sample(t) must return a sampled reference with a table() method (one row "
+                            f"per sample, e.g. planning.course_trajectory().sample(t)), got {type(self.ref).__name__} "
+                            f"{self.ref!r:.60}")
+        # the loop copies each row for the kernel
+        self.ref_table = _read_only(np.ascontiguousarray(real_array(self.ref.table(), "reference.sample(t).table()")))
+        if self.ref_table.shape != (n_samples, checked.reference_width):
+            raise ValueError(f"reference.sample(t).table() must have one row of {checked.reference_width} values per "
+                             f"sample (the reference row the controller reads), got shape {self.ref_table.shape}")
+        if not np.all(np.isfinite(self.ref_table)):
+            raise ValueError("reference.sample(t) must give finite values at every sample")
+        self.wrench_table = _wrench_table(wrench, self.t)
+        self.x = _initial_state(self.ref, *initial)
+        self.hook = _rotor_hook(*rotor, self.x, settings.jit)
+        if self.hook.on and checked.output_kind != OUTPUT_THRUST_TORQUE:
+            raise ValueError("the rotor hook (rotor_positions, allocation, rotor_gain) allocates [u_T, tau] commands; "
+                             f"this controller commands {', '.join(checked.output_layout.names)}")
+        actuator = checked.actuator
+        self.actuator_function = _no_actuator if actuator is None else actuator.function
+        self.actuator_params = np.zeros(1) if actuator is None else _loop_array(actuator.params)
 
-    def fly(k_begin, k_end):
-        return loop(kernel, params, memory, ref_table, wrench_table, x, u_prev, progress, k_begin, k_end, Ts,
-                    int(substeps), mass, inertia, gravity, limits, checked.output_kind, actuator_function,
-                    actuator_params, hook.on, hook.positions, hook.allocation, hook.allocation_pinv, gain,
-                    hook.gain_params, out_state, out_cmd, out_wrench, out_log)
+        # rows are written by the loop; only the rows it completed are kept
+        n_cmd = checked.output_layout.size
+        self.out_state = np.empty((n_samples, STATE_SIZE))
+        self.out_cmd = np.empty((n_samples, n_cmd))
+        self.out_wrench = np.empty((n_samples, 6))
+        self.out_log = np.zeros((n_samples, checked.log_width))
+        self.u_prev, self.progress = np.zeros(n_cmd), np.zeros(1, dtype=np.int64)
+        self.kernel, self.loop, self.gain = checked.kernel, _closed_loop, self.hook.gain
+        if not settings.jit:
+            self.loop, self.kernel, self.gain = pure_python(_closed_loop), pure_python(self.kernel), pure_python(self.gain)
+            self.actuator_function = pure_python(self.actuator_function)
 
-    def flight(n_keep, status, reason):
+    def fly(self, k_begin, k_end):
+        """The compiled loop over samples ``[k_begin, k_end)``: ``(status, samples done)``."""
+        c, h, plant = self.checked, self.hook, self.plant
+        return self.loop(self.kernel, c.params, c.memory, self.ref_table, self.wrench_table, self.x, self.u_prev,
+                         self.progress, k_begin, k_end, self.settings.Ts, self.settings.substeps, plant.mass,
+                         plant.inertia, plant.gravity, plant.limits, c.output_kind, self.actuator_function,
+                         self.actuator_params, h.on, h.positions, h.allocation, h.allocation_pinv, self.gain,
+                         h.gain_params, self.out_state, self.out_cmd, self.out_wrench, self.out_log)
+
+    def result(self, n_keep, status, reason):
+        """Step 4: the first ``n_keep`` samples as a :class:`SimulationResult` (views, no copies)."""
         kept = slice(0, n_keep)
         log = {}
         column = 0
-        for name, shape in layout:
+        for name, shape in self.checked.log_layout:
             width = int(np.prod(shape))
-            log[name] = out_log[:n_keep, column:column + width].reshape((n_keep,) + tuple(shape))
+            log[name] = self.out_log[:n_keep, column:column + width].reshape((n_keep,) + tuple(shape))
             column += width
+        out_state, plant = self.out_state, self.plant
         return SimulationResult(
-            t=t[kept], p=out_state[kept, 0:3], v=out_state[kept, 3:6],
+            t=self.t[kept], p=out_state[kept, 0:3], v=out_state[kept, 3:6],
             R=out_state[kept, 6:15].reshape(-1, 3, 3), w=out_state[kept, 15:18],
-            u_cmd=out_cmd[kept], body_wrench=out_wrench[kept], wrench=wrench_table[kept],
-            reference=_first_samples(ref, n_samples, n_keep), log=log, mass=mass, inertia=inertia,
-            gravity=gravity, Ts=Ts, status=status, reason=reason,
-            controller_name=str(getattr(controller, "name", type(controller).__name__)),
-            output_layout=checked.output_layout)
+            u_cmd=self.out_cmd[kept], body_wrench=self.out_wrench[kept], wrench=self.wrench_table[kept],
+            reference=_first_samples(self.ref, self.settings.n_samples, n_keep), log=log, mass=plant.mass,
+            inertia=plant.inertia, gravity=plant.gravity, Ts=self.settings.Ts, status=status, reason=reason,
+            controller_name=str(getattr(self.controller, "name", type(self.controller).__name__)),
+            output_layout=self.checked.output_layout)
 
-    context = controller.flight(ref_table, params) if interpreted else contextlib.nullcontext()
-    try:
-        with context as interpreted_flight:
-            status, n_valid = fly(0, n_samples)
-    except NumbaError as error:
-        raise TypeError(f"the compiled loop cannot call controller.kernel ({_function_name(kernel)}) with "
-                        f"{KERNEL_SIGNATURE}: decorate it with @simulation.controller_kernel; numba says: "
-                        f"{str(error).strip().splitlines()[0]}") from error
-    except Exception as error:      # raised inside the controller (compiled or not): name it, when and where
-        k = int(progress[0])
-        what = getattr(controller, "label", None) or f"controller kernel {_function_name(kernel)}"
-        raise ControllerError(f"{what} raised {type(error).__name__} at sample k = {k} (t = {k * Ts:.4f} s): "
-                              f"{error}", k=k, t=k * Ts,
-                              result=flight(k, 0, f"{type(error).__name__} at t = {k * Ts:.4f} s")) from error
-    status, n_valid = int(status), int(n_valid)
+    def run(self):
+        """Step 3: fly every sample; ``(status, samples done, the interpreted flight's record)``. A
+        kernel numba cannot call is a TypeError; an exception inside the controller a ControllerError."""
+        controller, Ts = self.controller, self.settings.Ts
+        context = controller.flight(self.ref_table, self.checked.params) if self.interpreted else contextlib.nullcontext()
+        try:
+            with context as interpreted_flight:
+                status, n_valid = self.fly(0, self.settings.n_samples)
+        except NumbaError as error:
+            raise TypeError(f"the compiled loop cannot call controller.kernel ({_function_name(self.kernel)}) with "
+                            f"{KERNEL_SIGNATURE}: decorate it with @protocol.controller_kernel; numba says: "
+                            f"{str(error).strip().splitlines()[0]}") from error
+        except Exception as error:      # raised inside the controller (compiled or not): name it, when and where
+            k = int(self.progress[0])
+            what = getattr(controller, "label", None) or f"controller kernel {_function_name(self.kernel)}"
+            raise ControllerError(f"{what} raised {type(error).__name__} at sample k = {k} (t = {k * Ts:.4f} s): "
+                                  f"{error}", k=k, t=k * Ts,
+                                  result=self.result(k, 0, f"{type(error).__name__} at t = {k * Ts:.4f} s")) from error
+        return int(status), int(n_valid), interpreted_flight
 
-    if status != 0 and is_function:
-        failure = controller.failure(status, out_cmd[n_valid], n_valid, Ts, interpreted_flight)
-        if failure is not None:
-            message, cause = failure
-            raise ControllerError(f"{controller.label} {message}", k=n_valid, t=n_valid * Ts,
-                                  result=flight(n_valid, status, f"the controller function {message}")) from cause
-    if status < 0:   # keep the complete samples before the blow-up
-        n_keep = n_valid
-        reason = f"diverged at t = {n_valid * Ts:.4f} s: {_DIVERGENCE[status]}"
-    elif status > 0:
-        n_keep = n_valid
-        messages = getattr(controller, "status_messages", {}) or {}
-        reason = (f"stopped by the controller at t = {n_valid * Ts:.4f} s: "
-                  f"{messages.get(status, f'status {status}')}")
-    else:
-        n_keep, reason = n_samples, "completed"
-    result = flight(n_keep, status, reason)
-    if status < 0:
-        hint = ""
-        if status in (-1, -5) and jit and not is_function:
-            hint = ("; if the kernel computes array indices at run time, an index out of bounds gives this too "
-                    "(the compiled loop checks no bounds): fly it with simulate(..., jit=False) to have numpy "
-                    "check them")
-        raise SimulationDiverged(f"simulation {reason} (bounds |p| < {limits[0]:g} m, |v| < {limits[1]:g} "
-                                 f"m/s, |w| < {limits[2]:g} rad/s){hint}", t=n_valid * Ts,
-                                 quantity=_DIVERGENCE[status], result=result)
-    return result
+    def end(self, status, n_valid, interpreted_flight):
+        """Step 4: the flight's status as its result, or the error that names when and why it stopped."""
+        controller, Ts = self.controller, self.settings.Ts
+        if status != 0 and self.is_function:
+            failure = controller.failure(status, self.out_cmd[n_valid], n_valid, Ts, interpreted_flight)
+            if failure is not None:
+                message, cause = failure
+                raise ControllerError(f"{controller.label} {message}", k=n_valid, t=n_valid * Ts,
+                                      result=self.result(n_valid, status, f"the controller function {message}")) from cause
+        if status < 0:   # keep the complete samples before the blow-up
+            n_keep = n_valid
+            reason = f"diverged at t = {n_valid * Ts:.4f} s: {_DIVERGENCE[status]}"
+        elif status > 0:
+            n_keep = n_valid
+            messages = getattr(controller, "status_messages", {}) or {}
+            reason = (f"stopped by the controller at t = {n_valid * Ts:.4f} s: "
+                      f"{messages.get(status, f'status {status}')}")
+        else:
+            n_keep, reason = self.settings.n_samples, "completed"
+        result = self.result(n_keep, status, reason)
+        if status < 0:
+            hint = ""
+            if status in (-1, -5) and self.settings.jit and not self.is_function:
+                hint = ("; if the kernel computes array indices at run time, an index out of bounds gives this too "
+                        "(the compiled loop checks no bounds): fly it with simulate(..., jit=False) to have numpy "
+                        "check them")
+            limits = self.plant.limits
+            raise SimulationDiverged(f"simulation {reason} (bounds |p| < {limits[0]:g} m, |v| < {limits[1]:g} "
+                                     f"m/s, |w| < {limits[2]:g} rad/s){hint}", t=n_valid * Ts,
+                                     quantity=_DIVERGENCE[status], result=result)
+        return result
 
 
 # --------------------------------------------------------------------------- open-loop replay
