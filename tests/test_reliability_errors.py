@@ -176,3 +176,59 @@ def test_tilt_limit_above_a_right_angle_is_warned_as_probably_degrees(alpha_max)
     from multirotor_lib import voliro
     with pytest.warns(UserWarning, match=r"alpha_max = .* rad is .* deg, above pi/2.*in radians"):
         voliro.allocate([0, 0, -12.0, 0, 0, 0], alpha_max=alpha_max)
+
+
+# ----------------------------------------------------------------------------- tilt limits, in the unit given
+
+@pytest.mark.parametrize("alpha_max, error", [(-5, ValueError), (0.0, ValueError), (float("nan"), ValueError),
+                                              ("45", TypeError)])
+def test_tilted_flight_names_its_tilt_limit_in_degrees(alpha_max, error):
+    from multirotor_lib.panels.tilting_panel import tilted_flight
+    with pytest.raises(error, match=rf"^alpha_max must be a tilt limit in degrees, in \(0, 90\] \(90: no limit\), "
+                                    rf"got {alpha_max!r}$"):
+        tilted_flight(alpha_max=alpha_max)
+
+
+def test_tilted_flight_warns_of_a_limit_above_a_right_angle():
+    from multirotor_lib.panels import tilting_panel
+    with pytest.warns(UserWarning, match=r"alpha_max = 120 deg is above 90 deg.*no tilt limit"):
+        assert tilting_panel._tilt_limit_degrees(120.0) is None
+    assert tilting_panel._tilt_limit_degrees(45.0) == pytest.approx(np.pi / 4)
+
+
+@pytest.mark.parametrize("alpha_max, error", [(-5, ValueError), (float("inf"), ValueError), ("1", TypeError),
+                                              ([1.0], TypeError), (True, TypeError)])
+def test_the_compiled_voliro_controller_names_its_tilt_limit_in_radians(alpha_max, error):
+    from multirotor_lib.controllers import voliro_kernel
+    with pytest.raises(error, match=r"^alpha_max must be None \(no limit\) or a positive finite number \[rad\], got"):
+        voliro_kernel.VoliroController(alpha_max=alpha_max)
+
+
+@pytest.mark.parametrize("alpha_max", [90, 10.0])
+def test_the_compiled_voliro_controller_warns_of_a_limit_above_a_right_angle(alpha_max):
+    import warnings
+    from multirotor_lib.controllers import voliro_kernel
+    with pytest.warns(UserWarning, match=r"alpha_max = .* rad is .* deg, above pi/2.*in radians"):
+        assert voliro_kernel.VoliroController(alpha_max=alpha_max).alpha_max == alpha_max
+    with warnings.catch_warnings(record=True) as caught:        # fly_tilting warns once, at its caller
+        warnings.simplefilter("always")
+        voliro_kernel.fly_tilting(alpha_max=alpha_max, t_final=0.01)
+    assert [w.filename for w in caught if "alpha_max" in str(w.message)] == [__file__]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        voliro_kernel.VoliroController(alpha_max=np.pi / 2)      # a right angle itself: no warning
+
+
+@pytest.mark.parametrize("make", ["TuningPanel", "InstructorPanel", "TiltingPanel", "EstimatorPanel"])
+@pytest.mark.parametrize("max_points, error", [(0, ValueError), (1, ValueError), (-3, ValueError), (2.5, ValueError),
+                                               (float("nan"), ValueError), ("800", TypeError)])
+def test_panels_name_a_bad_point_budget(make, max_points, error):
+    from multirotor_lib.panels import estimator_panel, tilting_panel, tuning_panel
+    cls = {"TuningPanel": tuning_panel.TuningPanel, "InstructorPanel": tuning_panel.InstructorPanel,
+           "TiltingPanel": tilting_panel.TiltingPanel, "EstimatorPanel": estimator_panel.EstimatorPanel}[make]
+    args = ()
+    if make == "EstimatorPanel":
+        from multirotor_lib import flightlog
+        args = (flightlog.synthetic_flight(t_final=1.0),)
+    with pytest.raises(error, match=r"^max_points must be a whole number of points per line \(>= 2\), got"):
+        cls(*args, max_points=max_points)

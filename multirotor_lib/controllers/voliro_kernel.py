@@ -21,6 +21,8 @@ The reference row is the pose plan's 24 values (:data:`attitude_planning.POSE_RE
 >>> ctrl.initial_memory()[:4].round(2), ctrl.initial_memory()[4:]
 (array([195281.58, 195281.58, 195281.58, 195281.58]), array([0., 0., 0., 0.]))
 """
+import numbers
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -204,11 +206,26 @@ def actuator_params(vehicle=TEMPLATE_VEHICLE, *, model="consistent"):
 
 
 def _limit(value, name, unit, none):
+    """A limit checked: None gives ``none``; else a positive finite number [``unit``]."""
     if value is None:
         return none
-    if isinstance(value, bool) or not np.isscalar(value) or not np.isfinite(value) or value <= 0:
-        raise ValueError(f"{name} must be None (no limit) or a positive finite number [{unit}], got {value!r}")
+    expected = f"{name} must be None (no limit) or a positive finite number [{unit}]"
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (numbers.Real, np.ndarray)) \
+            or np.ndim(value) != 0 or (isinstance(value, np.ndarray) and value.dtype.kind not in "iuf"):
+        raise TypeError(f"{expected}, got {value!r}")
+    if not (np.isfinite(value) and value > 0):
+        raise ValueError(f"{expected}, got {value!r}")
     return float(value)
+
+
+def _tilt_limit(alpha_max, stacklevel=3):
+    """``alpha_max`` [rad] checked (None: ``inf``); above pi/2 it is most likely degrees: warned."""
+    limit = _limit(alpha_max, "alpha_max", "rad", np.inf)
+    if np.isfinite(limit) and limit > np.pi / 2:
+        warnings.warn(f"alpha_max = {limit:g} rad is {np.degrees(limit):.0f} deg, above pi/2 (90 deg): "
+                      f"alpha_max is in radians (np.radians({limit:g}) = {np.radians(limit):.4g} rad, if degrees "
+                      f"were meant); None means no limit", UserWarning, stacklevel=stacklevel)
+    return limit
 
 
 class VoliroController:
@@ -237,7 +254,7 @@ class VoliroController:
         if model not in MODELS:
             raise ValueError(f"model must be one of {MODELS}, got {model!r}")
         self.vehicle, self.gains, self.model = vehicle, gains, model
-        self.alpha_max = _limit(alpha_max, "alpha_max", "rad", np.inf)
+        self.alpha_max = _tilt_limit(alpha_max)
         self.w_max = _limit(w_max, "w_max", "rad/s", np.inf)
         self.w_min = 0.0 if w_min is None else _limit(w_min, "w_min", "rad/s", 0.0)
         if self.w_min >= self.w_max:
@@ -354,8 +371,11 @@ def fly_tilting(plan=None, *, vehicle=TEMPLATE_VEHICLE, plant="consistent", allo
     from ..simulation import simulate
     allocation = plant if allocation is None else allocation
     plan = attitude_planning.tilted_hover_trajectory() if plan is None else plan
-    controller = VoliroController(vehicle=vehicle, gains=gains, model=allocation, alpha_max=alpha_max,
-                                  w_max=w_max, w_min=w_min, plant=plant)
+    _tilt_limit(alpha_max)                # checked and warned here, where the caller sees it
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="alpha_max = ", category=UserWarning)
+        controller = VoliroController(vehicle=vehicle, gains=gains, model=allocation, alpha_max=alpha_max,
+                                      w_max=w_max, w_min=w_min, plant=plant)
     result = simulate(controller, plan, t_final=t_final, Ts=Ts)
     if result.status == 0:
         return _flight(result, vehicle, plant, allocation, "completed", True)
@@ -365,8 +385,10 @@ def fly_tilting(plan=None, *, vehicle=TEMPLATE_VEHICLE, plant="consistent", allo
     free = VoliroController(vehicle=vehicle, gains=gains, model=allocation, plant=plant)
     to_stop = simulate(free, plan, t_final=max(n, 1) * Ts, Ts=Ts)
     stop = _flight(to_stop, vehicle, plant, allocation, "", False, n + 1)
-    asked = voliro.allocate(stop.wrench_cmd[-1], vehicle, model=allocation, alpha_max=alpha_max, w_max=w_max,
-                            w_min=w_min)
+    with warnings.catch_warnings():       # a tilt limit above pi/2 was warned of already
+        warnings.filterwarnings("ignore", message="alpha_max = ", category=UserWarning)
+        asked = voliro.allocate(stop.wrench_cmd[-1], vehicle, model=allocation, alpha_max=alpha_max, w_max=w_max,
+                                w_min=w_min)
     detail = "; ".join(asked.violations) if asked.violations else STATUS_MESSAGES.get(result.status, result.reason)
     reason = f"infeasible at t = {stop.t[-1]:.3f} s: {detail} (nothing clipped: the flight stops here)"
     flight = _flight(to_stop, vehicle, plant, allocation, reason, False, n + 1)

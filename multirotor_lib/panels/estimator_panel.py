@@ -19,7 +19,7 @@ import warnings
 import numpy as np
 
 from .. import estimation, metrics
-from .widgets import LivePanel, choice_slider, dropdown, log_slider
+from .widgets import LivePanel, choice_slider, dropdown, log_slider, point_budget
 
 #: The gain families of the course, by the names the panel's menu shows.
 FAMILIES = {"Butterworth": estimation.butterworth, "binomial": estimation.binomial}
@@ -56,7 +56,7 @@ class EstimatorPanel(LivePanel):
         if self.target.shape != (log.n_samples, 6):
             raise ValueError(f"target must have shape ({log.n_samples}, 6) like the flight, got {self.target.shape}")
         self.terms = estimation.momentum_terms(log)
-        self._step = max(1, log.n_samples // int(max_points))
+        self._step = max(1, log.n_samples // point_budget(max_points))
         scale = np.abs(self.target).max(axis=0)       # per channel; an axis spans a fifth of its group's
         self._min_spans = 0.2 * np.repeat([scale[:3].max(), scale[3:].max()], 3)
         self.estimate = None

@@ -12,6 +12,9 @@ which rotor, and what tilt it needed.
 >>> flight.completed, status.split(":")[0]
 (False, 'infeasible at t = 10.159 s')
 """
+import numbers
+import warnings
+
 import numpy as np
 from matplotlib import ticker
 
@@ -19,7 +22,7 @@ from .. import attitude_planning, voliro
 from ..controllers import voliro_kernel
 from ..rotations import Rx, Ry, Rz, attitude_error_angle
 from ..tilting_plots import ROTOR_COLORS, envelope, rpy_degrees
-from .widgets import LivePanel, slider
+from .widgets import LivePanel, point_budget, slider
 
 #: Slider defaults: the template's final attitude [deg], no tilt limit below 90 deg, the library's gains.
 DEFAULTS = {"roll_f": 45.0, "pitch_f": 45.0, "yaw_f": 180.0, "alpha_max": 90.0,
@@ -31,9 +34,22 @@ def final_attitude(roll_f, pitch_f, yaw_f):
     return Rz(np.radians(yaw_f)) @ Ry(np.radians(pitch_f)) @ Rx(np.radians(roll_f))
 
 
+def _tilt_limit_degrees(alpha_max):
+    """The panel's ``alpha_max`` [deg] (90: no limit) as the controller's [rad] or None; above 90 is warned."""
+    if isinstance(alpha_max, (bool, np.bool_)) or not isinstance(alpha_max, numbers.Real):
+        raise TypeError(f"alpha_max must be a tilt limit in degrees, in (0, 90] (90: no limit), got {alpha_max!r}")
+    if not (np.isfinite(alpha_max) and alpha_max > 0.0):
+        raise ValueError(f"alpha_max must be a tilt limit in degrees, in (0, 90] (90: no limit), got {alpha_max!r}")
+    if alpha_max > 90.0:
+        warnings.warn(f"alpha_max = {alpha_max:g} deg is above 90 deg: tilted_flight reads 90 deg and above as "
+                      f"no tilt limit", UserWarning, stacklevel=3)
+    return None if alpha_max >= 90.0 else float(np.radians(alpha_max))
+
+
 def tilted_flight(**settings):
     """Fly the template's plan to the final attitude of ``settings`` (names of :data:`DEFAULTS`,
-    angles in degrees, gains diagonal and equal on the three axes); returns ``(flight, status text)``.
+    angles in degrees, gains diagonal and equal on the three axes, ``alpha_max`` in (0, 90] deg,
+    90 meaning no limit); returns ``(flight, status text)``.
 
     A flight stopped by the tilt limit is not an error here: the flight up to then is returned and
     the status says when and which rotor needed how much.
@@ -44,7 +60,7 @@ def tilted_flight(**settings):
     s = {**DEFAULTS, **settings}
     plan = attitude_planning.tilted_hover_trajectory(R_end=final_attitude(s["roll_f"], s["pitch_f"], s["yaw_f"]))
     gains = voliro.VoliroGains(K_p=s["K_p"], K_v=s["K_v"], K_R=s["K_R"], K_w=s["K_w"])
-    alpha_max = None if s["alpha_max"] >= 90.0 else np.radians(s["alpha_max"])
+    alpha_max = _tilt_limit_degrees(s["alpha_max"])
     flight = voliro_kernel.fly_tilting(plan, gains=gains, alpha_max=alpha_max)
     if not flight.completed:
         return flight, flight.reason
@@ -81,7 +97,7 @@ class TiltingPanel(LivePanel):
     setting_kind = "tilting settings"
 
     def __init__(self, *, figsize=(10.5, 7.0), dpi=80, max_points=1500):
-        self.max_points = int(max_points)
+        self.max_points = point_budget(max_points)
         self.flight = None
         d = DEFAULTS
         super().__init__({

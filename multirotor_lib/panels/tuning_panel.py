@@ -17,7 +17,7 @@ from matplotlib import ticker
 
 from ..tuning import (DEFAULTS, PANEL_START, SCENARIOS, STARTUP, attitude_error_deg, lecture_flight,
                       lecture_metrics, template_flight)
-from .widgets import LivePanel, set_controls, slider
+from .widgets import LivePanel, point_budget, set_controls, slider
 
 #: Line styles of the x, y, z curves: y dashed, since on the course's flight x and y both go 0 -> 1 m
 #: together and a solid y line would hide x under it.
@@ -76,7 +76,7 @@ class TuningPanel(LivePanel):
     setting_kind = "tuning settings"
 
     def __init__(self, *, max_points=800, dpi=80, figsize=(10.5, 5.2)):
-        self.max_points = int(max_points)
+        self.max_points = point_budget(max_points)
         self.sliders = sliders()
         self.flight = None
         names = list(self.sliders)
@@ -210,7 +210,7 @@ class InstructorPanel(TuningPanel):
     """
 
     def __init__(self, *, scenario="nominal", max_points=900, dpi=80, figsize=(11.0, 5.6), font=15):
-        self.max_points, self.font = int(max_points), font
+        self.max_points, self.font = point_budget(max_points), font
         self.sliders = sliders()
         for control in self.sliders.values():
             # "auto": as wide as the column less the widget's margins (100% overflowed it by 4 px)

@@ -12,6 +12,7 @@ notation with the unit, e.g. ``slider(50, 1, 200, 1, "K_p,xy", "1/s²")``.
 import html
 import io
 import math
+import numbers
 
 import ipywidgets as widgets
 import numpy as np
@@ -333,3 +334,12 @@ class LivePanel:
 
     def redraw(self, settings):
         raise NotImplementedError
+
+
+def point_budget(value, name="max_points"):
+    """``value`` checked as a whole number of plotted points per line, at least 2."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{name} must be a whole number of points per line (>= 2), got {value!r}")
+    if not (np.isfinite(value) and value == int(value) and value >= 2):
+        raise ValueError(f"{name} must be a whole number of points per line (>= 2), got {value!r}")
+    return int(value)
