@@ -174,3 +174,93 @@ def test_instructor_slider_release_redraws_over_the_saved_background(instructor)
     finally:
         panel.live.canvas.draw = original
     assert panel.png != before and draws == []
+
+
+# --------------------------------------------------------------------------- what the torque plots show
+
+def test_bulk_range_drops_narrow_spikes_and_keeps_humps():
+    values = np.zeros((1000, 2))
+    values[10, 0], values[500, 1] = 1200.0, -900.0          # one-sample spikes: dropped
+    values[700:703, 0] = 40.0                               # three samples: kept
+    assert tuning_panel.bulk_range(values) == (0.0, 40.0)
+    text = tuning_panel.off_scale(np.arange(1000) * 1e-3, values, -50.0, 50.0, ("a", "b"), "N m")
+    assert text == "off scale (2 samples): a = 1200 N m at t = 0.010 s"
+
+
+def test_tuning_panel_torque_axis_fits_the_bulk_and_names_the_start_spike():
+    """The 20° start makes one sample of about 1200 N m (notebook 05): the τ axis fits the rest
+    (below 50 N m) and a line names the spike with the flight's own value and time."""
+    panel = tuning_panel.TuningPanel()
+    tau, t = panel.flight.tau, panel.flight.t
+    k, i = np.unravel_index(np.argmax(np.abs(tau)), tau.shape)
+    low, high = panel.axes[1, 1].get_ylim()
+    assert abs(tau[k, i]) > 1000.0 and high - low < 120.0, (tau[k, i], low, high)
+    outside = ((tau < low) | (tau > high)).any(axis=1)
+    assert outside.sum() <= 2, "only the spike is off the axis"
+    assert panel.tau_note.get_text() == (f"off scale (one sample): τ_{'xyz'[i]} = {tau[k, i]:.4g} N m at "
+                                         f"t = {t[k]:.3f} s")
+    panel.update(start_tilt=0.0)                            # on its path: a few N m at most, nothing off scale
+    assert panel.tau_note.get_text() == ""
+    low, high = panel.axes[1, 1].get_ylim()
+    assert np.all((panel.flight.tau >= low) & (panel.flight.tau <= high))
+
+
+def test_constant_wrench_peak_torque_is_one_backward_difference_of_the_stepped_w_d():
+    """SCENARIO_REMARKS["constant wrench"]: the 1 N steps along x and y step the acceleration by
+    Δf/m, so A's rate by K_v Δf/m and z_bd's (hence ω_d) by K_v Δf / (m |A|); the template's
+    backward difference gives w_d_dot = Δω_d / Ts and τ = I_b Δω_d / Ts for one sample."""
+    flight, _ = tuning.lecture_flight("constant wrench", **tuning_panel.START)
+    norm = np.linalg.norm(flight.tau, axis=1)
+    after = flight.t >= tuning.STARTUP
+    k = np.flatnonzero(after)[np.argmax(norm[after])]
+    assert tuning.DISTURBANCE_ONSET < flight.t[k] <= tuning.DISTURBANCE_ONSET + 3 * flight.Ts
+    assert norm[k] > 500.0 and norm[k + 2] < 0.05 * norm[k], "one sample"
+    w_d = flight.log["w_d"]
+    j = k - 1                                              # the command is applied one sample later
+    jump = w_d[j] - w_d[j - 1]
+    A = np.linalg.norm(flight.log["A"][j - 1])
+    predicted = tuning.DEFAULTS["K_v_xy"] * np.hypot(1.0, 1.0) / (flight.mass * A)
+    assert np.linalg.norm(jump[:2]) == pytest.approx(predicted, rel=0.03)
+    assert norm[k] == pytest.approx(np.linalg.norm(flight.inertia @ jump) / flight.Ts, rel=0.05)
+    doubled, _ = tuning.lecture_flight("constant wrench", **{**tuning_panel.START,
+                                                             "K_v_xy": 2 * tuning.DEFAULTS["K_v_xy"]})
+    peak = np.linalg.norm(doubled.tau, axis=1)[after].max()
+    assert peak / norm[k] == pytest.approx(2.0, rel=0.05)
+    panel = tuning_panel.InstructorPanel(scenario="constant wrench")
+    assert tuning_panel.SCENARIO_REMARKS["constant wrench"] in panel.note.value
+
+
+def test_instructor_menu_shows_whole_names():
+    """Each scenario's name in the menu fits its box (210 px at 15 px DejaVu Sans, less the arrow);
+    the whole title heads the status line."""
+    from matplotlib import font_manager, ft2font
+    font = ft2font.FT2Font(font_manager.findfont("DejaVu Sans"))
+    font.set_size(15, 72)                               # 15 px
+    panel = tuning_panel.InstructorPanel()
+    for label, name in panel.scenario.options:
+        font.set_text(label)
+        assert font.get_width_height()[0] / 64 < 175, f"{label!r} is cut in the menu"
+        panel.update(scenario=name)
+        assert panel.status.value.startswith(f"<b>{tuning.SCENARIOS[name].title}: ")
+
+
+def test_instructor_curves_stay_inside_their_axes():
+    """Every scenario, and a flight lost to the rotor limits: each curve within its axis (log
+    axes: below their top; their bottom is the floor of round-off)."""
+    panel = tuning_panel.InstructorPanel()
+    cases = [{"scenario": name} for name in tuning.SCENARIOS] + [{"scenario": "rotor-speed limits",
+                                                                    "start_tilt": 20.0}]
+    for case in cases:
+        panel.update(**case)
+        for ax in panel.live.figure.axes:
+            low, high = ax.get_ylim()
+            for line in ax.get_lines():
+                if line.get_transform() != ax.transData:
+                    continue                            # the saturation bar: axes units
+                y = np.asarray(line.get_ydata(), dtype=float)
+                y = y[np.isfinite(y)]
+                if y.size == 0:
+                    continue
+                assert y.max() <= high, f"{case}: a curve of {ax.get_ylabel()!r} leaves the top ({y.max():.3g})"
+                if ax.get_yscale() == "linear":
+                    assert y.min() >= low, f"{case}: a curve of {ax.get_ylabel()!r} leaves the bottom"

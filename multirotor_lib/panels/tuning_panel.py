@@ -65,6 +65,31 @@ def _envelope(t, values, max_points):
     return t[:usable:step], windows.max(axis=1)
 
 
+def bulk_range(values, width=5):
+    """``(low, high)`` of ``values`` (N, k) without spikes narrower than ``width // 2 + 1`` samples:
+    the range of their running median over ``width`` samples (the 20 deg start makes a one-sample
+    torque of about 1200 N m, the template's backward difference of ``w_d``; the rest is below 50)."""
+    values = np.asarray(values, dtype=float).reshape(len(values), -1)
+    if len(values) < width:
+        return float(values.min()), float(values.max())
+    half = width // 2
+    padded = np.pad(values, ((half, half), (0, 0)), mode="edge")
+    median = np.sort(np.lib.stride_tricks.sliding_window_view(padded, width, axis=0), axis=-1)[..., half]
+    return float(median.min()), float(median.max())
+
+
+def off_scale(t, values, low, high, names, unit=""):
+    """The text for the samples of ``values`` (N, k) outside ``[low, high]``: the largest, by
+    channel name, value [``unit``] and time [s], and how many there are; "" when none."""
+    outside = (values < low) | (values > high)
+    count = int(outside.any(axis=1).sum())
+    if count == 0:
+        return ""
+    k, i = np.unravel_index(np.argmax(np.where(outside, np.abs(values), -np.inf)), values.shape)
+    many = "one sample" if count == 1 else f"{count} samples"
+    return f"off scale ({many}): {names[i]} = {values[k, i]:.4g} {unit} at t = {t[k]:.3f} s"
+
+
 class TuningPanel(LivePanel):
     """Sliders, a status line and a 2x2 figure (position, |e_p|, |e_R|, inputs) of the template flight.
 
@@ -97,6 +122,10 @@ class TuningPanel(LivePanel):
             self.lines["e_p", i] = live.plot(axes[0, 1], [], [], color=c, ls=ls)
             self.lines["e_R", i] = live.plot(axes[1, 0], [], [], color=c, ls=ls)
             self.lines["tau", i] = live.plot(axes[1, 1], [], [], color=c, ls=ls)
+        # the torque's one-sample spikes (start tilt, template's backward differences) are kept off its
+        # axis, which fits the rest: this line names the largest and when it came
+        self.tau_note = live.track(axes[1, 1].text(0.01, 0.97, "", transform=axes[1, 1].transAxes, va="top",
+                                                   fontsize="small", color="0.25"))[0]
         self.thrust_axis = axes[1, 1].twinx()
         self.lines["u_T"] = live.plot(self.thrust_axis, [], [], color="k", lw=0.8, label="u_T")
         axes[0, 0].set(ylabel="p [m] (pale band: p_d)")
@@ -139,10 +168,12 @@ class TuningPanel(LivePanel):
         self.lines["u_T"].set_data(t[::step], flight.u_T[::step])
         # every subplot spans exactly this flight, so a new T leaves no empty tail on the time axes
         self.live.fit_limits(self.axes[0, 0], "x", 0.0, t[-1], exact=True)
-        for ax, data in ((self.axes[0, 0], (flight.p, flight.p_d)), (self.axes[1, 1], (flight.tau,)),
-                         (self.thrust_axis, (flight.u_T,))):
+        for ax, data in ((self.axes[0, 0], (flight.p, flight.p_d)), (self.thrust_axis, (flight.u_T,))):
             values = np.concatenate([np.ravel(d) for d in data])
             self.live.fit_limits(ax, "y", values.min(), values.max())
+        self.live.fit_limits(self.axes[1, 1], "y", *bulk_range(flight.tau), min_span=1e-3)
+        low, high = self.axes[1, 1].get_ylim()
+        self.tau_note.set_text(off_scale(t, flight.tau, low, high, ("τ_x", "τ_y", "τ_z"), "N m"))
         self.live.show()
 
 
@@ -151,6 +182,12 @@ NO_ESTIMATOR = ("Estimator in the loop: not available here. The geometric contro
                 "has no input for an estimated wrench; the momentum-based "
                 "estimator compensates in the loop of exercise 2's passivity controller "
                 "(passivity + estimator).")
+
+#: What the page adds to a scenario's note: why its numbers look as they do (tests/test_tuning.py checks each).
+SCENARIO_REMARKS = {
+    "constant wrench": "Peak |τ| is one sample at the step: ω_d steps by K_v Δf/(m|A|), and the template's "
+                       "backward difference gives τ = I_b Δω_d/Ts.",
+}
 
 #: How the panel's table heads each metric of :func:`lecture_metrics`: a short title and the unit.
 METRIC_HEADS = {"start-up peak |e_p| [m]": ("start-up |e_p|", "m"), "RMS |e_p| in motion [m]": ("RMS |e_p|, motion", "m"),
@@ -196,6 +233,11 @@ def _log_axis(ax, low, high, *, every=1, labelsize=None):
     ax.yaxis.set_minor_locator(ticker.NullLocator())
 
 
+#: The instructor view's log axes: (bottom, top, decades per tick) of |e_p| [m], the attitude error
+#: [deg] and |τ| [N m]; the top grows when a flight goes beyond it.
+LOG_RANGES = {"e_p": (1e-7, 10.0, 2), "att": (1e-6, 100.0, 2), "tau": (1e-3, 1e4, 1)}
+
+
 class InstructorPanel(TuningPanel):
     """The tuning panel laid out for a projector, with scenarios, metrics, a reset and a ghost.
 
@@ -217,7 +259,9 @@ class InstructorPanel(TuningPanel):
             control.layout = ipywidgets.Layout(width="auto")
             control.style.description_width = LABEL_WIDTH
         self.sliders["z_end"].description = "z_end [m, NED]"
-        self.scenario = ipywidgets.Dropdown(options=[(sc.title, name) for name, sc in SCENARIOS.items()],
+        # the menu shows the scenarios' short names (a title is up to 330 px at 15 px, the menu 210 px);
+        # the status line above the figure starts with the whole title
+        self.scenario = ipywidgets.Dropdown(options=[(name, name) for name in SCENARIOS],
                                             value=scenario, description="scenario",
                                             style={"description_width": LABEL_WIDTH},
                                             layout=ipywidgets.Layout(width="auto"))
@@ -296,9 +340,9 @@ class InstructorPanel(TuningPanel):
         self.torque_axis.set_ylabel("|τ| [N m] (orange)", fontsize=size, color="tab:orange")
         for ax in axes[1]:
             ax.set_xlabel("t [s]", fontsize=size)
-        _log_axis(ax_e, 1e-7, 10.0, every=2)
-        _log_axis(ax_R, 1e-6, 100.0, every=2)
-        _log_axis(self.torque_axis, 1e-3, 1e4, every=1)
+        for ax, key in ((ax_e, "e_p"), (ax_R, "att"), (self.torque_axis, "tau")):
+            low, high, every = LOG_RANGES[key]
+            _log_axis(ax, low, high, every=every)
         ax_p.set_title("position (wide pale: reference; grey: ghost)", fontsize=size - 1, loc="left")
         ax_e.set_title("position error", fontsize=size - 1, loc="left")
         ax_R.set_title("attitude error", fontsize=size - 1, loc="left")
@@ -346,6 +390,16 @@ class InstructorPanel(TuningPanel):
             values = np.concatenate([np.ravel(s[k]) for s in series for k in key])
             values = values[np.isfinite(values)]
             self.live.fit_limits(ax, "y", values.min(), values.max(), min_span=0.5)
+        # the log axes keep their decades, and grow to the next decade above a lost flight's errors
+        for ax, key in ((self.axes[0, 1], "e_p"), (self.axes[1, 0], "att"), (self.torque_axis, "tau")):
+            low, high, every = LOG_RANGES[key]
+            shown = series if key in self.ghost_lines else [self.drawn]        # the ghost has no |τ| line
+            top = max(float(np.nanmax(s[key])) for s in shown if len(s[key]))
+            if top > high:
+                high = 10.0 ** np.ceil(np.log10(top * 1.05))
+            if ax.get_ylim()[1] != high:
+                self.live.fit_limits(ax, "y", low, high, exact=True)
+                _log_axis(ax, low, high, every=every)
 
     def _set_ghost_lines(self):
         g = self.ghost if self.ghost_mode.value != "off" else None
@@ -402,7 +456,8 @@ class InstructorPanel(TuningPanel):
 
     def _describe(self, scenario):
         sc = SCENARIOS[scenario]
-        self.note.value = f"<div style='line-height:1.25'>{sc.note}</div>"
+        remark = f" {SCENARIO_REMARKS[scenario]}" if scenario in SCENARIO_REMARKS else ""
+        self.note.value = f"<div style='line-height:1.25'>{sc.note}{remark}</div>"
         self.estimator.value = (f"<div style='font-size:13px;color:#555;line-height:1.2'>{NO_ESTIMATOR}</div>"
                                 if sc.disturbance else "")
 
