@@ -94,3 +94,30 @@ def test_the_order_slider_has_steps_a_person_can_hit(panel):
     assert all(b > a for a, b in zip(values, values[1:]))
     panel.controls["r"].index = values.index(12)      # what a key press or a drag to a stop does
     assert panel.estimate.filt.order == 12
+
+
+def test_the_difference_axis_shows_what_form_and_discretization_change(short_flight):
+    """Under the channels: largest |ŵ - ŵ of the class's Euler cascade| over forces and torques. At
+    r = 2, Ts = 1 ms the robust sections agree with it to round-off, Tustin differs by far more, and
+    the class's cascade itself is the reference (no line, a note)."""
+    panel = estimator_panel.EstimatorPanel(short_flight)
+    filt = estimation.butterworth(2, 1.0)
+    reference = estimation.estimate_wrench(short_flight, filt, form="course").wrench
+
+    def drawn():
+        return [np.asarray(line.get_ydata(), dtype=float) for line in panel.difference_lines]
+
+    for discretization in ("euler", "tustin"):
+        panel.update(form="robust", discretization=discretization)
+        wrench = estimation.estimate_wrench(short_flight, filt, form="robust", discretization=discretization).wrench
+        difference = np.abs(wrench - reference)
+        forces, torques = drawn()
+        assert forces.max() == pytest.approx(max(difference[:, :3].max(), 1e-14))
+        assert torques.max() == pytest.approx(max(difference[:, 3:].max(), 1e-14))
+        assert panel.difference_note.get_text() == ""
+        if discretization == "euler":
+            assert 0.0 < difference.max() < 1e-8, "the same filter: round-off apart"
+        else:
+            assert difference.max() > 1e-5, "Tustin is another discrete filter"
+    panel.update(form="course")
+    assert all(y.size == 0 for y in drawn()) and "this is the reference" in panel.difference_note.get_text()

@@ -18,7 +18,10 @@ import warnings
 
 import numpy as np
 
+from matplotlib import ticker
+
 from .. import estimation, metrics
+from ..tilting_plots import envelope
 from .widgets import LivePanel, choice_slider, dropdown, log_slider, point_budget
 
 #: The gain families of the course, by the names the panel's menu shows.
@@ -31,6 +34,8 @@ DISCRETIZATION_CHOICES = (("forward Euler", "euler"), ("Tustin", "tustin"))
 ORDER_CHOICES = (1, 2, 3, 4, 5, 6, 7, 8, 10, 12, 15, 20, 30, 50, 100)
 #: A diverged cascade is drawn clipped to this band, so that the picture still shows the flight.
 DIVERGED_CLIP = 10.0
+#: The difference axis (log): |w_hat - w_hat of the class's Euler cascade| [N, N m] from round-off up.
+DIFFERENCE_RANGE = (1e-14, 1e2)
 
 
 def estimator_filter(r, family, cutoff):
@@ -41,7 +46,8 @@ def estimator_filter(r, family, cutoff):
 
 
 class EstimatorPanel(LivePanel):
-    """Order, family, cut-off and realisation controls; a status line, the metrics table, the 2x3 figure.
+    """Order, family, cut-off and realisation controls; a status line, the metrics table, the six
+    channels (2x3) and, under them, how far the estimate is from the class's Euler cascade (log axis).
 
     ``panel.widget`` is what the notebook displays; ``panel.update(**settings)`` (names ``r``,
     ``family``, ``cutoff``, ``form``, ``discretization``) moves the controls, re-estimates, redraws and returns the
@@ -50,7 +56,7 @@ class EstimatorPanel(LivePanel):
     """
 
     def __init__(self, log, target=None, *, r=2, family="Butterworth", cutoff=1.0, form="robust",
-                 discretization="euler", max_points=3000, figsize=(12.0, 5.4), dpi=80):
+                 discretization="euler", max_points=3000, figsize=(12.0, 6.6), dpi=80):
         self.log = log
         self.target = estimation.reference_wrench(log) if target is None else np.asarray(target, dtype=float)
         if self.target.shape != (log.n_samples, 6):
@@ -60,6 +66,8 @@ class EstimatorPanel(LivePanel):
         scale = np.abs(self.target).max(axis=0)       # per channel; an axis spans a fifth of its group's
         self._min_spans = 0.2 * np.repeat([scale[:3].max(), scale[3:].max()], 3)
         self.estimate = None
+        self._max_points = point_budget(max_points)
+        self._class_estimates = {}       # (r, family, cutoff) -> the class's Euler cascade's wrench, or None
         super().__init__({
             "r": choice_slider(r, ORDER_CHOICES, "order r"),
             "family": dropdown(list(FAMILIES), family, "family"),
@@ -71,15 +79,34 @@ class EstimatorPanel(LivePanel):
 
     def _build_figure(self):
         live, t, step = self.live, self.log.t, self._step
-        self.axes = live.figure.subplots(2, 3, sharex=True).ravel()
+        grid = live.figure.add_gridspec(3, 3, height_ratios=(1.0, 1.0, 0.75))
+        first = live.figure.add_subplot(grid[0, 0])
+        self.axes = np.array([first] + [live.figure.add_subplot(grid[j // 3, j % 3], sharex=first)
+                                        for j in range(1, 6)])
+        for ax in self.axes[:3]:
+            ax.tick_params(labelbottom=False)
+        # what the realisation and the discretization change: small at r = 2 and Ts = 1 ms, so on a log axis
+        self.difference_axis = ax = live.figure.add_subplot(grid[2, :], sharex=first)
+        self.difference_lines = [live.plot(ax, [], [], lw=1.0, color=color, label=label)
+                                 for color, label in (("tab:red", "forces [N]"), ("tab:purple", "torques [N m]"))]
+        self.difference_note = live.track(ax.text(0.5, 0.5, "", transform=ax.transAxes, ha="center",
+                                                  va="center", color="0.3"))[0]
+        ax.set_yscale("log")
+        ax.set_ylim(*DIFFERENCE_RANGE)
+        ax.yaxis.set_major_locator(ticker.FixedLocator(10.0 ** np.arange(-14, 3, 4)))
+        ax.yaxis.set_major_formatter(ticker.FuncFormatter(lambda value, _: f"{value:.0e}"))
+        ax.yaxis.set_minor_locator(ticker.NullLocator())
+        ax.set_title("largest |ŵ − ŵ of the class's cascade (forward Euler)| per group: "
+                     "what form and discretization change", fontsize="medium")
+        ax.set_xlabel("t [s]")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize="small", loc="upper right", ncol=2)
         self.lines = []
         for j, ax in enumerate(self.axes):
             self.lines.append(live.plot(ax, [], [], lw=1.2, color="tab:blue", label="estimate"))
             ax.plot(t[::step], self.target[::step, j], "k--", lw=1.0, label="to estimate")
             ax.set_title(estimation.CHANNELS[j])
             ax.grid(True, alpha=0.3)
-            if j >= 3:
-                ax.set_xlabel("t [s]")
         self.axes[0].set_xlim(t[0], t[-1])
         self.axes[0].legend(fontsize="small", loc="lower right")
         live.figure.suptitle(self.log.source, fontsize="medium")
@@ -115,7 +142,42 @@ class EstimatorPanel(LivePanel):
                                  f"{html.escape(str(error))}")
             self.table.value = "<pre>no estimate: this realisation is unstable at the flight's Ts</pre>"
         self._draw(wrench)
+        self._draw_difference(wrench if self.estimate is not None else None, filt, s, discretization)
         return self.estimate
+
+    def _class_estimate(self, filt, s):
+        """The class's Euler cascade's wrench for this filter (cached: form moves reuse it), None if it fails."""
+        key = (s["r"], s["family"], s["cutoff"])
+        if key not in self._class_estimates:
+            try:
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore", estimation.MarginalStabilityWarning)
+                    wrench = estimation.estimate_wrench(self.log, filt, form="course", terms=self.terms).wrench
+            except (estimation.EstimatorDivergedError, estimation.UnstableEstimatorError):
+                wrench = None
+            self._class_estimates = {key: wrench}
+        return self._class_estimates[key]
+
+    def _draw_difference(self, wrench, filt, s, discretization):
+        """The difference axis: |ŵ - ŵ of the class's Euler cascade|, largest over forces and over torques."""
+        reference = self._class_estimate(filt, s)
+        note = ""
+        if wrench is None:
+            note = "no estimate with this realisation"
+        elif reference is None:
+            note = "no reference: the class's cascade diverges at this order"
+        elif s["form"] == "course":
+            note = "this is the reference (the class's cascade, forward Euler)"
+        for line in self.difference_lines:
+            line.set_data([], [])
+        if not note:
+            difference = np.abs(wrench - reference)
+            groups = np.column_stack([difference[:, :3].max(axis=1), difference[:, 3:].max(axis=1)])
+            t_env, peaks = envelope(self.log.t, groups, self._max_points // 3)
+            for k, line in enumerate(self.difference_lines):
+                line.set_data(t_env, np.maximum(peaks[:, k], DIFFERENCE_RANGE[0]))
+        self.difference_note.set_text(note)
+        self.live.show()
 
     def _draw(self, wrench):
         t, step = self.log.t, self._step
@@ -127,4 +189,3 @@ class EstimatorPanel(LivePanel):
             line.set_data(t[::step], values)
             shown = np.concatenate([values[np.isfinite(values)], self.target[::step, j]])
             self.live.fit_limits(ax, "y", shown.min(), shown.max(), margin=0.3, min_span=self._min_spans[j])
-        self.live.show()
