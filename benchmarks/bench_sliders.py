@@ -11,7 +11,8 @@ time of ``panel.update`` split into
 * ``draw``: the figure (``LiveFigure.show``: a quick blit, or a full draw when the axes moved),
 * ``png``: encoding the picture,
 
-and how many of the moves needed a full draw. The browser adds the widget round trip and the image
+and how many of the moves needed a full draw. Then the moves of :data:`DRAGS`: a drag released far
+from where it began, and a first move on a panel just built. The browser adds the widget round trip and the image
 decode on top (about 100 ms measured by tests/test_browser.py's latency log); the goal is
 <= 150 ms from the key press to the redrawn plot, so the kernel's part should stay under ~50 ms.
 Prints figures only; asserts nothing.
@@ -62,6 +63,16 @@ def panels():
         ("06 tilting", lambda: tilting_panel.TiltingPanel()),
         ("instructor", lambda: tuning_panel.InstructorPanel()),
     ]
+
+
+#: The moves issue 28 timed in the browser, beyond one key press: (panel, control, values, fresh).
+#: A drag releases far from where it started (06's final roll across its range); ``fresh``: each
+#: move on a panel just built, as a first move is (05's T).
+DRAGS = [
+    ("06 tilting", "roll_f", (60.0, 30.0, 0.0, -30.0, -60.0, 45.0, 75.0, 10.0, 45.0), False),
+    ("05 tuning", "duration", (25.0, 10.0, 40.0, 30.5, 15.0), True),
+    ("instructor", "duration", (25.0, 10.0, 40.0, 30.5, 15.0), True),
+]
 
 
 def neighbour(control):
@@ -153,6 +164,23 @@ def main(argv=None):
             print(f"{name:16s} {control_name:22s} {total:7.0f} {compute:8.0f} {draw:6.0f} {png:5.0f}  "
                   f"{fulls}/{len(rows)}")
         print(f"{'':16s} (panel built in {1e3 * built:.0f} ms)")
+    factories = dict(panels())
+    for name, control_name, values, fresh in DRAGS:
+        if args.panel not in name:
+            continue
+        panel = None
+        rows = []
+        for value in values:
+            if fresh or panel is None:
+                panel = factories[name]()
+                timer = Timer(panel)
+            rows.append(timer.move(control_name, value))
+        total, compute, draw, png = (1e3 * statistics.median(r[i] for r in rows) for i in range(4))
+        slowest = 1e3 * max(r[0] for r in rows)
+        label = f"{control_name} {'first move' if fresh else 'drag'}"
+        worst.append((total, name, label))
+        print(f"{name:16s} {label:22s} {total:7.0f} {compute:8.0f} {draw:6.0f} {png:5.0f}  "
+              f"{sum(r[4] for r in rows)}/{len(rows)}  (slowest {slowest:.0f} ms; to {', '.join(f'{v:g}' for v in values)})")
     worst.sort(reverse=True)
     print("\nslowest controls: " + ", ".join(f"{p} {c} {t:.0f} ms" for t, p, c in worst[:5]))
 

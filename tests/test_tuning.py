@@ -264,3 +264,18 @@ def test_instructor_curves_stay_inside_their_axes():
                 assert y.max() <= high, f"{case}: a curve of {ax.get_ylabel()!r} leaves the top ({y.max():.3g})"
                 if ax.get_yscale() == "linear":
                     assert y.min() >= low, f"{case}: a curve of {ax.get_ylabel()!r} leaves the bottom"
+
+
+@pytest.mark.parametrize("make", [tuning_panel.TuningPanel, tuning_panel.InstructorPanel])
+def test_a_new_time_span_keeps_the_layout_a_full_solve_would_give(make):
+    """A change of T moves only the shared time axis: the figure is drawn again without solving its
+    layout again (the slow part of 05's first T move), and the layout is the one a solve gives."""
+    panel = make()
+    panel.update(duration=35.0)
+    kept = [ax.get_position().bounds for ax in panel.live.figure.axes]
+    panel.live.show(full=True)                          # solves the layout again
+    solved = [ax.get_position().bounds for ax in panel.live.figure.axes]
+    assert panel.axes[0, 0].get_xlim() == (0.0, 45.0)
+    width, height = panel.live.canvas.get_width_height()
+    for a, b in zip(kept, solved):
+        assert np.allclose(np.multiply(a, (width, height) * 2), np.multiply(b, (width, height) * 2), atol=1.0)

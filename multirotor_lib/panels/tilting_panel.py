@@ -77,6 +77,17 @@ def tilted_flight(**settings):
 ERROR_RANGES = {"e_p": (1e-10, 1.0), "e_R": (1e-10, 1.0)}
 
 
+#: The attitude axis [deg]: angles in (-180, 180] and a little room.
+ATTITUDE_RANGE = (-195.0, 195.0)
+
+
+def _finite_range(*arrays):
+    """(smallest, largest) finite value of ``arrays``; (0, 1) when none is finite."""
+    values = np.concatenate([np.ravel(a) for a in arrays])
+    values = values[np.isfinite(values)]
+    return (float(values.min()), float(values.max())) if values.size else (0.0, 1.0)
+
+
 def _log_axis(ax, low, high):
     """A log axis with fixed decades (every second one labelled) and plain labels, quick to draw."""
     ax.set_yscale("log")
@@ -137,6 +148,10 @@ class TiltingPanel(LivePanel):
         axes[2, 0].set(ylabel="|e_p,i| [m]", xlabel="t [s]")
         axes[2, 1].set(ylabel="|e_R,i| [-]", xlabel="t [s]")
         axes[1, 0].set_ylim(-95, 95)
+        # fixed: every attitude the sliders reach (roll, pitch within ±80°, yaw within ±180°) fits, so
+        # a drag of φ_f, θ_f or ψ_f redraws only the lines, never the whole figure
+        axes[0, 1].set_ylim(*ATTITUDE_RANGE)
+        axes[0, 1].yaxis.set_major_locator(ticker.MultipleLocator(90.0))
         _log_axis(axes[2, 0], *ERROR_RANGES["e_p"])
         _log_axis(axes[2, 1], *ERROR_RANGES["e_R"])
         for ax in axes.flat:
@@ -176,10 +191,12 @@ class TiltingPanel(LivePanel):
         for line in self.lines["stop"]:
             line.set_data([], [])
         self.live.fit_limits(self.axes[0, 0], "x", 0.0, 30.0, exact=True)
-        for ax, values in ((self.axes[0, 0], np.concatenate([flight.p[::step].ravel(), flight.p_d[::step].ravel()])),
-                           (self.axes[0, 1], np.concatenate([rpy.ravel(), rpy_d.ravel()])),
-                           (self.axes[1, 1], speeds.ravel())):
-            self.live.fit_limits(ax, "y", values.min(), values.max(), min_span=1.0)
+        self.live.fit_limits(self.axes[0, 0], "y", *_finite_range(flight.p[::step], flight.p_d[::step]), min_span=1.0)
+        # the speeds' axis: a wide margin, so most moves keep it (a new axis costs a full redraw)
+        self.live.fit_limits(self.axes[1, 1], "y", *_finite_range(speeds), margin=0.25, min_span=1.0)
+        low, high = ATTITUDE_RANGE
+        rpy_low, rpy_high = _finite_range(rpy, rpy_d)
+        self.live.fit_limits(self.axes[0, 1], "y", min(low, rpy_low), max(high, rpy_high), exact=True)
         for line, ax in zip(self.lines["stop"], self.axes.flat):
             if not flight.completed:
                 line.set_data([t[-1], t[-1]], ax.get_ylim())

@@ -126,6 +126,7 @@ class LiveFigure:
         self._background = None
         self._legends = []
         self._limits_moved = False
+        self._y_limits_moved = False
 
     def plot(self, ax, *args, **kwargs):
         """``ax.plot(...)`` for a line whose data will change; returns the line."""
@@ -158,6 +159,7 @@ class LiveFigure:
         if not keep:
             (ax.set_xlim if which == "x" else ax.set_ylim)(*want)
             self._limits_moved = True
+            self._y_limits_moved |= which != "x"
 
     def show(self, *, full=False):
         """Render (quickly when nothing but the live lines changed) and put the PNG in ``self.image``."""
@@ -165,9 +167,10 @@ class LiveFigure:
         if full or self._limits_moved or self._background is None:
             for artist in self.live_artists:
                 artist.set_visible(False)
-            # the layout is solved again only on a full draw (new limits may bring wider tick
-            # labels or an offset text); quick redraws keep it
-            self.figure.set_layout_engine("constrained")
+            # the layout is solved again only on a full draw where y limits moved (they may bring
+            # wider tick labels or an offset text; new x limits leave the margins as they are)
+            relayout = full or self._y_limits_moved or self._background is None
+            self.figure.set_layout_engine("constrained" if relayout else "none")
             canvas.draw()
             self.figure.set_layout_engine("none")
             self._background = canvas.copy_from_bbox(self.figure.bbox)
@@ -177,7 +180,7 @@ class LiveFigure:
                              if legend is not None]
             for artist in self.live_artists:
                 artist.set_visible(True)
-            self._limits_moved = False
+            self._limits_moved = self._y_limits_moved = False
         canvas.restore_region(self._background)
         for artist in self.live_artists:
             artist.axes.draw_artist(artist)
