@@ -279,3 +279,20 @@ def test_a_new_time_span_keeps_the_layout_a_full_solve_would_give(make):
     width, height = panel.live.canvas.get_width_height()
     for a, b in zip(kept, solved):
         assert np.allclose(np.multiply(a, (width, height) * 2), np.multiply(b, (width, height) * 2), atol=1.0)
+
+
+def test_rotor_limit_thrust_stays_under_the_saturation_bar():
+    """Issue 28: in the rotor-limit scenario u_T ran into the red bar along the top of its axes."""
+    panel = tuning_panel.InstructorPanel()
+    panel.ghost_mode.value = "off"
+    panel.update(scenario="rotor-speed limits")
+    low, high = panel.axes[1, 1].get_ylim()
+    u_T = panel.lines["u_T"].get_ydata()
+    bar = np.nanmin(panel.lines["saturated"].get_ydata())        # axes units
+    assert np.isfinite(bar), "the scenario saturates"
+    ax, line = panel.axes[1, 1], panel.lines["saturated"]
+    height = ax.get_window_extent().height                     # px
+    bar_bottom = bar - 0.5 * line.get_linewidth() * panel.live.figure.dpi / 72 / height
+    gap = (bar_bottom - (u_T.max() - low) / (high - low)) * height
+    assert gap >= 8.0, f"u_T comes within {gap:.1f} px of the saturation bar"
+    assert (u_T.min() - low) / (high - low) > 0.0

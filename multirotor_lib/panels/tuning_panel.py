@@ -238,6 +238,10 @@ def _log_axis(ax, low, high, *, every=1, labelsize=None):
 LOG_RANGES = {"e_p": (1e-7, 10.0, 2), "att": (1e-6, 100.0, 2), "tau": (1e-3, 1e4, 1)}
 
 
+#: Fraction of the inputs' axis above u_T kept for the saturation bar (drawn in the middle of it).
+SATURATION_BAND = 0.12
+
+
 class InstructorPanel(TuningPanel):
     """The tuning panel laid out for a projector, with scenarios, metrics, a reset and a ghost.
 
@@ -360,7 +364,8 @@ class InstructorPanel(TuningPanel):
         t_env, e_p = _envelope(t, np.linalg.norm(flight.e_p, axis=1)[:, None], self.max_points)
         _, att = _envelope(t, attitude_error_deg(flight)[:, None], self.max_points)
         _, tau = _envelope(t, np.linalg.norm(flight.tau, axis=1)[:, None], self.max_points)
-        saturated = np.where(_envelope(t, flight.saturated[:, None], self.max_points)[1][:, 0] > 0.5, 0.97, np.nan)
+        saturated = np.where(_envelope(t, flight.saturated[:, None], self.max_points)[1][:, 0] > 0.5,
+                             1.0 - 0.3 * SATURATION_BAND, np.nan)
         return {"t": t[::step], "p": flight.p[::step], "p_d": flight.p_d[::step], "u_T": flight.u_T[::step],
                 "t_env": t_env, "e_p": e_p[:, 0] + 1e-12, "att": att[:, 0] + 1e-12, "tau": tau[:, 0] + 1e-12,
                 "saturated": saturated, "t_end": t[-1]}
@@ -389,7 +394,11 @@ class InstructorPanel(TuningPanel):
         for ax, key in ((self.axes[0, 0], ("p", "p_d")), (self.axes[1, 1], ("u_T",))):
             values = np.concatenate([np.ravel(s[k]) for s in series for k in key])
             values = values[np.isfinite(values)]
-            self.live.fit_limits(ax, "y", values.min(), values.max(), min_span=0.5)
+            low, high = values.min(), values.max()
+            if key == ("u_T",):
+                # the top band is the saturation bar's: u_T keeps below it
+                high += SATURATION_BAND * max(high - low, 0.5)
+            self.live.fit_limits(ax, "y", low, high, min_span=0.5)
         # the log axes keep their decades, and grow to the next decade above a lost flight's errors
         for ax, key in ((self.axes[0, 1], "e_p"), (self.axes[1, 0], "att"), (self.torque_axis, "tau")):
             low, high, every = LOG_RANGES[key]
