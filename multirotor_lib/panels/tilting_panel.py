@@ -12,6 +12,9 @@ which rotor, and what tilt it needed.
 >>> flight.completed, status.split(":")[0]
 (False, 'infeasible at t = 10.159 s')
 """
+import numbers
+import warnings
+
 import numpy as np
 from matplotlib import ticker
 
@@ -19,7 +22,7 @@ from multirotor_lib.physics import attitude_planning, voliro
 from multirotor_lib.controllers import voliro_kernel
 from multirotor_lib.physics.rotations import Rx, Ry, Rz, attitude_error_angle
 from multirotor_lib.plotting.tilting_plots import ROTOR_COLORS, envelope, rpy_degrees
-from multirotor_lib.panels.widgets import LivePanel, slider
+from multirotor_lib.panels.widgets import LivePanel, point_budget, slider
 
 #: Slider defaults: the template's final attitude [deg], no tilt limit below 90 deg, the library's gains.
 DEFAULTS = {"roll_f": 45.0, "pitch_f": 45.0, "yaw_f": 180.0, "alpha_max": 90.0,
@@ -31,9 +34,22 @@ def final_attitude(roll_f, pitch_f, yaw_f):
     return Rz(np.radians(yaw_f)) @ Ry(np.radians(pitch_f)) @ Rx(np.radians(roll_f))
 
 
+def _tilt_limit_degrees(alpha_max):
+    """The panel's ``alpha_max`` [deg] (90: no limit) as the controller's [rad] or None; above 90 is warned."""
+    if isinstance(alpha_max, (bool, np.bool_)) or not isinstance(alpha_max, numbers.Real):
+        raise TypeError(f"alpha_max must be a tilt limit in degrees, in (0, 90] (90: no limit), got {alpha_max!r}")
+    if not (np.isfinite(alpha_max) and alpha_max > 0.0):
+        raise ValueError(f"alpha_max must be a tilt limit in degrees, in (0, 90] (90: no limit), got {alpha_max!r}")
+    if alpha_max > 90.0:
+        warnings.warn(f"alpha_max = {alpha_max:g} deg is above 90 deg: tilted_flight reads 90 deg and above as "
+                      f"no tilt limit", UserWarning, stacklevel=3)
+    return None if alpha_max >= 90.0 else float(np.radians(alpha_max))
+
+
 def tilted_flight(**settings):
     """Fly the template's plan to the final attitude of ``settings`` (names of :data:`DEFAULTS`,
-    angles in degrees, gains diagonal and equal on the three axes); returns ``(flight, status text)``.
+    angles in degrees, gains diagonal and equal on the three axes, ``alpha_max`` in (0, 90] deg,
+    90 meaning no limit); returns ``(flight, status text)``.
 
     A flight stopped by the tilt limit is not an error here: the flight up to then is returned and
     the status says when and which rotor needed how much.
@@ -44,7 +60,7 @@ def tilted_flight(**settings):
     s = {**DEFAULTS, **settings}
     plan = attitude_planning.tilted_hover_trajectory(R_end=final_attitude(s["roll_f"], s["pitch_f"], s["yaw_f"]))
     gains = voliro.VoliroGains(K_p=s["K_p"], K_v=s["K_v"], K_R=s["K_R"], K_w=s["K_w"])
-    alpha_max = None if s["alpha_max"] >= 90.0 else np.radians(s["alpha_max"])
+    alpha_max = _tilt_limit_degrees(s["alpha_max"])
     flight = voliro_kernel.fly_tilting(plan, gains=gains, alpha_max=alpha_max)
     if not flight.completed:
         return flight, flight.reason
@@ -59,6 +75,17 @@ def tilted_flight(**settings):
 #: of 1e-4 m and 1e-7 in motion (the template's one-step delays) and round-off in the hold: on a linear
 #: axis no gain move shows; on these, each gain moves its error curve.
 ERROR_RANGES = {"e_p": (1e-10, 1.0), "e_R": (1e-10, 1.0)}
+
+
+#: The attitude axis [deg]: angles in (-180, 180] and a little room.
+ATTITUDE_RANGE = (-195.0, 195.0)
+
+
+def _finite_range(*arrays):
+    """(smallest, largest) finite value of ``arrays``; (0, 1) when none is finite."""
+    values = np.concatenate([np.ravel(a) for a in arrays])
+    values = values[np.isfinite(values)]
+    return (float(values.min()), float(values.max())) if values.size else (0.0, 1.0)
 
 
 def _log_axis(ax, low, high):
@@ -81,7 +108,7 @@ class TiltingPanel(LivePanel):
     setting_kind = "tilting settings"
 
     def __init__(self, *, figsize=(10.5, 7.0), dpi=80, max_points=1500):
-        self.max_points = int(max_points)
+        self.max_points = point_budget(max_points)
         self.flight = None
         d = DEFAULTS
         super().__init__({
@@ -121,6 +148,10 @@ class TiltingPanel(LivePanel):
         axes[2, 0].set(ylabel="|e_p,i| [m]", xlabel="t [s]")
         axes[2, 1].set(ylabel="|e_R,i| [-]", xlabel="t [s]")
         axes[1, 0].set_ylim(-95, 95)
+        # fixed: every attitude the sliders reach (roll, pitch within ±80°, yaw within ±180°) fits, so
+        # a drag of φ_f, θ_f or ψ_f redraws only the lines, never the whole figure
+        axes[0, 1].set_ylim(*ATTITUDE_RANGE)
+        axes[0, 1].yaxis.set_major_locator(ticker.MultipleLocator(90.0))
         _log_axis(axes[2, 0], *ERROR_RANGES["e_p"])
         _log_axis(axes[2, 1], *ERROR_RANGES["e_R"])
         for ax in axes.flat:
@@ -160,10 +191,12 @@ class TiltingPanel(LivePanel):
         for line in self.lines["stop"]:
             line.set_data([], [])
         self.live.fit_limits(self.axes[0, 0], "x", 0.0, 30.0, exact=True)
-        for ax, values in ((self.axes[0, 0], np.concatenate([flight.p[::step].ravel(), flight.p_d[::step].ravel()])),
-                           (self.axes[0, 1], np.concatenate([rpy.ravel(), rpy_d.ravel()])),
-                           (self.axes[1, 1], speeds.ravel())):
-            self.live.fit_limits(ax, "y", values.min(), values.max(), min_span=1.0)
+        self.live.fit_limits(self.axes[0, 0], "y", *_finite_range(flight.p[::step], flight.p_d[::step]), min_span=1.0)
+        # the speeds' axis: a wide margin, so most moves keep it (a new axis costs a full redraw)
+        self.live.fit_limits(self.axes[1, 1], "y", *_finite_range(speeds), margin=0.25, min_span=1.0)
+        low, high = ATTITUDE_RANGE
+        rpy_low, rpy_high = _finite_range(rpy, rpy_d)
+        self.live.fit_limits(self.axes[0, 1], "y", min(low, rpy_low), max(high, rpy_high), exact=True)
         for line, ax in zip(self.lines["stop"], self.axes.flat):
             if not flight.completed:
                 line.set_data([t[-1], t[-1]], ax.get_ylim())
