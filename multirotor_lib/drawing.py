@@ -11,6 +11,9 @@ page, exactly as seen from above.
 >>> ax = draw_airframe(octocopter(0.3))
 >>> ax.get_xlabel()
 'y_b (right) [m]'
+
+A tilt about the arm barely shows from above (sin 3° = 0.05): :class:`ArmViews` draws each
+rotor's axis seen along its arm, true and exaggerated :data:`TILT_EXAGGERATION` times.
 """
 import numpy as np
 
@@ -18,6 +21,8 @@ from multirotor_lib.airframe import Airframe
 
 CLOCKWISE_COLOUR = "tab:red"
 COUNTERCLOCKWISE_COLOUR = "tab:blue"
+#: The arm views draw a tilt this many times larger too (dashed), while that stays below 85°.
+TILT_EXAGGERATION = 10.0
 
 
 def _page(points):
@@ -94,3 +99,73 @@ def draw_airframe(airframe, ax=None, *, show_body_axes=True, title=None, legend=
     ax.set_title(title if title is not None else f"{airframe.name}, seen from above (z_b into the page)",
                  pad=28, fontsize=10)
     return ax
+
+
+def arm_tilt(rotor):
+    """Tilt [rad] of ``rotor``'s thrust axis about its arm, seen from the body centre along the arm:
+    ``atan2(axis . (e3 x a), -axis . e3)``, a the arm's horizontal unit vector (positive: to the right).
+
+    >>> from multirotor_lib.airframe import tilted_hexarotor
+    >>> round(float(np.degrees(arm_tilt(tilted_hexarotor(0.3, np.radians(3.0)).rotors[0]))), 6)
+    3.0
+    """
+    arm = np.array([rotor.position[0], rotor.position[1], 0.0])
+    arm = arm / np.linalg.norm(arm) if np.linalg.norm(arm) > 1e-12 else np.array([1.0, 0.0, 0.0])
+    side = np.cross([0.0, 0.0, 1.0], arm)
+    return float(np.arctan2(rotor.axis @ side, -rotor.axis[2]))
+
+
+class ArmViews:
+    """Rotors ``rotors`` (0-based) seen edge-on along their arms, stacked on ``ax``: the disc, the
+    thrust axis at its true tilt (solid) and :data:`TILT_EXAGGERATION` times it (dashed, exaggerated).
+
+    The artists are made once (:attr:`artists`); :meth:`draw` sets them for an airframe and returns
+    the tilts [deg] from :func:`arm_tilt`.
+    """
+
+    SPACING = 2.8    #: between the rotors' centres, in axis lengths
+
+    def __init__(self, ax, *, rotors=(0, 1), exaggeration=TILT_EXAGGERATION):
+        self.ax, self.rotors, self.exaggeration = ax, tuple(rotors), float(exaggeration)
+        self.discs, self.axes_true, self.axes_big, self.labels = [], [], [], []
+        for k, _ in enumerate(self.rotors):
+            y = -self.SPACING * k
+            ax.plot([0.0, 0.0], [y, y + 1.0], color="0.6", lw=0.8, ls=":")      # the untilted axis
+            self.discs.append(ax.plot([], [], lw=4, solid_capstyle="butt")[0])
+            self.axes_true.append(ax.plot([], [], color="black", lw=2)[0])
+            self.axes_big.append(ax.plot([], [], color="black", lw=1.2, ls="--")[0])
+            self.labels.append(ax.text(0.0, y - 0.45, "", ha="center", va="top", fontsize=9))
+        ax.set_xlim(-1.35, 1.35)
+        ax.set_ylim(-self.SPACING * (len(self.rotors) - 1) - 1.0, 1.35)
+        ax.set_aspect("equal")
+        ax.set_xticks([])
+        ax.set_yticks([])
+        ax.set_title(f"tilt about the arm,\nseen from the centre (up: -z_b)\ndashed: ×{self.exaggeration:g}, exaggerated",
+                     fontsize=8)
+        self.artists = [*self.discs, *self.axes_true, *self.axes_big, *self.labels]
+
+    def draw(self, airframe):
+        """Set the views to ``airframe``'s rotors; returns their tilts [deg]."""
+        tilts = []
+        for k, index in enumerate(self.rotors):
+            y = -self.SPACING * k
+            if index >= airframe.n_rotors:
+                for artist in (self.discs[k], self.axes_true[k], self.axes_big[k]):
+                    artist.set_data([], [])
+                self.labels[k].set_text("")
+                continue
+            rotor = airframe.rotors[index]
+            tilt = arm_tilt(rotor)
+            tilts.append(np.degrees(tilt))
+            direction = np.array([np.sin(tilt), np.cos(tilt)])
+            across = 0.8 * np.array([direction[1], -direction[0]])
+            self.discs[k].set_data([-across[0], across[0]], [y - across[1], y + across[1]])
+            self.discs[k].set_color(CLOCKWISE_COLOUR if rotor.spin == 1 else COUNTERCLOCKWISE_COLOUR)
+            self.axes_true[k].set_data([0.0, direction[0]], [y, y + direction[1]])
+            big = self.exaggeration * tilt
+            if 0.0 < abs(big) <= np.radians(85.0):
+                self.axes_big[k].set_data([0.0, 1.1 * np.sin(big)], [y, y + 1.1 * np.cos(big)])
+            else:
+                self.axes_big[k].set_data([], [])
+            self.labels[k].set_text(f"rotor {index + 1}: {np.degrees(tilt):+.1f}°")
+        return tilts

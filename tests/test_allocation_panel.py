@@ -47,3 +47,44 @@ def test_a_new_tilt_redraws_only_the_airframe_and_looks_like_a_full_draw():
     fresh = allocation_panel.AirframePanel(arm_length=0.3, kappa=0.0167, name="tilted_hexarotor", tilt_deg=0.0)
     assert [len(panel.axes.texts), len(panel.axes.lines), len(panel.axes.patches)] == \
         [len(fresh.axes.texts), len(fresh.axes.lines), len(fresh.axes.patches)], "old artists removed, not drawn twice"
+
+
+@pytest.mark.parametrize("tilt_deg", [1.0, 2.0, 4.0])
+def test_small_tilts_show_in_the_arm_views_true_and_exaggerated(tilt_deg):
+    """Issue 28: from above, tilts of 1-4° looked alike; the arm views draw each at its angle and x10."""
+    panel = allocation_panel.AirframePanel(arm_length=0.3, kappa=0.0167, name="tilted_hexarotor", tilt_deg=tilt_deg)
+    views = panel.arm_views
+    assert np.allclose(panel.tilts, [tilt_deg, -tilt_deg]), "rotors 1 and 2 alternate +-beta about their arms"
+    for k, sign in enumerate((1, -1)):
+        x, y = (np.asarray(v) for v in views.axes_true[k].get_data())
+        assert np.degrees(np.arctan2(x[1] - x[0], y[1] - y[0])) == pytest.approx(sign * tilt_deg)
+        x, y = (np.asarray(v) for v in views.axes_big[k].get_data())
+        assert np.degrees(np.arctan2(x[1] - x[0], y[1] - y[0])) == pytest.approx(10 * sign * tilt_deg)
+        assert views.labels[k].get_text() == f"rotor {k + 1}: {sign * tilt_deg:+.1f}°"
+    assert "exaggerated" in views.ax.get_title()
+
+
+def test_one_degree_more_tilt_moves_the_exaggerated_axis_by_pixels():
+    panel = allocation_panel.AirframePanel(arm_length=0.3, kappa=0.0167, name="tilted_hexarotor", tilt_deg=1.0)
+    line = panel.arm_views.axes_big[0]
+
+    def tip():
+        panel.live.canvas.draw()
+        return line.get_transform().transform(np.column_stack(line.get_data()))[-1]
+    one = tip()
+    panel.update(tilt_deg=2.0)
+    assert np.abs(tip() - one).max() > 5, "1° -> 2° must move the dashed axis visibly (10° drawn)"
+    panel.update(tilt_deg=60.0)
+    assert len(line.get_xdata()) == 0, "x10 of 60° is beyond 85°: only the true axis is drawn"
+
+
+@pytest.mark.parametrize("command", [{}, {"tau_z": 0.4}, {"tau_x": 2.0}, {"u_T": 60.0}])
+def test_rotor_speed_legend_covers_no_bar(command):
+    """Issue 28: the "hover" legend sat on rotor 8's bar; it now sits above the axes."""
+    panel = allocation_panel.RotorSpeedPanel(airframe.octocopter(0.3), c_T=1.2e-5, c_Q=2e-7, mass=2.0)
+    panel.update(**command)
+    panel.live.canvas.draw()
+    legend = panel.axes.get_legend().get_window_extent()
+    for number, bar in enumerate(panel.bars, start=1):
+        assert not legend.overlaps(bar.get_window_extent()), f"the legend covers rotor {number}'s bar"
+    assert legend.y0 >= panel.axes.get_window_extent().y1 - 1, "above the axes, not inside"

@@ -24,7 +24,6 @@ MIN_RELATIVE = 1e-3
 
 #: Controls still invisible at their panel's default, each with why (issue 28 lists them as open).
 NOT_YET_VISIBLE = {
-    ("01 airframe", "tilt_deg"): "the top view hides a tilt about the arm (issue 28's notebook 01 item)",
     ("04 estimator", "form"): "at r = 2 the course's and the robust realisation give the same estimate",
     ("04 estimator", "discretization"): "Euler and Tustin differ by 0.3 px at Ts = 1 ms and r = 2",
     ("02 comparison", "sigma_ratio"): "the passivity law's; the panel starts with the geometric one",

@@ -25,14 +25,15 @@ from .widgets import LivePanel, dropdown, slider
 
 
 class AirframePanel(LivePanel):
-    """Airframe, labelling and tilt controls; the matrix (LaTeX), the analysis line and the top view.
+    """Airframe, labelling and tilt controls; the matrix (LaTeX), the analysis line, the top view and
+    rotors 1 and 2 seen along their arms (:class:`~multirotor_lib.drawing.ArmViews`, tilt also exaggerated).
 
     ``panel.update(name=..., labelling=..., tilt_deg=...)`` returns the
     :func:`~multirotor_lib.allocation.analyse` result of the airframe it draws.
     """
 
     def __init__(self, *, arm_length, kappa, name="octocopter", labelling="clockwise", tilt_deg=0.0,
-                 figsize=(5.2, 5.2), dpi=80):
+                 figsize=(7.4, 5.2), dpi=80):
         self.arm_length = positive_number(arm_length, "arm_length", "m")
         self.kappa = positive_number(kappa, "kappa", "m")
         self.matrix = ipywidgets.HTMLMath()
@@ -43,7 +44,10 @@ class AirframePanel(LivePanel):
         }, figsize=figsize, dpi=dpi, texts=("matrix", "status"))
 
     def _build_figure(self):
-        self.axes = self.live.figure.subplots()
+        self.axes, side = self.live.figure.subplots(1, 2, gridspec_kw={"width_ratios": (5.2, 2.2)})
+        # a tilt of a few degrees hardly shows from above: rotors 1 and 2 seen along their arms
+        self.arm_views = drawing.ArmViews(side)
+        self._top_artists = []
 
     def redraw(self, s):
         """Build preset ``s["name"]`` with ``s["labelling"]`` and tilt ``s["tilt_deg"]`` [deg]; draw and analyse it."""
@@ -56,16 +60,17 @@ class AirframePanel(LivePanel):
         shape = (s["name"], s["labelling"])
         live = self.live
         if shape == getattr(self, "_shape", None):
-            for artist in live.live_artists:
+            for artist in self._top_artists:
                 artist.remove()
             full = False
         else:
             self.axes.clear()
             full = True
-        live.live_artists = []
         before = set(self.axes.get_children())
         drawing.draw_airframe(frame, ax=self.axes, legend=full)
-        live.track(*(a for a in self.axes.get_children() if a not in before and not isinstance(a, Legend)))
+        self._top_artists = [a for a in self.axes.get_children() if a not in before and not isinstance(a, Legend)]
+        live.live_artists = [*self._top_artists, *self.arm_views.artists]
+        self.tilts = self.arm_views.draw(frame)
         live.show(full=full)
         self._shape = shape
         # the texts after the picture: the browser shows the new top view before it typesets the matrix
@@ -103,7 +108,8 @@ class RotorSpeedPanel(LivePanel):
         ax.axhline(0.0, color="k", lw=0.5)
         ax.set_xticks(numbers)
         ax.set(xlabel="rotor (red: clockwise, blue: counter-clockwise)", ylabel="ω² [rad²/s²]")
-        ax.legend(loc="upper right")
+        # above the axes, right: inside, it covered rotor 8's bar at hover
+        ax.legend(loc="lower right", bbox_to_anchor=(1.0, 1.0), frameon=False, borderaxespad=0.1)
 
     def redraw(self, s):
         """Solve the inverse allocation for the command in ``s`` and draw the squared speeds."""
