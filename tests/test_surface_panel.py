@@ -50,3 +50,37 @@ def test_bad_input_is_named():
         surface_panel.SurfacePanel(OCTO, mass=0.0)
     with pytest.raises(ValueError, match="outside"):
         surface_panel.SurfacePanel(OCTO, mass=1.0, height=2.0)
+
+
+@pytest.mark.parametrize("settings", [{}, {"height": 0.15}, {"height": 1.0}, {"height": 0.15, "rho": 0.15},
+                                      {"height": 0.6, "rho": 0.05, "k1": 8.0, "k2": 0.1}])
+def test_bar_values_clear_every_bar_and_stay_in_their_axes(settings):
+    """Issue 28: a value written at its bar's end overlapped the bar; each sits LABEL_GAP beyond it."""
+    from multirotor_lib.panels.surface_panel import SurfacePanel
+    panel = SurfacePanel(airframe.octocopter(0.4), mass=4.34, height=0.3, rho=0.12)
+    panel.update(**settings)
+    panel.live.canvas.draw()
+    renderer = panel.live.canvas.get_renderer()
+    for name, label in panel.values.items():
+        box = label.get_window_extent(renderer)
+        assert box.width > 0 and label.get_text(), f"{name}: no value written"
+        for other, bar in panel.bars.items():
+            assert not box.overlaps(bar.get_window_extent(renderer)), f"{name}'s value overlaps the {other} bar"
+        inside = label.axes.get_window_extent(renderer)
+        assert inside.y0 <= box.y0 and box.y1 <= inside.y1, f"{name}'s value leaves its axes"
+
+
+def test_bar_values_stay_clear_through_a_distance_drag():
+    """Kept limits (the quick redraw) must still leave room for every value beyond its bar."""
+    import numpy as np
+    from multirotor_lib.panels.surface_panel import SurfacePanel
+    panel = SurfacePanel(airframe.octocopter(0.4), mass=4.34, height=1.0, rho=0.15)
+    for height in np.arange(1.0, 0.149, -0.05):
+        panel.update(height=round(float(height), 2))
+        panel.live.canvas.draw()
+        renderer = panel.live.canvas.get_renderer()
+        for name, label in panel.values.items():
+            box, inside = label.get_window_extent(renderer), label.axes.get_window_extent(renderer)
+            assert not any(box.overlaps(bar.get_window_extent(renderer)) for bar in panel.bars.values()), \
+                f"at {height:.2f} m {name}'s value overlaps a bar"
+            assert inside.y0 <= box.y0 and box.y1 <= inside.y1, f"at {height:.2f} m {name}'s value leaves its axes"

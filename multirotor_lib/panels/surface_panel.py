@@ -20,6 +20,8 @@ from .widgets import LivePanel, slider
 
 #: The tilt at which the surface's roll moment is shown [rad].
 TILT = np.radians(5.0)
+#: Gap between a bar's end and its value [points].
+LABEL_GAP = 3.0
 
 
 class SurfacePanel(LivePanel):
@@ -61,7 +63,10 @@ class SurfacePanel(LivePanel):
         moment = self.moment_axis.bar(x, [0.0, 0.0], 0.6, color=colors)
         self.bars = {"ground lift": lift[0], "ceiling lift": lift[1],
                      "ground roll moment": moment[0], "ceiling roll moment": moment[1]}
-        self.values = {name: bar.axes.text(0.0, 0.0, "", ha="center", fontsize="small")
+        # each value is written LABEL_GAP points beyond its bar's end (above a positive bar, below a
+        # negative one): placed at the end itself, its text touched and covered the bar
+        self.values = {name: bar.axes.annotate("", (0.0, 0.0), xytext=(0.0, LABEL_GAP), textcoords="offset points",
+                                               ha="center", fontsize="small")
                        for name, bar in self.bars.items()}
         live.track(*self.bars.values(), *self.values.values())
         for axis, label, title in ((self.lift_axis, "extra lift in hover [N]", "lift"),
@@ -105,7 +110,8 @@ class SurfacePanel(LivePanel):
         for name, bar in self.bars.items():
             value, label = forces[name], self.values[name]
             label.set_text(f"{value:+.3f}" if "moment" in name else f"{value:+.2f}")
-            label.set_position((bar.get_x() + 0.5 * bar.get_width(), value))
+            label.xy = (bar.get_x() + 0.5 * bar.get_width(), value)
+            label.set_position((0.0, LABEL_GAP if value >= 0 else -LABEL_GAP))
             label.set_va("bottom" if value >= 0 else "top")
         self.live.show()
         self.status.value = (f"<b>ρ = {rho:.3f} m, {height:.2f} m from the surface, {self.mass:g} kg:</b> "
