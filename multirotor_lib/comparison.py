@@ -254,17 +254,26 @@ class MetricsTable:
         return "\n".join(lines)
 
     def _repr_html_(self):
-        """An HTML table: text columns left-aligned, numbers right-aligned, no cell wrapped (the
-        variant labels stay on one line); wider than the output area, it scrolls sideways."""
+        """An HTML table: text columns left-aligned, numbers right-aligned, each header's unit on a
+        line of its own, no number wrapped; a variant label wraps at spaces when the cell is too narrow,
+        in a column at least 9 em wide (two or three lines, not five). 13 columns then fit a 1,000 px cell (a table
+        that scrolls hides its right columns); narrower still, it scrolls sideways."""
         import html
         columns = self._columns()
         text = {"controller", "variant", "outcome"}
-        nowrap = "white-space:nowrap;padding:2px 8px;"
+        nowrap = "white-space:nowrap;padding:2px 4px;"
         align = {a: "left" if a in text else "right" for _, a, _ in columns}
-        head = "".join(f"<th style='{nowrap}text-align:{align[a]}'>{html.escape(h)}</th>" for h, a, _ in columns)
-        body = "".join("<tr>" + "".join(f"<td style='{nowrap}text-align:{align[a]}'>{html.escape(_cell(r, a, f))}</td>"
+        wrap = {a: "white-space:normal;min-width:9em;padding:2px 4px;" if a == "variant" else nowrap
+                for _, a, _ in columns}
+
+        def header(title):
+            name, bracket, unit = title.partition(" [")
+            return html.escape(name) + (f"<br>[{html.escape(unit)}" if bracket else "")
+        head = "".join(f"<th style='{nowrap}text-align:{align[a]};vertical-align:bottom;line-height:1.25'>{header(h)}</th>"
+                       for h, a, _ in columns)
+        body = "".join("<tr>" + "".join(f"<td style='{wrap[a]}text-align:{align[a]}'>{html.escape(_cell(r, a, f))}</td>"
                                         for _, a, f in columns) + "</tr>" for r in self.rows)
-        return (f"<div style='overflow-x:auto;max-width:100%'><table style='border-collapse:collapse'>"
+        return (f"<div style='overflow-x:auto;max-width:100%'><table style='border-collapse:collapse;font-size:90%'>"
                 f"<thead><tr>{head}</tr></thead><tbody>{body}</tbody></table></div>")
 
     def __len__(self):

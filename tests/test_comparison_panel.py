@@ -71,14 +71,16 @@ def test_disabled_controls_really_have_no_effect(panel, name, value):
     panel.update(**reset)
 
 
-def test_metrics_table_html_keeps_each_cell_on_one_line():
-    """Exercise 2's tables: variant labels do not wrap into five-line cells; numbers right-aligned."""
+def test_metrics_table_html_keeps_numbers_on_one_line_and_variants_to_a_few():
+    """Exercise 2's tables: numbers never wrap, variant labels wrap at spaces in a column at least
+    9 em wide (not into five-line cells, not wider than the page: issue 28); numbers right-aligned."""
     result = scenarios.scenario_6_inner_loop_bandwidth(fast=True)
     html = result.table._repr_html_()
     cells = re.findall(r"<t[dh] style='([^']*)'>([^<]*)</t[dh]>", html)
-    assert cells and all("white-space:nowrap" in style for style, _ in cells)
-    variant = next(style for style, text in cells if text.startswith("omega_a/omega_p"))
-    assert "text-align:left" in variant
+    variants = [style for style, text in cells if text.startswith("omega_a/omega_p")]
+    assert cells and variants and all("white-space:nowrap" in style for style, _ in cells if style not in variants)
+    variant = variants[0]
+    assert "text-align:left" in variant and "white-space:normal;min-width:9em" in variant
     number = next(style for style, text in cells if re.fullmatch(r"-?\d+\.\d+(e-?\d+)?", text))
     assert "text-align:right" in number
     assert "overflow-x:auto" in html, "a table wider than the output area scrolls instead of wrapping"
@@ -87,3 +89,12 @@ def test_metrics_table_html_keeps_each_cell_on_one_line():
 def test_format_facts_rounds_the_numbers():
     text = comparison_panel.format_facts({"fast plan": {"t_cross": 0.41000000000000003, "duration": 2.213949054683392}})
     assert "0.41000000000000003" not in text and "t_cross: 0.41" in text and "duration: 2.214" in text
+
+
+def test_metrics_table_headers_put_their_units_on_a_line_of_their_own():
+    """Issue 28: scenario 4's 13 columns were wider than a 1440 px page (``min u_T`` cut off); with the
+    units under the names the widest header word sets no column's width (browser: test_display_width)."""
+    html = scenarios.scenario_6_inner_loop_bandwidth(fast=True).table._repr_html_()
+    headers = re.findall(r"<th style='[^']*'>(.*?)</th>", html)
+    assert "∫u_T dt<br>[N s]" in headers and "min u_T<br>[N]" in headers and "controller" in headers
+    assert all(h.count("<br>") == ("[" in h) for h in headers), "each unit on its own line, nothing else broken"

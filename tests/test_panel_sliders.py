@@ -26,9 +26,14 @@ MIN_RELATIVE = 1e-3
 NOT_YET_VISIBLE = {
     ("04 estimator", "form"): "at r = 2 the course's and the robust realisation give the same estimate",
     ("04 estimator", "discretization"): "Euler and Tustin differ by 0.3 px at Ts = 1 ms and r = 2",
-    ("02 comparison", "sigma_ratio"): "the passivity law's; the panel starts with the geometric one",
-    ("02 comparison", "filter_frequency"): "the RPY laws' filter; the panel starts with the geometric one",
-    ("02 comparison", "attitude_feedforward"): "the RPY laws'; the panel starts with the geometric one",
+}
+
+#: Controls that act on some controllers only: at the panel's default they are disabled (a note
+#: says why), so the test moves them with a controller that uses them, then goes back.
+CONTEXT = {
+    ("02 comparison", "sigma_ratio"): {"kind": "passivity"},
+    ("02 comparison", "filter_frequency"): {"kind": "hierarchical"},
+    ("02 comparison", "attitude_feedforward"): {"kind": "hierarchical"},
 }
 
 #: Every panel the notebooks and the instructor view show, at the notebooks' construction.
@@ -132,6 +137,12 @@ def test_every_control_changes_the_plotted_data_visibly(panel_at_default):
     assert panel.controls, f"{name} has no controls"
     for control_name, control in panel.controls.items():
         home = control.value
+        context = CONTEXT.get((name, control_name), {})
+        if context:
+            assert control.disabled, f"{name}: {control_name} does nothing at the default: it must be disabled"
+            saved = {key: panel.controls[key].value for key in context}
+            panel.update(**context)
+            assert not control.disabled, f"{name}: {control_name} acts with {context}: it must be enabled"
         before = plotted(panel)
         target = other_value(control)
         assert target != home, f"{name}: {control_name} has no other value"
@@ -142,6 +153,8 @@ def test_every_control_changes_the_plotted_data_visibly(panel_at_default):
             failures.append(f"{control_name} {home!r} -> {target!r}: lines moved {pixels_moved:.2g} px, "
                             f"data by {relative:.2g} of their range")
         panel.update(**{control_name: home})
+        if context:
+            panel.update(**saved)
     known = {control for panel_name, control in NOT_YET_VISIBLE if panel_name == name}
     shown = [f for f in failures if f.split(" ")[0] not in known]
     assert not shown, f"{name}: controls whose move shows nothing: " + "; ".join(shown)
