@@ -64,6 +64,25 @@ def panels():
     ]
 
 
+#: Menus timed as well (the next option, then back): notebook 01's airframe and 02's controller and
+#: scenario switches (issue 28: 272-303 ms in the browser).
+MENUS = {"01 airframe": ("name", "labelling"), "02 comparison": ("number", "kind")}
+#: Drags timed as well: a release this far from the start (issue 28: 03's distance drag, 343 ms).
+DRAGS = {"03 surface": {"height": 0.2}, "01 airframe": {"tilt_deg": 10.0}}
+
+
+def menu_neighbour(control):
+    """The next option of a menu (the first after the last)."""
+    options = [option[1] if isinstance(option, tuple) else option for option in control.options]
+    return options[(options.index(control.value) + 1) % len(options)]
+
+
+def drag_neighbour(control, distance):
+    """The value ``distance`` up (or down, near the top) the slider."""
+    up = control.value + distance
+    return float(up if up <= control.max else control.value - distance)
+
+
 def neighbour(control):
     """The value one key press away (ArrowRight, or ArrowLeft at the end), or None for a menu."""
     import ipywidgets
@@ -140,17 +159,22 @@ def main(argv=None):
         panel = make()
         built = time.perf_counter() - start
         timer = Timer(panel)
-        for control_name, control in panel.controls.items():
-            other = neighbour(control)
+        moves = [(control_name, control_name, neighbour(control)) for control_name, control in panel.controls.items()]
+        moves += [(control_name, f"{control_name} (menu)", menu_neighbour(panel.controls[control_name]))
+                  for control_name in MENUS.get(name, ())]
+        moves += [(control_name, f"{control_name} drag {distance:g}",
+                   drag_neighbour(panel.controls[control_name], distance))
+                  for control_name, distance in DRAGS.get(name, {}).items()]
+        for control_name, label, other in moves:
             if other is None:
                 continue
-            home = control.value
+            home = panel.controls[control_name].value
             rows = [timer.move(control_name, other if k % 2 == 0 else home) for k in range(args.repeat)]
             panel.update(**{control_name: home})
             total, compute, draw, png = (1e3 * statistics.median(r[i] for r in rows) for i in range(4))
             fulls = sum(r[4] for r in rows)
-            worst.append((total, name, control_name))
-            print(f"{name:16s} {control_name:22s} {total:7.0f} {compute:8.0f} {draw:6.0f} {png:5.0f}  "
+            worst.append((total, name, label))
+            print(f"{name:16s} {label:22s} {total:7.0f} {compute:8.0f} {draw:6.0f} {png:5.0f}  "
                   f"{fulls}/{len(rows)}")
         print(f"{'':16s} (panel built in {1e3 * built:.0f} ms)")
     worst.sort(reverse=True)

@@ -33,14 +33,16 @@ def test_moving_the_distance_keeps_the_curves_axis(panel):
 
 @pytest.mark.parametrize("height", [0.15, 0.4, 1.0])
 def test_each_unit_has_its_own_axis_spanning_its_bars(panel, height):
-    """Newtons and newton metres on separate, labelled axes; even the 0.02 N m moment fills its axis."""
+    """Newtons and newton metres on separate, labelled axes; even the 0.02 N m moment keeps a visible
+    share of its axis: over 1/BAR_FILL with its room (kept limits until then: a drag is a quick redraw)."""
     forces = panel.update(height=height, rho=0.12, k1=3.0, k2=0.0)
     assert "[N]" in panel.lift_axis.get_ylabel() and "[N m]" in panel.moment_axis.get_ylabel()
     for axis, kind in ((panel.lift_axis, "lift"), (panel.moment_axis, "moment")):
         low, high = axis.get_ylim()
         values = [v for name, v in forces.items() if kind in name]
         assert low <= min(values + [0.0]) and max(values) <= high
-        assert max(abs(v) for v in values) > 0.3 * (high - low), f"{kind}: the bars are lost in the axis' span"
+        spread = max(values + [0.0]) - min(values + [0.0])
+        assert 1.6 * spread > (high - low) / surface_panel.BAR_FILL, f"{kind}: the bars are lost in the axis' span"
     shown = {name: text.get_text() for name, text in panel.values.items()}
     assert shown["ground roll moment"] == f"{forces['ground roll moment']:+.3f}"
 

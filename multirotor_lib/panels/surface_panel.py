@@ -22,6 +22,8 @@ from .widgets import LivePanel, slider
 TILT = np.radians(5.0)
 #: Gap between a bar's end and its value [points].
 LABEL_GAP = 3.0
+#: A bar axis keeps its limits while the bars (and their room) fill more than 1/BAR_FILL of it.
+BAR_FILL = 8.0
 
 
 class SurfacePanel(LivePanel):
@@ -100,13 +102,19 @@ class SurfacePanel(LivePanel):
         forces = self.forces(height, rho, k1, k2)
         for name, bar in self.bars.items():
             bar.set_height(forces[name])
-        # each bar axis spans its own quantity (and zero), with room for the value written on the
-        # bar; it keeps its limits while the bars fill over a third of it (then only the bars redraw)
+        # each bar axis spans its own quantity (and zero), with room for the value written beyond
+        # each bar; it keeps its limits while the bars fill over 1/BAR_FILL of it (then only the bars
+        # redraw): 0.2 m away from the surface the moments shrink fivefold, and a refit at a third
+        # made every such drag a full redraw (330 ms of 357 ms, issue 28)
         for axis, kind in ((self.lift_axis, "lift"), (self.moment_axis, "moment")):
             values = [0.0] + [v for name, v in forces.items() if kind in name]
             low, high = min(values), max(values)
             span = max(high - low, 1e-6)
-            self.live.fit_limits(axis, "y", low - 0.15 * span, high + 0.25 * span, margin=0.15)
+            want = (low - 0.2 * span, high + 0.4 * span)
+            current = axis.get_ylim()
+            if not (current[0] <= want[0] and want[1] <= current[1]
+                    and want[1] - want[0] > (current[1] - current[0]) / BAR_FILL):
+                self.live.fit_limits(axis, "y", *want, exact=True)
         for name, bar in self.bars.items():
             value, label = forces[name], self.values[name]
             label.set_text(f"{value:+.3f}" if "moment" in name else f"{value:+.2f}")
