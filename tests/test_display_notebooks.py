@@ -1,4 +1,4 @@
-"""What notebooks 04 and 06 print (issue 28): no raw HTML, no negative zeros, no overlong lines."""
+"""What notebooks 02, 04 and 06 print and show (issue 28): no raw HTML, no negative zeros, no overlong lines or matrices."""
 import pathlib
 import re
 import textwrap
@@ -36,3 +36,14 @@ def test_notebook_04_prints_its_vectors_without_negative_zeros_and_wraps_message
     message = "the Butterworth filter r = 4 is unstable in forward Euler " * 12
     assert max(len(line) for line in textwrap.fill(message, 100, initial_indent="  ",
                                                    subsequent_indent="  ").splitlines()) <= 100
+
+
+def test_notebook_02_shows_its_matrices_with_the_trig_shorthand():
+    """Issue 28: M(eta) written out was 1210 px wide in a 1008 px cell; R_b and M are shown with
+    c_phi = cos(phi(t)) etc. (the browser check: tests/test_display_width.py)."""
+    derivation = _cell("02_controller_comparison.ipynb", "c6430648")
+    assert "SHORT = {" in derivation and derivation.rstrip().endswith("R_b.subs(SHORT)")
+    assert _cell("02_controller_comparison.ipynb", "88620c66").rstrip().endswith("display(M.subs(SHORT))")
+    markdown = " ".join(c.source for c in nbformat.read(NOTEBOOKS / "02_controller_comparison.ipynb", as_version=4).cells
+                        if c.cell_type == "markdown")
+    assert r"$c_\phi = \cos\phi$" in markdown, "the text says what the shorthand stands for"
