@@ -313,12 +313,111 @@ def test_harness_reports_cell_errors(lab_app):
 
 # --------------------------------------------------------------------------- the exercise notebooks
 
+# --------------------------------------------------------------------------- nothing wider than its cell
+
+#: Notebooks whose outputs must fit their cells at a laptop's 1440x900 (issue 28): each output area
+#: may not overflow, nothing inside it may cut its content, a scroll box must end inside the cell, and a
+#: table must fit outright (a table scrolling in its box shows only its left columns).
+WIDTH_CHECKED = ("01", "02", "03")
+WIDTH_VIEWPORT = {"width": 1440, "height": 900}
+#: The other tests' page size.
+VIEWPORT = {"width": 1400, "height": 1000}
+
+#: Per cell with outputs: its index, and each offence (an output area wider than the cell, or an
+#: element cutting its content, or a scroll container reaching past the cell).
+_TOO_WIDE = """() => {
+    const cells = [...document.querySelectorAll('.jp-Notebook .jp-Cell')];
+    const name = (e) => (e.tagName.toLowerCase() + (e.className && typeof e.className === 'string'
+        ? '.' + e.className.trim().split(/\\s+/).slice(0, 2).join('.') : ''));
+    const found = [];
+    cells.forEach((cell, index) => {
+        const outputs = [...cell.querySelectorAll('.jp-OutputArea-output')];
+        if (!outputs.length) return;
+        const problems = [];
+        for (const out of outputs) {
+            const right = out.getBoundingClientRect().right;
+            if (out.scrollWidth > out.clientWidth + 1)
+                problems.push(`output area: content ${out.scrollWidth} px in ${out.clientWidth} px`);
+            // a table in a scroll box passes the checks below, but shows its left columns only
+            // (the scroll bar is the only hint): it must fit
+            for (const table of out.querySelectorAll('table')) {
+                const width = table.getBoundingClientRect().width;
+                if (width > out.clientWidth + 1)
+                    problems.push(`a table ${Math.round(width)} px wide in ${out.clientWidth} px`);
+            }
+            for (const e of out.querySelectorAll('*')) {
+                if (!e.clientWidth || e.scrollWidth <= e.clientWidth + 1) continue;
+                const overflow = getComputedStyle(e).overflowX;
+                if (overflow === 'hidden' || overflow === 'clip') {
+                    problems.push(`${name(e)} cuts its content: ${e.scrollWidth} px in ${e.clientWidth} px`);
+                } else if ((overflow === 'auto' || overflow === 'scroll')
+                           && e.getBoundingClientRect().right > right + 1) {
+                    problems.push(`${name(e)} scrolls, but reaches past the cell`);
+                }
+            }
+        }
+        found.push({index, problems,
+                    text: outputs.map(o => o.innerText).join(' ').slice(0, 80).replace(/\\s+/g, ' ')});
+    });
+    return found;
+}"""
+
+
+
+def _wide_cells(nb_page, stem):
+    """The open notebook's cells whose outputs do not fit at 1440x900 (each screenshot to
+    ``artifacts/browser/width/``), measured after Run All with the fonts and equations in place."""
+    page = nb_page.page
+    page.set_viewport_size(WIDTH_VIEWPORT)
+    try:
+        page.evaluate("() => document.fonts.ready")
+        nb_page.wait_for_stable_outputs(quiet=1.5)          # MathJax typesets after the run; the page reflows
+        wide = [entry for entry in page.evaluate(_TOO_WIDE) if entry["problems"]]
+        (SHOTS / "width").mkdir(parents=True, exist_ok=True)
+        cells = page.locator(".jp-Notebook .jp-Cell")
+        for entry in wide:
+            cells.nth(entry["index"]).screenshot(path=str(SHOTS / "width" / f"{stem}-cell{entry['index']:02d}.png"))
+    finally:
+        page.set_viewport_size(VIEWPORT)
+    return wide
+
+
+def _report(wide):
+    return "\n".join(f"  cell {w['index']} ({w['text']!r}): " + "; ".join(w["problems"][:3]) for w in wide)
+
+
+def test_the_width_check_sees_a_wide_output(lab, lab_app):
+    """The check flags a wide table, a box that cuts its content and a table scrolling in its own box;
+    it lets wide text scroll in its own box."""
+    meta = {"kernelspec": {"name": "python3", "display_name": "Python 3 (ipykernel)", "language": "python"}}
+    cell = nbformat.v4.new_code_cell
+    row = "<tr>" + "".join(f"<td style='white-space:nowrap'>column {k} 12345.678</td>" for k in range(30)) + "</tr>"
+    harness = nbformat.v4.new_notebook(metadata=meta, cells=[
+        cell("from IPython.display import HTML, display\n"
+             f"display(HTML(\"<table>{row}</table>\"))"),
+        cell("display(HTML(\"<div style='overflow:hidden;width:200px'><div style='width:600px'>cut</div></div>\"))"),
+        cell(f"display(HTML(\"<div style='overflow-x:auto;max-width:100%'><table>{row}</table></div>\"))"),
+        cell("display(HTML(\"<div style='overflow-x:auto;max-width:100%'><pre>\" + 'x' * 600 + \"</pre></div>\"))"),
+    ])
+    folder = lab.root_dir / "harness"
+    folder.mkdir(exist_ok=True)
+    nbformat.write(harness, folder / "width_check.ipynb")
+    with lab_app.notebook("harness/width_check.ipynb") as nb_page:
+        nb_page.run_all(timeout=120)
+        wide = _wide_cells(nb_page, "harness")
+    assert [w["index"] for w in wide] == [0, 1, 2], f"expected cells 0, 1 and 2 flagged, not 3:\n{_report(wide)}"
+    assert [p.startswith("a table") for p in wide[2]["problems"]] == [True], "cell 2: a table scrolling in its box"
+
+
 @pytest.mark.parametrize("notebook", NOTEBOOKS, ids=[n.stem for n in NOTEBOOKS])
 def test_notebook_in_jupyterlab(notebook, lab, lab_app, latency_log, capsys):
     with lab_app.notebook(f"notebooks/{notebook.name}") as nb_page:
         nb_page.run_all(timeout=600)   # a hang guard only: a busy 2-core machine takes up to 6 min for 02
         lab.remember_processes()
         _check_rendered_without_errors(nb_page, notebook.name)
+        if notebook.name[:2] in WIDTH_CHECKED:
+            wide = _wide_cells(nb_page, notebook.stem)
+            assert not wide, f"{notebook.name} at 1440x900, outputs wider than their cells:\n{_report(wide)}"
         if notebook.name == ESTIMATOR_NOTEBOOK:
             shown = "\n".join(nb_page.page.locator(".jp-OutputArea-output").all_inner_texts())
             assert "synthetic flight" in shown, (f"{notebook.name} without a workspace must analyse the synthetic "

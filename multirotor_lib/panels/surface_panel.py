@@ -20,6 +20,10 @@ from multirotor_lib.panels.widgets import LivePanel, slider
 
 #: The tilt at which the surface's roll moment is shown [rad].
 TILT = np.radians(5.0)
+#: Gap between a bar's end and its value [points].
+LABEL_GAP = 3.0
+#: A bar axis keeps its limits while the bars (and their room) fill more than 1/BAR_FILL of it.
+BAR_FILL = 8.0
 
 
 class SurfacePanel(LivePanel):
@@ -61,7 +65,10 @@ class SurfacePanel(LivePanel):
         moment = self.moment_axis.bar(x, [0.0, 0.0], 0.6, color=colors)
         self.bars = {"ground lift": lift[0], "ceiling lift": lift[1],
                      "ground roll moment": moment[0], "ceiling roll moment": moment[1]}
-        self.values = {name: bar.axes.text(0.0, 0.0, "", ha="center", fontsize="small")
+        # each value is written LABEL_GAP points beyond its bar's end (above a positive bar, below a
+        # negative one): placed at the end itself, its text touched and covered the bar
+        self.values = {name: bar.axes.annotate("", (0.0, 0.0), xytext=(0.0, LABEL_GAP), textcoords="offset points",
+                                               ha="center", fontsize="small")
                        for name, bar in self.bars.items()}
         live.track(*self.bars.values(), *self.values.values())
         for axis, label, title in ((self.lift_axis, "extra lift in hover [N]", "lift"),
@@ -95,17 +102,24 @@ class SurfacePanel(LivePanel):
         forces = self.forces(height, rho, k1, k2)
         for name, bar in self.bars.items():
             bar.set_height(forces[name])
-        # each bar axis spans its own quantity (and zero), with room for the value written on the
-        # bar; it keeps its limits while the bars fill over a third of it (then only the bars redraw)
+        # each bar axis spans its own quantity (and zero), with room for the value written beyond
+        # each bar; it keeps its limits while the bars fill over 1/BAR_FILL of it (then only the bars
+        # redraw): 0.2 m away from the surface the moments shrink fivefold, and a refit at a third
+        # made every such drag a full redraw (330 ms of 357 ms, issue 28)
         for axis, kind in ((self.lift_axis, "lift"), (self.moment_axis, "moment")):
             values = [0.0] + [v for name, v in forces.items() if kind in name]
             low, high = min(values), max(values)
             span = max(high - low, 1e-6)
-            self.live.fit_limits(axis, "y", low - 0.15 * span, high + 0.25 * span, margin=0.15)
+            want = (low - 0.2 * span, high + 0.4 * span)
+            current = axis.get_ylim()
+            if not (current[0] <= want[0] and want[1] <= current[1]
+                    and want[1] - want[0] > (current[1] - current[0]) / BAR_FILL):
+                self.live.fit_limits(axis, "y", *want, exact=True)
         for name, bar in self.bars.items():
             value, label = forces[name], self.values[name]
             label.set_text(f"{value:+.3f}" if "moment" in name else f"{value:+.2f}")
-            label.set_position((bar.get_x() + 0.5 * bar.get_width(), value))
+            label.xy = (bar.get_x() + 0.5 * bar.get_width(), value)
+            label.set_position((0.0, LABEL_GAP if value >= 0 else -LABEL_GAP))
             label.set_va("bottom" if value >= 0 else "top")
         self.live.show()
         self.status.value = (f"<b>ρ = {rho:.3f} m, {height:.2f} m from the surface, {self.mass:g} kg:</b> "
