@@ -3,7 +3,7 @@
 Goal: a 30 s flight at 1 kHz (the template's Voliro controller, the consistent plant) takes under
 50 ms on the course machine (2 cores). Prints the machine, the import/compile-or-cache-load time,
 the first call, the median wall and CPU times over repeated runs of ``simulation.simulate`` alone
-and of ``voliro_kernel.fly_tilting`` (the flight by name, as the notebook and the panel call it),
+and of ``tilting_flight.fly_tilting`` (the flight by name, as the notebook and the panel call it),
 and, for scale on a shared machine, exercise 5's geometric flight in the same loop at the same moment
 (each flight's CPU time is also given as a multiple of the geometric flight's: a figure that the
 neighbours' load changes less than the times themselves).
@@ -34,7 +34,8 @@ except ImportError:
 t_import = time.perf_counter()
 from multirotor_lib.physics import attitude_planning, planning                         # noqa: E402
 from multirotor_lib.controllers.geometric import GeometricController           # noqa: E402
-from multirotor_lib.controllers.voliro_kernel import VoliroController, fly_tilting  # noqa: E402
+from multirotor_lib.controllers.voliro_kernel import VoliroController  # noqa: E402
+from multirotor_lib.experiments.tilting_flight import fly_tilting  # noqa: E402
 from multirotor_lib.sim.simulation import simulate                                  # noqa: E402
 t_import = time.perf_counter() - t_import
 

@@ -155,6 +155,22 @@ def test_compile_notice_says_so_once_on_a_cold_cache_only(tmp_path, monkeypatch,
         sys.modules.pop(name, None)
 
 
+def test_every_module_that_compiles_announces_it_and_no_other():
+    """A module that builds cached numba code calls compile_notice.announce(__file__) before it; one that
+    builds none must not (its cache always looks cold: the notice would be said for nothing)."""
+    import re
+    from pathlib import Path
+    import multirotor_lib
+    compiles = re.compile(r"cache=True|@controller_kernel|@rotor_gain_function|@actuator_map")
+    for path in sorted(Path(multirotor_lib.__file__).parent.rglob("*.py")):
+        text = path.read_text()
+        if path.name in ("compile_notice.py", "protocol.py"):
+            continue
+        announces = "\nannounce(__file__)" in text
+        assert announces == bool(compiles.search(text)), \
+            f"{path.name}: {'announces but compiles nothing' if announces else 'compiles without announce(__file__)'}"
+
+
 def test_importing_the_library_installs_and_deletes_nothing(tmp_path):
     """``import multirotor_lib`` adds no import hook, and a physics module does not load the simulator."""
     import subprocess

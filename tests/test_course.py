@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from multirotor_lib.controllers import lecture
 from multirotor_lib.physics import attitude_planning, lee2010, planning, tilting
 from multirotor_lib import course
 from multirotor_lib.experiments import flightlog, scenarios
@@ -129,4 +130,4 @@ def test_modules_read_the_facts_not_copies():
     gains = course.SEED_GAINS
     assert (tuning.DEFAULTS["K_p_xy"], tuning.DEFAULTS["K_p_z"], tuning.DEFAULTS["K_w_z"]) == \
         (gains.K_p[0], gains.K_p[2], gains.K_w[2]) == (50.0, 100.0, 5.0)
-    assert tuning.YAW_MOMENT_PER_THRUST == course.TILTING_QUADROTOR.c_m / course.TILTING_QUADROTOR.c_f
+    assert lecture.YAW_MOMENT_PER_THRUST == course.TILTING_QUADROTOR.c_m / course.TILTING_QUADROTOR.c_f

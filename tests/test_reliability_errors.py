@@ -210,11 +210,12 @@ def test_the_compiled_voliro_controller_names_its_tilt_limit_in_radians(alpha_ma
 def test_the_compiled_voliro_controller_warns_of_a_limit_above_a_right_angle(alpha_max):
     import warnings
     from multirotor_lib.controllers import voliro_kernel
+    from multirotor_lib.experiments import tilting_flight
     with pytest.warns(UserWarning, match=r"alpha_max = .* rad is .* deg, above pi/2.*in radians"):
         assert voliro_kernel.VoliroController(alpha_max=alpha_max).alpha_max == alpha_max
     with warnings.catch_warnings(record=True) as caught:        # fly_tilting warns once, at its caller
         warnings.simplefilter("always")
-        voliro_kernel.fly_tilting(alpha_max=alpha_max, t_final=0.01)
+        tilting_flight.fly_tilting(alpha_max=alpha_max, t_final=0.01)
     assert [w.filename for w in caught if "alpha_max" in str(w.message)] == [__file__]
     with warnings.catch_warnings():
         warnings.simplefilter("error")

@@ -7,6 +7,7 @@ import pytest
 matplotlib.use("Agg")
 
 from multirotor_lib.controllers import voliro_kernel as vk           # noqa: E402
+from multirotor_lib.experiments import tilting_flight
 from multirotor_lib.panels import tilting_panel as tp                # noqa: E402
 from multirotor_lib.physics.rotations import R_to_rpy                        # noqa: E402
 
@@ -18,7 +19,7 @@ def panel():
 
 def test_defaults_fly_the_template(panel):
     flight = panel.update(**tp.DEFAULTS)
-    reference = vk.fly_tilting()
+    reference = tilting_flight.fly_tilting()
     assert flight.completed and np.allclose(flight.p, reference.p) and np.allclose(flight.alpha, reference.alpha)
     assert panel.status.value.startswith("<b>completed")
     assert "final tilts [-62.1, -72.0, +64.8, +69.1] deg" in panel.status.value

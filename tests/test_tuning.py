@@ -5,6 +5,7 @@ import numpy as np
 import PIL.Image
 import pytest
 
+from multirotor_lib.controllers import lecture
 from multirotor_lib.physics import planning
 from multirotor_lib.sim import simulation
 from multirotor_lib.experiments import tuning
@@ -94,7 +95,7 @@ def test_rotor_limits_hold_every_rotor_thrust_and_are_reported():
     flight, _ = tuning.lecture_flight("rotor-speed limits", duration=10.0)
     low, high = tuning.ROTOR_THRUST_LIMITS
     assert flight.rotor_thrust.min() >= low - 1e-12 and flight.rotor_thrust.max() <= high + 1e-12
-    applied = flight.rotor_thrust @ tuning.quad_x_allocation().T
+    applied = flight.rotor_thrust @ lecture.quad_x_allocation().T
     assert np.allclose(applied, flight.u_cmd, atol=1e-9), "what is applied is what the clipped rotors give"
     assert tuning.lecture_metrics(flight, duration=10.0)["time saturated [s]"] > 1.0
 

@@ -14,6 +14,7 @@ from multirotor_lib.physics import attitude_planning as ap
 from multirotor_lib.physics import tilting as tl
 from multirotor_lib.physics import voliro as vo
 from multirotor_lib.controllers import voliro_kernel as vk
+from multirotor_lib.experiments import tilting_flight
 from multirotor_lib.physics.rotations import R_to_rpy, attitude_error_angles, hat
 
 V = tl.TEMPLATE_VEHICLE
@@ -23,12 +24,12 @@ RNG = np.random.default_rng(25)
 
 @pytest.fixture(scope="module")
 def flight():
-    return vk.fly_tilting()
+    return tilting_flight.fly_tilting()
 
 
 @pytest.fixture(scope="module")
 def template_flight():
-    return vk.fly_tilting(plant="template")
+    return tilting_flight.fly_tilting(plant="template")
 
 
 # ----------------------------------------------------------------------------- one sample
@@ -126,7 +127,7 @@ def test_compiled_flight_matches_a_numpy_integration(plant, allocation):
     """The first 0.3 s (the start-up transient, the delays at work) sample by sample."""
     n = 301
     expected = _numpy_flight(n, plant=plant, allocation=allocation)
-    got = vk.fly_tilting(plant=plant, allocation=allocation, t_final=(n - 1) * 1e-3)
+    got = tilting_flight.fly_tilting(plant=plant, allocation=allocation, t_final=(n - 1) * 1e-3)
     for k in (0, 1, 2, 50, n - 1):
         p, R, u, a = expected[k]
         assert np.allclose(got.p[k], p, atol=1e-12) and np.allclose(got.R[k], R, atol=1e-11), k
@@ -171,7 +172,7 @@ def test_matched_template_plant_flies_the_same_pose(flight, template_flight):
 
 def test_mismatched_allocation_keeps_the_position_loses_the_attitude():
     for plant, allocation in (("template", "consistent"), ("consistent", "template")):
-        run = vk.fly_tilting(plant=plant, allocation=allocation)
+        run = tilting_flight.fly_tilting(plant=plant, allocation=allocation)
         assert run.completed and np.abs(run.e_p).max() < 1e-3, (plant, allocation)
         hold = run.t >= 20.0
         assert np.degrees(attitude_error_angles(run.R[hold], run.R_d[hold])).max() > 45, (plant, allocation)
@@ -179,20 +180,20 @@ def test_mismatched_allocation_keeps_the_position_loses_the_attitude():
 
 
 def test_tilt_limit_stops_the_flight_naming_the_rotor():
-    run = vk.fly_tilting(alpha_max=np.radians(60))
+    run = tilting_flight.fly_tilting(alpha_max=np.radians(60))
     assert not run.completed
     assert run.reason.startswith("infeasible at t = 10.159 s: rotor 2: alpha = -60.00 deg beyond the tilt limit +-60 deg")
     assert np.abs(run.alpha).max() <= np.radians(60)          # nothing applied beyond the limit
     assert np.abs(run.alpha_now[-1]).max() > np.radians(60)   # the asked tilt, not clipped
     assert run.t[-1] == pytest.approx(10.159)
-    free = vk.fly_tilting(t_final=11.0)
+    free = tilting_flight.fly_tilting(t_final=11.0)
     assert np.allclose(free.p[:run.t.size], run.p), "until the stop, the limit changes nothing"
 
 
 def test_speed_limit_stops_the_flight():
-    run = vk.fly_tilting(w_max=500.0)
+    run = tilting_flight.fly_tilting(w_max=500.0)
     assert not run.completed and "above w_max = 500 rad/s" in run.reason
-    assert vk.fly_tilting(w_max=600.0, w_min=300.0, t_final=2.0).completed
+    assert tilting_flight.fly_tilting(w_max=600.0, w_min=300.0, t_final=2.0).completed
 
 
 @pytest.mark.parametrize("kwargs, error, match", [

@@ -38,7 +38,7 @@ def compile_all(*, say=print):
     from multirotor_lib.physics import estimation, planning
     from multirotor_lib.experiments import flightlog, scenarios, tuning
     from multirotor_lib.sim import simulation
-    from multirotor_lib.controllers.voliro_kernel import fly_tilting
+    from multirotor_lib.experiments.tilting_flight import fly_tilting
     runs = scenarios.scenario_1_nominal(fast=True).runs     # hierarchical, passivity, geometric
     tuning.lecture_flight("nominal", t_final=0.5)           # the course template's geometric controller
     fly_tilting(t_final=0.2)                                # the Voliro controller

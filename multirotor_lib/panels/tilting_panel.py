@@ -20,6 +20,7 @@ from matplotlib import ticker
 
 from multirotor_lib.physics import attitude_planning, voliro
 from multirotor_lib.controllers import voliro_kernel
+from multirotor_lib.experiments import tilting_flight
 from multirotor_lib.physics.rotations import Rx, Ry, Rz, attitude_error_angle
 from multirotor_lib.plotting.tilting_plots import ROTOR_COLORS, envelope, rpy_degrees
 from multirotor_lib.panels.widgets import LivePanel, point_budget, slider
@@ -61,7 +62,7 @@ def tilted_flight(**settings):
     plan = attitude_planning.tilted_hover_trajectory(R_end=final_attitude(s["roll_f"], s["pitch_f"], s["yaw_f"]))
     gains = voliro.VoliroGains(K_p=s["K_p"], K_v=s["K_v"], K_R=s["K_R"], K_w=s["K_w"])
     alpha_max = _tilt_limit_degrees(s["alpha_max"])
-    flight = voliro_kernel.fly_tilting(plan, gains=gains, alpha_max=alpha_max)
+    flight = tilting_flight.fly_tilting(plan, gains=gains, alpha_max=alpha_max)
     if not flight.completed:
         return flight, flight.reason
     angle = np.degrees(attitude_error_angle(flight.R[-1], flight.R_d[-1]))
@@ -102,7 +103,7 @@ class TiltingPanel(LivePanel):
     (position, attitude; tilts, rotor speeds; |e_p| and |e_R| on log axes, where the gains show).
 
     ``panel.update(**settings)`` (names of :data:`DEFAULTS`) moves the sliders, re-flies and redraws;
-    it returns the flight (a :class:`~multirotor_lib.controllers.voliro_kernel.TiltingFlight`).
+    it returns the flight (a :class:`~multirotor_lib.experiments.tilting_flight.TiltingFlight`).
     """
 
     setting_kind = "tilting settings"

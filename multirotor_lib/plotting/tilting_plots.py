@@ -1,7 +1,7 @@
 """Figures and animation of a tilting-rotor flight (the 2024/25 exercise 5): the report's plots.
 
-Every function takes a :class:`~multirotor_lib.controllers.voliro_kernel.TiltingFlight` (what
-:func:`~multirotor_lib.controllers.voliro_kernel.fly_tilting` returns) and returns a matplotlib
+Every function takes a :class:`~multirotor_lib.experiments.tilting_flight.TiltingFlight` (what
+:func:`~multirotor_lib.experiments.tilting_flight.fly_tilting` returns) and returns a matplotlib
 Figure (or an animation). The 3-D views are drawn east-north-up (``[y, x, -z]`` of NED) so "up" is
 up; the vehicle is drawn with its arms, each rotor's disc perpendicular to its TILTED axis
 ``n_i = -cos(alpha_i) e3 + sin(alpha_i) t_i`` (:func:`tilting.rotor_axes`) and an arrow along the

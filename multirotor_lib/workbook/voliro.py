@@ -324,7 +324,7 @@ def fly(voliro_allocation, t_final):
 @check
 def check_voliro_flight(voliro_allocation, *, t_final=None, plot=True):
     """Fly ``voliro_allocation`` inside the template's controller; compare with the library's flight, say what differs."""
-    from multirotor_lib.controllers.voliro_kernel import fly_tilting
+    from multirotor_lib.experiments.tilting_flight import fly_tilting
     t_final = (2.0 if _config.FAST_MODE else FLIGHT_SECONDS) if t_final is None else t_final
     report = Report(f"{EXERCISE} in flight ({t_final:g} s of the template's plan)")
     flight = fly_tilting(t_final=t_final)
