@@ -11,7 +11,7 @@ import time
 import numpy as np
 
 from multirotor_lib import config
-from multirotor_lib.physics import estimation
+from multirotor_lib.physics import estimation, estimator_filters
 from multirotor_lib.experiments import flightlog
 
 
@@ -49,7 +49,7 @@ def main():
     q, L = estimation.momentum_terms(log)
     print(f"{'r':>4} | {'course cascade':>15} | {'robust SOS':>11} | {'SOS tustin':>11} | {'estimate_wrench (robust, q, L remembered)':>42}")
     for r in (1, 2, 3, 7, 10, 15, 50, 100):
-        filt = estimation.butterworth(r, 5.0 if r >= 50 else 1.0)
+        filt = estimator_filters.butterworth(r, 5.0 if r >= 50 else 1.0)
         try:
             cascade = f"{median_ms(lambda: estimation.cascade_estimate(q, L, log.Ts, filt.K)):12.2f} ms"
         except estimation.EstimatorDivergedError:

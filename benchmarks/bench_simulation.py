@@ -27,7 +27,7 @@ import os                                                                # noqa:
 import platform                                                          # noqa: E402
 
 from multirotor_lib import course
-from multirotor_lib.physics import estimation, planning                  # noqa: E402
+from multirotor_lib.physics import estimator_filters, planning           # noqa: E402
 from multirotor_lib.controllers.hierarchical import HierarchicalController  # noqa: E402
 from multirotor_lib.controllers.passivity import PassivityController      # noqa: E402
 from multirotor_lib.controllers.geometric import GeometricController  # noqa: E402  (compiles or loads cache)
@@ -153,7 +153,7 @@ def main():
            "hierarchical": HierarchicalController.tuned(mass=vehicle.mass, inertia=vehicle.inertia),
            "passivity": PassivityController.tuned(mass=vehicle.mass, inertia=vehicle.inertia),
            "passivity + estimator": PassivityController.tuned(mass=vehicle.mass, inertia=vehicle.inertia,
-                                                                estimator=estimation.butterworth(2, 5.0))}
+                                                                estimator=estimator_filters.butterworth(2, 5.0))}
     reference = None
     for name, controller in rpy.items():
         run = lambda: simulate(controller, plan, t_final=22.0)   # noqa: E731

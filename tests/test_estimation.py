@@ -6,6 +6,8 @@ import scipy.signal
 from numba import njit
 
 from multirotor_lib.physics import estimation as est
+from multirotor_lib.physics import estimator_discretization, estimator_filters, estimator_noise
+from multirotor_lib.plotting import wrench_plots
 from multirotor_lib.experiments import flightlog
 from multirotor_lib.physics import metrics
 from multirotor_lib.physics.rotations import Q_matrix, rpy_to_R
@@ -41,12 +43,12 @@ def _same_poles(a, b, atol):
 
 def test_gains_reproduce_the_denominator_products():
     den = np.concatenate([[1.0], RNG.uniform(0.5, 3.0, 6)])
-    K = est.gains_from_denominator(den)
+    K = estimator_filters.gains_from_denominator(den)
     r = K.size
     c = den[1:][::-1]  # c_0 .. c_{r-1}
     for j in range(r):
         assert np.prod(K[j:]) == pytest.approx(c[j], rel=1e-12), f"prod K_{j + 1}..K_r must equal c_{j}"
-    assert np.allclose(est.denominator_from_gains(K), den, rtol=1e-12)
+    assert np.allclose(estimator_filters.denominator_from_gains(K), den, rtol=1e-12)
 
 
 @pytest.mark.parametrize("den, message", [
@@ -56,12 +58,12 @@ def test_gains_reproduce_the_denominator_products():
 ])
 def test_gains_reject_a_bad_denominator(den, message):
     with pytest.raises(ValueError, match=message):
-        est.gains_from_denominator(den)
+        estimator_filters.gains_from_denominator(den)
 
 
 @pytest.mark.parametrize("r", [1, 2, 3, 7, 10])
 def test_butterworth_family_is_scipys(r):
-    filt = est.butterworth(r, 2.5)
+    filt = estimator_filters.butterworth(r, 2.5)
     _, den = scipy.signal.butter(r, 2.5, analog=True)
     assert np.allclose(filt.den, den, rtol=1e-12)
     assert _same_poles(filt.poles, np.roots(den), atol=1e-6)  # np.roots is already ~1e-8 off at r = 10
@@ -70,38 +72,38 @@ def test_butterworth_family_is_scipys(r):
 @pytest.mark.parametrize("r", [3, 50, 100, 151])
 def test_butterworth_poles_are_scipys_analytic_prototype(r):
     _, p, _ = scipy.signal.buttap(r)
-    assert _same_poles(est.butterworth_poles(r, 3.0), 3.0 * p, atol=1e-12)
-    assert np.all(est.butterworth(r, 3.0).poles.real < 0)
+    assert _same_poles(estimator_filters.butterworth_poles(r, 3.0), 3.0 * p, atol=1e-12)
+    assert np.all(estimator_filters.butterworth(r, 3.0).poles.real < 0)
 
 
 def test_binomial_family_is_the_expanded_power():
-    filt = est.binomial(5, 1.7)
+    filt = estimator_filters.binomial(5, 1.7)
     assert np.allclose(filt.den, np.poly(np.full(5, -1.7)), rtol=1e-12)
     assert filt.K[-1] == pytest.approx(5 * 1.7)  # K_r = c_{r-1} = r c0
 
 
 def test_from_denominator_finds_the_poles_at_low_order_and_rejects_unstable_ones():
-    filt = est.from_denominator([1.0, 3.0, 2.0])  # (s + 1)(s + 2)
+    filt = estimator_filters.from_denominator([1.0, 3.0, 2.0])  # (s + 1)(s + 2)
     assert np.allclose(np.sort(filt.poles.real), [-2.0, -1.0])
     with pytest.raises(ValueError, match="not Hurwitz"):
-        est.from_denominator([1.0, 0.1, 1.0, 5.0])  # positive coefficients, yet unstable
+        estimator_filters.from_denominator([1.0, 0.1, 1.0, 5.0])  # positive coefficients, yet unstable
 
 
 @pytest.mark.parametrize("bad, error", [(0, ValueError), (2.0, TypeError), (True, TypeError),
                                         (10**9, ValueError), (np.int64(-3), ValueError)])
 def test_order_must_be_a_positive_integer(bad, error):
     with pytest.raises(error, match="order"):
-        est.butterworth(bad, 1.0)
+        estimator_filters.butterworth(bad, 1.0)
 
 
 def test_cut_off_must_be_positive():
     with pytest.raises(ValueError, match="wc must be a positive"):
-        est.butterworth(2, 0.0)
+        estimator_filters.butterworth(2, 0.0)
     with pytest.raises(ValueError, match="c0 must be a positive"):
-        est.binomial(2, -1.0)
+        estimator_filters.binomial(2, -1.0)
 
 
-@pytest.mark.parametrize("make", [lambda r: est.butterworth(r, 1.3), lambda r: est.binomial(r, 0.8)])
+@pytest.mark.parametrize("make", [lambda r: estimator_filters.butterworth(r, 1.3), lambda r: estimator_filters.binomial(r, 0.8)])
 @pytest.mark.parametrize("r", [1, 2, 3, 6, 10])
 def test_sections_step_response_is_scipys(make, r):
     filt = make(r)
@@ -110,13 +112,13 @@ def test_sections_step_response_is_scipys(make, r):
     assert np.allclose(filt.step_response(t), reference, atol=1e-9)
 
 
-@pytest.mark.parametrize("make", [lambda r: est.butterworth(r, 1.0), lambda r: est.binomial(r, 0.8)])
+@pytest.mark.parametrize("make", [lambda r: estimator_filters.butterworth(r, 1.0), lambda r: estimator_filters.binomial(r, 0.8)])
 @pytest.mark.parametrize("r", [1, 4, 12])
 def test_step_response_by_blocks_is_lsims_on_long_and_offset_records(make, r):
     """The unrolled zero-order-hold recursion against scipy's lsim on the same state space: a 30 s record at
     1 kHz (many blocks) and one that starts at t = 2 s."""
     filt = make(r)
-    A, B, C = est._sections_state_space(filt.sections())
+    A, B, C = estimator_filters._sections_state_space(filt.sections())
     system = scipy.signal.StateSpace(A, B, C, np.zeros((1, 1)))
     for t in (np.arange(30001) * 1e-3, np.linspace(2.0, 42.0, 2001)):
         reference = scipy.signal.lsim(system, np.ones_like(t), t)[1]
@@ -125,11 +127,11 @@ def test_step_response_by_blocks_is_lsims_on_long_and_offset_records(make, r):
 
 def test_step_response_rejects_a_bad_time_vector():
     with pytest.raises(ValueError, match="t must be a 1-D array"):
-        est.butterworth(2, 1.0).step_response([0.0])
+        estimator_filters.butterworth(2, 1.0).step_response([0.0])
     with pytest.raises(ValueError, match="t must be a 1-D array"):
-        est.butterworth(2, 1.0).step_response([0.0, np.nan, 2.0])
+        estimator_filters.butterworth(2, 1.0).step_response([0.0, np.nan, 2.0])
     with pytest.raises(ValueError, match="equal steps"):
-        est.butterworth(2, 1.0).step_response([0.0, 0.1, 0.3])
+        estimator_filters.butterworth(2, 1.0).step_response([0.0, 0.1, 0.3])
 
 
 # ---------------------------------------------------------------- the course cascade against the filter
@@ -137,13 +139,13 @@ def test_step_response_rejects_a_bad_time_vector():
 def test_second_order_butterworth_overshoot_is_the_textbook_value():
     # zeta = 1/sqrt(2): overshoot = exp(-pi zeta / sqrt(1 - zeta^2)) = exp(-pi) = 4.32 %.
     t, q, L = _constant_wrench_input(30.0)
-    w_hat = est.cascade_estimate(q, L, TS, est.butterworth(2, 1.0).K)[:, 0]
+    w_hat = est.cascade_estimate(q, L, TS, estimator_filters.butterworth(2, 1.0).K)[:, 0]
     assert metrics.step_metrics(t, w_hat, final_value=1.0).overshoot == pytest.approx(100 * np.exp(-np.pi), abs=0.02)
 
 
 @pytest.mark.parametrize("r", [1, 2, 3, 7, 10])
 def test_cascade_on_a_constant_wrench_is_the_filters_step_response(r):
-    filt = est.butterworth(r, 1.0)
+    filt = estimator_filters.butterworth(r, 1.0)
     t, q, L = _constant_wrench_input(40.0)
     w_hat = est.cascade_estimate(q, L, TS, filt.K)[:, 0]
     _, reference = scipy.signal.step(scipy.signal.butter(r, 1.0, analog=True), T=t)
@@ -158,12 +160,12 @@ def test_cascade_on_a_constant_wrench_is_the_filters_step_response(r):
 def test_binomial_cascade_never_overshoots():
     t, q, L = _constant_wrench_input(30.0, value=-2.0)
     for r in (1, 3, 7):
-        w_hat = est.cascade_estimate(q, L, TS, est.binomial(r, 1.0).K)[:, 0]
+        w_hat = est.cascade_estimate(q, L, TS, estimator_filters.binomial(r, 1.0).K)[:, 0]
         assert np.min(w_hat) >= -2.0 - 1e-9, f"(s + c0)^{r} has real poles: no overshoot"
 
 
 def test_observer_step_is_the_cascade_one_step_at_a_time():
-    filt = est.butterworth(4, 2.0)
+    filt = estimator_filters.butterworth(4, 2.0)
     q = np.cumsum(RNG.normal(size=(300, 6)), axis=0) * 1e-2
     L = RNG.normal(size=(300, 6))
     gamma = np.zeros((4, 6))
@@ -183,16 +185,16 @@ def test_observer_step_compiles_inside_another_numba_kernel():
         return gamma[-1]
 
     t, q, L = _constant_wrench_input(12.0, value=0.7, channels=6)
-    assert np.allclose(loop(q, L, est.binomial(2, 2.0).K, TS), 0.7, atol=1e-6)
+    assert np.allclose(loop(q, L, estimator_filters.binomial(2, 2.0).K, TS), 0.7, atol=1e-6)
 
 
 # ---------------------------------------------------------------- the robust realisation
 
 def test_numba_sections_equal_scipys_sosfilt():
-    filt = est.butterworth(7, 3.0)
+    filt = estimator_filters.butterworth(7, 3.0)
     q = np.cumsum(RNG.normal(size=(2000, 6)), axis=0) * 1e-3
     L = RNG.normal(size=(2000, 6))
-    sos, first = est.discrete_sections(filt, TS)
+    sos, first = estimator_discretization.discrete_sections(filt, TS)
     x = scipy.signal.sosfilt(first, q - q[0], axis=0) - scipy.signal.sosfilt(sos[:1], L, axis=0)
     reference = scipy.signal.sosfilt(sos[1:], x, axis=0)
     assert np.allclose(est.sos_estimate(q, L, TS, filt), reference, rtol=1e-10, atol=1e-12)
@@ -201,7 +203,7 @@ def test_numba_sections_equal_scipys_sosfilt():
 @pytest.mark.parametrize("family", ["butterworth", "binomial"])
 @pytest.mark.parametrize("r", [1, 2, 3, 5, 10])
 def test_cascade_and_robust_forms_agree_at_low_order(family, r):
-    filt = est.butterworth(r, 1.5) if family == "butterworth" else est.binomial(r, 1.5)
+    filt = estimator_filters.butterworth(r, 1.5) if family == "butterworth" else estimator_filters.binomial(r, 1.5)
     q = np.cumsum(RNG.normal(size=(5000, 6)), axis=0) * 1e-3 + 3.0  # q(0) != 0: only increments matter
     L = RNG.normal(size=(5000, 6))
     cascade = est.cascade_estimate(q, L, TS, filt.K)
@@ -209,7 +211,7 @@ def test_cascade_and_robust_forms_agree_at_low_order(family, r):
     assert np.max(np.abs(cascade - robust)) < 1e-9 * max(1.0, np.max(np.abs(cascade)))
 
 
-@pytest.mark.parametrize("make", [lambda: est.butterworth(100, 5.0), lambda: est.binomial(100, 30.0)],
+@pytest.mark.parametrize("make", [lambda: estimator_filters.butterworth(100, 5.0), lambda: estimator_filters.binomial(100, 30.0)],
                          ids=["butterworth", "binomial"])
 def test_robust_form_is_stable_and_correct_at_order_100(make):
     filt = make()
@@ -223,7 +225,7 @@ def test_robust_form_is_stable_and_correct_at_order_100(make):
 
 
 def test_course_cascade_diverges_at_order_100_with_a_message():
-    filt = est.butterworth(100, 5.0)
+    filt = estimator_filters.butterworth(100, 5.0)
     t, q, L = _constant_wrench_input(30.0)
     with pytest.raises(est.EstimatorDivergedError, match=r"diverged at step \d+ \(t = .* s.*form='robust'") as err:
         est.cascade_estimate(q, L, TS, filt.K)
@@ -235,13 +237,13 @@ def test_course_cascade_diverges_at_order_100_with_a_message():
 def test_momentum_inputs_are_checked():
     q = np.zeros((10, 6))
     with pytest.raises(ValueError, match="L must have the shape of q"):
-        est.sos_estimate(q, np.zeros((9, 6)), TS, est.butterworth(2))
+        est.sos_estimate(q, np.zeros((9, 6)), TS, estimator_filters.butterworth(2))
     with pytest.raises(ValueError, match="Ts must be a positive"):
         est.cascade_estimate(q, q, 0.0, [1.0])
     bad = q.copy()
     bad[4, 2] = np.nan
     with pytest.raises(ValueError, match="L has non-finite samples.*row 4"):
-        est.sos_estimate(q, bad, TS, est.butterworth(2))
+        est.sos_estimate(q, bad, TS, estimator_filters.butterworth(2))
 
 
 # ---------------------------------------------------------------- model terms
@@ -261,7 +263,7 @@ def test_body_torque_inverts_Q_transpose():
 def test_estimate_wrench_rejects_a_bad_form_and_filter(synthetic_2024):
     log, terms = synthetic_2024, None
     with pytest.raises(ValueError, match="form must be one of"):
-        est.estimate_wrench(log, est.butterworth(2), form="matlab", terms=terms)
+        est.estimate_wrench(log, estimator_filters.butterworth(2), form="matlab", terms=terms)
     with pytest.raises(TypeError, match="EstimatorFilter"):
         est.estimate_wrench(log, [1.0, 1.0], terms=terms)
 
@@ -281,7 +283,7 @@ def test_residual_on_course_data_is_the_known_disturbance(course_2024):
 
 @needs_workspace(2024)
 @pytest.mark.parametrize("form", est.FORMS)
-@pytest.mark.parametrize("make", [lambda r: est.butterworth(r, 1.0), lambda r: est.binomial(r, 1.0)],
+@pytest.mark.parametrize("make", [lambda r: estimator_filters.butterworth(r, 1.0), lambda r: estimator_filters.binomial(r, 1.0)],
                          ids=["butterworth", "binomial"])
 @pytest.mark.parametrize("r", [1, 2, 3])
 def test_course_2024_final_estimates(course_2024, form, make, r):
@@ -300,7 +302,7 @@ def test_course_2024_final_estimates(course_2024, form, make, r):
 def test_course_2025_final_estimates():
     # 2025 edition: 1 N on world x and y, -0.4 N m about body yaw, the same mass error.
     log = flightlog.load_workspace(WS[2025], edition=2025)
-    w = est.estimate_wrench(log, est.butterworth(2, 1.0), form="course")
+    w = est.estimate_wrench(log, estimator_filters.butterworth(2, 1.0), form="course")
     assert np.allclose(w.force[-1], [1.0, 1.0, -2.4525], atol=5e-5)
     assert np.allclose(w.tau_body[-1], [0.0, 0.0, -0.4], atol=1e-6)
     assert w.tau_eta[-1, 1] == pytest.approx(-0.0324, abs=1e-4)  # Q^T [0, 0, -0.4] at the final tilt
@@ -313,7 +315,7 @@ def test_course_2024_overshoot_follows_the_filter(course_2024):
     # filter's own step overshoot (4.3 %, 8.2 %, 15.4 %, 17.8 %) plus the start-up transient of the flight.
     log, terms = course_2024
     for r in (2, 3, 7, 10):
-        w = est.estimate_wrench(log, est.butterworth(r, 1.0), terms=terms)
+        w = est.estimate_wrench(log, estimator_filters.butterworth(r, 1.0), terms=terms)
         on_flight = metrics.step_metrics(log.t, w.tau_eta[:, 2], final_value=w.tau_eta[-1, 2]).overshoot
         _, step = scipy.signal.step(scipy.signal.butter(r, 1.0, analog=True), T=log.t)
         of_filter = metrics.step_metrics(log.t, step, final_value=1.0).overshoot
@@ -341,7 +343,7 @@ def test_synthetic_residual_is_the_applied_wrench_throughout(synthetic_2024):
 def test_synthetic_flight_reproduces_the_workspace_results(synthetic_2024, form):
     # Same targets as the course file (COURSE.md): f -> [0.5, 0.5, -2.4525] N, body torque -> [0, 0, 0.2],
     # eta-space torque Q^T [0, 0, 0.2] ~ [0, 0.0081, 0.1997], mass 1.25 kg.
-    w = est.estimate_wrench(synthetic_2024, est.butterworth(2, 1.0), form=form)
+    w = est.estimate_wrench(synthetic_2024, estimator_filters.butterworth(2, 1.0), form=form)
     assert np.allclose(w.force[-1], [0.5, 0.5, -2.4525], atol=5e-5)
     assert np.allclose(w.tau_body[-1], [0.0, 0.0, 0.2], atol=1e-5)
     assert np.allclose(w.tau_eta[-1], [0.0, 0.0081, 0.1997], atol=2e-4)
@@ -349,7 +351,7 @@ def test_synthetic_flight_reproduces_the_workspace_results(synthetic_2024, form)
 
 
 def test_synthetic_2025_edition():
-    w = est.estimate_wrench(flightlog.synthetic_flight(edition=2025), est.binomial(3, 1.0))
+    w = est.estimate_wrench(flightlog.synthetic_flight(edition=2025), estimator_filters.binomial(3, 1.0))
     assert np.allclose(w.force[-1], [1.0, 1.0, -2.4525], atol=1e-4)
     assert np.allclose(w.tau_body[-1], [0.0, 0.0, -0.4], atol=1e-5)
 
@@ -362,17 +364,17 @@ def test_sinusoidal_disturbance_error_is_the_filters_1_minus_G():
     log = flightlog.synthetic_flight(wrench=gust, t_final=60.0)
     truth = est.disturbance_wrench(log)
     late = log.t >= 30.0
-    for filt in (est.butterworth(1, 1.0), est.butterworth(3, 1.0), est.binomial(2, 1.0)):
+    for filt in (estimator_filters.butterworth(1, 1.0), estimator_filters.butterworth(3, 1.0), estimator_filters.binomial(2, 1.0)):
         error = est.estimate_wrench(log, filt).force[late, 0] - truth[late, 0]
-        predicted = amplitude * abs(1 - est.frequency_response(filt, [2 * np.pi * f_hz])[0]) / np.sqrt(2)
+        predicted = amplitude * abs(1 - estimator_filters.frequency_response(filt, [2 * np.pi * f_hz])[0]) / np.sqrt(2)
         assert np.sqrt(np.mean(error**2)) == pytest.approx(predicted, rel=0.05)
 
 
 def test_frequency_response_is_scipys_at_low_order():
-    filt = est.butterworth(6, 2.0)
+    filt = estimator_filters.butterworth(6, 2.0)
     omega = np.logspace(-1, 2, 50)
     _, h = scipy.signal.freqs(filt.den[-1:], filt.den, worN=omega)
-    assert np.allclose(est.frequency_response(filt, omega), h, rtol=1e-9, atol=1e-14)
+    assert np.allclose(estimator_filters.frequency_response(filt, omega), h, rtol=1e-9, atol=1e-14)
 
 
 def test_reference_wrench_without_truths_is_the_residual(tmp_path):
@@ -387,7 +389,7 @@ def test_reference_wrench_without_truths_is_the_residual(tmp_path):
 
 
 def test_from_denominator_handles_a_repeated_real_root():
-    filt = est.from_denominator(np.poly([-2.0, -2.0, -2.0, -0.5]))  # np.roots returns a cluster ~1e-5 wide
+    filt = estimator_filters.from_denominator(np.poly([-2.0, -2.0, -2.0, -0.5]))  # np.roots returns a cluster ~1e-5 wide
     assert _same_poles(filt.poles, [-2, -2, -2, -0.5], atol=1e-4)
     assert sum(len(sec) for sec in filt.sections()) == 4
     t, q, L = _constant_wrench_input(20.0)
@@ -396,19 +398,19 @@ def test_from_denominator_handles_a_repeated_real_root():
 
 def test_a_filter_must_have_stable_paired_poles():
     with pytest.raises(ValueError, match="negative real parts"):
-        est.EstimatorFilter("custom", 1, np.array([1.0 + 0j]), np.array([1.0, -1.0]))
+        estimator_filters.EstimatorFilter("custom", 1, np.array([1.0 + 0j]), np.array([1.0, -1.0]))
     with pytest.raises(ValueError, match="conjugate pairs"):
-        est.EstimatorFilter("custom", 1, np.array([-1.0 + 1j]), np.array([1.0, 1.0]))
+        estimator_filters.EstimatorFilter("custom", 1, np.array([-1.0 + 1j]), np.array([1.0, 1.0]))
     with pytest.raises(TypeError, match="wc must be a positive finite number"):
-        est.butterworth(2, "fast")
+        estimator_filters.butterworth(2, "fast")
 
 
 def test_figure_and_table_helpers():
     import matplotlib
     matplotlib.use("Agg")
     t, q, L = _constant_wrench_input(10.0, channels=6)
-    w = est.sos_estimate(q, L, TS, est.butterworth(2, 2.0))
-    fig = est.plot_wrench(t, {"r = 2": w}, truth=-L)
+    w = est.sos_estimate(q, L, TS, estimator_filters.butterworth(2, 2.0))
+    fig = wrench_plots.plot_wrench(t, {"r = 2": w}, truth=-L)
     assert len(fig.axes) == 6 and all(len(ax.lines) == 2 for ax in fig.axes)
     rows = [("slow", metrics.step_metrics_table(t, np.column_stack([1 - np.exp(-0.1 * t), 0 * t]),
                                                 final_values=[1.0, 0.0]))]
@@ -424,18 +426,18 @@ EULER_LIMITS = {1: 2000.0, 2: 1414.2, 3: 1000.0, 4: 765.4, 10: 312.9, 20: 156.9,
 
 @pytest.mark.parametrize("r, limit", EULER_LIMITS.items())
 def test_euler_limit_is_the_issues_table(r, limit):
-    filt = est.butterworth(r, 1.0)
-    assert est.euler_limits(filt, TS)[0] == pytest.approx(limit, abs=0.05)
-    est.check_discretization(est.butterworth(r, 0.45 * limit), TS)            # well inside: silent
-    with pytest.raises(est.UnstableEstimatorError, match=rf"r = {r}, ωc = {1.001 * limit:g} rad/s.*>= 1"):
-        est.check_discretization(est.butterworth(r, 1.001 * limit), TS)
-    assert est.check_discretization(est.butterworth(r, 1.001 * limit), TS, discretization="tustin") < 1
+    filt = estimator_filters.butterworth(r, 1.0)
+    assert estimator_discretization.euler_limits(filt, TS)[0] == pytest.approx(limit, abs=0.05)
+    estimator_discretization.check_discretization(estimator_filters.butterworth(r, 0.45 * limit), TS)            # well inside: silent
+    with pytest.raises(estimator_discretization.UnstableEstimatorError, match=rf"r = {r}, ωc = {1.001 * limit:g} rad/s.*>= 1"):
+        estimator_discretization.check_discretization(estimator_filters.butterworth(r, 1.001 * limit), TS)
+    assert estimator_discretization.check_discretization(estimator_filters.butterworth(r, 1.001 * limit), TS, discretization="tustin") < 1
 
 
 def test_binomial_euler_limit_is_2_over_Ts():
-    assert est.euler_limits(est.binomial(3, 1.0), TS)[0] == pytest.approx(2.0 / TS)
-    with pytest.raises(est.UnstableEstimatorError, match=r"c0 < 2/Ts = 2000 rad/s"):
-        est.check_discretization(est.binomial(1, 2000.0), TS)       # z = -1 exactly: not stable
+    assert estimator_discretization.euler_limits(estimator_filters.binomial(3, 1.0), TS)[0] == pytest.approx(2.0 / TS)
+    with pytest.raises(estimator_discretization.UnstableEstimatorError, match=r"c0 < 2/Ts = 2000 rad/s"):
+        estimator_discretization.check_discretization(estimator_filters.binomial(1, 2000.0), TS)       # z = -1 exactly: not stable
 
 
 @needs_workspace(2024)
@@ -444,8 +446,8 @@ def test_binomial_euler_limit_is_2_over_Ts():
 def test_an_euler_unstable_setting_is_refused_with_its_facts(course_2024, r, wc, before):
     # Issue 12 reproducers on the 2024 workspace: these returned `before` in silence.
     log, terms = course_2024
-    filt = est.butterworth(r, wc)
-    with pytest.raises(est.UnstableEstimatorError) as error:
+    filt = estimator_filters.butterworth(r, wc)
+    with pytest.raises(estimator_discretization.UnstableEstimatorError) as error:
         est.estimate_wrench(log, filt, terms=terms)
     message = str(error.value)
     for fact in (f"r = {r}", f"ωc = {wc:g} rad/s", "Ts = 0.001 s", f"ωc < 2 sin(π/2r)/Ts = {EULER_LIMITS[r]:.4g} rad/s",
@@ -463,31 +465,31 @@ def test_a_barely_stable_setting_warns_with_its_facts(course_2024, r, wc):
     # Below the limit but within 2e-4 of the unit circle, with most of the damping gone: the estimate rings
     # through the flight (0.46 instead of 0.5 N at the end for r = 100, wc = 30).
     log, terms = course_2024
-    with pytest.warns(est.MarginalStabilityWarning, match=rf"r = {r}, ωc = {wc:g} rad/s is barely stable.*"
+    with pytest.warns(estimator_discretization.MarginalStabilityWarning, match=rf"r = {r}, ωc = {wc:g} rad/s is barely stable.*"
                       rf"Ts = 0.001 s.*{EULER_LIMITS[r]:.4g} rad/s.*discretization='tustin'"):
-        euler = est.estimate_wrench(log, est.butterworth(r, wc), terms=terms)
+        euler = est.estimate_wrench(log, estimator_filters.butterworth(r, wc), terms=terms)
     assert np.max(np.abs(euler.final - est.reference_wrench(log)[-1])) > 0.01, "Euler is visibly off there"
-    tustin = est.estimate_wrench(log, est.butterworth(r, wc), discretization="tustin", terms=terms)
+    tustin = est.estimate_wrench(log, estimator_filters.butterworth(r, wc), discretization="tustin", terms=terms)
     assert np.allclose(tustin.final, est.reference_wrench(log)[-1], atol=2e-3)
 
 
-@pytest.mark.filterwarnings("error::multirotor_lib.physics.estimation.MarginalStabilityWarning")
+@pytest.mark.filterwarnings("error::multirotor_lib.physics.estimator_discretization.MarginalStabilityWarning")
 @pytest.mark.parametrize("r, wc", [(1, 1.0), (2, 1.0), (10, 1.0), (50, 1.0), (100, 1.0), (100, 5.0), (50, 50.0)])
 def test_the_course_settings_do_not_warn(r, wc):
     # r = 100, wc = 1 has |z| within 2e-5 of 1 too, but that is the filter's own slowness (Euler keeps
     # 97 % of its damping): no warning, and the notebook's settings stay silent.
-    assert est.check_discretization(est.butterworth(r, wc), TS) < 1
+    assert estimator_discretization.check_discretization(estimator_filters.butterworth(r, wc), TS) < 1
 
 
 def test_real_euler_poles_left_of_zero_that_amplify_are_refused_or_flagged():
     # binomial (s + 1500)^r at 1 ms: z = 1 - c0 Ts = -0.5, r times in series; all inside the unit circle,
     # yet r = 10 turned a 2.5 N wrench into a 6800 N transient, r = 100 into 1e46.
     t, q, L = _constant_wrench_input(1.0)
-    with pytest.raises(est.UnstableEstimatorError, match=r"z = -0.5, left of 0.*amplify the wrench by up to 5.9e\+04"):
-        est.sos_estimate(q, L, TS, est.binomial(10, 1500.0))
-    with pytest.warns(est.MarginalStabilityWarning, match="amplify the wrench by up to 81"):
-        est.sos_estimate(q, L, TS, est.binomial(4, 1500.0))
-    tustin = est.sos_estimate(q, L, TS, est.binomial(10, 1500.0), discretization="tustin")
+    with pytest.raises(estimator_discretization.UnstableEstimatorError, match=r"z = -0.5, left of 0.*amplify the wrench by up to 5.9e\+04"):
+        est.sos_estimate(q, L, TS, estimator_filters.binomial(10, 1500.0))
+    with pytest.warns(estimator_discretization.MarginalStabilityWarning, match="amplify the wrench by up to 81"):
+        est.sos_estimate(q, L, TS, estimator_filters.binomial(4, 1500.0))
+    tustin = est.sos_estimate(q, L, TS, estimator_filters.binomial(10, 1500.0), discretization="tustin")
     assert np.max(tustin) <= 1.0 + 1e-9 and tustin[-1, 0] == pytest.approx(1.0)
 
 
@@ -498,15 +500,15 @@ def test_course_cascade_names_euler_instability_and_the_fix_that_works(course_20
     # Issue 12: butterworth(1, 2001) blamed coefficients "spanning 0 decades" and recommended form='robust',
     # whose Euler default blows up just the same.
     log, terms = course_2024
-    filt = est.butterworth(1, 2001.0)
-    with pytest.raises(est.UnstableEstimatorError, match="form='robust' with discretization='tustin'"):
+    filt = estimator_filters.butterworth(1, 2001.0)
+    with pytest.raises(estimator_discretization.UnstableEstimatorError, match="form='robust' with discretization='tustin'"):
         est.estimate_wrench(log, filt, form="course", terms=terms)
     for poles in (filt.poles, None):                      # the cascade alone, with or without the filter's poles
         with pytest.raises(est.EstimatorDivergedError) as error:
             est.cascade_estimate(*terms, log.Ts, filt.K, poles=poles)
         assert "Forward Euler is unstable" in str(error.value) and "decades" not in str(error.value)
         assert "discretization='tustin'" in str(error.value)
-    with pytest.raises(est.UnstableEstimatorError):
+    with pytest.raises(estimator_discretization.UnstableEstimatorError):
         est.estimate_wrench(log, filt, terms=terms)       # robust + Euler: not a fix
     fixed = est.estimate_wrench(log, filt, form="robust", discretization="tustin", terms=terms)
     assert np.allclose(fixed.force[-1], [0.5, 0.5, -2.4525], atol=5e-5)
@@ -514,7 +516,7 @@ def test_course_cascade_names_euler_instability_and_the_fix_that_works(course_20
 
 def test_course_cascade_still_names_conditioning_at_order_100():
     t, q, L = _constant_wrench_input(30.0)
-    filt = est.butterworth(100, 5.0)                     # Euler-stable (5 < 31.4 rad/s): the coefficients fail
+    filt = estimator_filters.butterworth(100, 5.0)                     # Euler-stable (5 < 31.4 rad/s): the coefficients fail
     with pytest.raises(est.EstimatorDivergedError, match=r"spanning \d+ decades.*form='robust'") as error:
         est.cascade_estimate(q, L, TS, filt.K, poles=filt.poles)
     assert "Forward Euler is unstable" not in str(error.value)
@@ -530,40 +532,40 @@ def test_cascade_refuses_non_finite_gains():
 
 def test_discretization_is_validated_with_the_course_form(synthetic_2024):
     with pytest.raises(ValueError, match="discretization must be one of"):
-        est.estimate_wrench(synthetic_2024, est.butterworth(2), form="course", discretization="zoh")
+        est.estimate_wrench(synthetic_2024, estimator_filters.butterworth(2), form="course", discretization="zoh")
     with pytest.raises(ValueError, match="discretization must be 'euler' with form='course'.*form='robust'"):
-        est.estimate_wrench(synthetic_2024, est.butterworth(2), form="course", discretization="tustin")
+        est.estimate_wrench(synthetic_2024, estimator_filters.butterworth(2), form="course", discretization="tustin")
     with pytest.raises(ValueError, match="discretization must be one of"):
-        est.estimate_wrench(synthetic_2024, est.butterworth(2), discretization="Euler")
+        est.estimate_wrench(synthetic_2024, estimator_filters.butterworth(2), discretization="Euler")
 
 
 def test_a_cut_off_beyond_double_precision_is_a_clear_value_error():
     # Issue 12: butterworth(4, 1e300) raised a raw OverflowError from scipy.
     with pytest.raises(ValueError, match=r"wc must be between 1.5e-154 and 1.34e\+154 rad/s.*got 1e\+300"):
-        est.butterworth(4, 1e300)
+        estimator_filters.butterworth(4, 1e300)
     with pytest.raises(ValueError, match=r"wc must be between.*got 4.94066e-324"):   # the poles would underflow to 0
-        est.butterworth(3, 5e-324)
-    filt = est.butterworth(4, 1e80)                       # poles fine, c_0 = wc^4 = 1e320 is not
+        estimator_filters.butterworth(3, 5e-324)
+    filt = estimator_filters.butterworth(4, 1e80)                       # poles fine, c_0 = wc^4 = 1e320 is not
     with pytest.raises(ValueError, match=r"overflow double precision.*10\^320.*form='robust'"):
         filt.K
     with pytest.raises(ValueError, match=r"underflow to 0.*10\^-600"):
-        est.binomial(2, 1e-300).K
-    for filt in (est.butterworth(2, 1.3e154), est.binomial(3, 1.7e308)):     # no overflow warning on the way
-        with pytest.raises(est.UnstableEstimatorError, match=r">= 1.*stable for (ωc|c0) < 2.*/Ts = (1414|2000) rad/s"):
-            est.check_discretization(filt, TS)
-    with pytest.raises(est.UnstableEstimatorError, match=r"lost to rounding.*\|p\| Ts = 1e-303.*Raise the cut-off"):
-        est.check_discretization(est.binomial(2, 1e-300), TS)
+        estimator_filters.binomial(2, 1e-300).K
+    for filt in (estimator_filters.butterworth(2, 1.3e154), estimator_filters.binomial(3, 1.7e308)):     # no overflow warning on the way
+        with pytest.raises(estimator_discretization.UnstableEstimatorError, match=r">= 1.*stable for (ωc|c0) < 2.*/Ts = (1414|2000) rad/s"):
+            estimator_discretization.check_discretization(filt, TS)
+    with pytest.raises(estimator_discretization.UnstableEstimatorError, match=r"lost to rounding.*\|p\| Ts = 1e-303.*Raise the cut-off"):
+        estimator_discretization.check_discretization(estimator_filters.binomial(2, 1e-300), TS)
 
 
 def test_an_unrepresentable_high_order_polynomial_is_not_called_unstable():
     # Issue 12: butterworth(1000, 1).K said "(Hurwitz)"; the filter is stable, its expanded polynomial is
     # what double precision cannot hold (rounding makes hundreds of its coefficients <= 0).
-    filt = est.butterworth(1000, 1.0)
+    filt = estimator_filters.butterworth(1000, 1.0)
     with pytest.raises(ValueError, match=r"come out <= 0 from rounding.*use form='robust'") as error:
         filt.K
     assert "Hurwitz" not in str(error.value)
     with pytest.raises(ValueError, match=r"overflow double precision.*10\^591"):
-        est.binomial(400, 30.0).K
+        estimator_filters.binomial(400, 30.0).K
     t, q, L = _constant_wrench_input(2.0)
     assert np.all(np.isfinite(est.sos_estimate(q, L, TS, filt)))  # the poles are exact: the robust form runs
 
@@ -573,31 +575,31 @@ def test_an_unrepresentable_high_order_polynomial_is_not_called_unstable():
 def test_equal_rejection_table_of_issue_14():
     """Butterworth at -40 dB at 10 rad/s: (wc, 1 % settling) = (0.1, 46.1), (1.0, 6.6), (2.15, 4.4), (3.16, 3.3)."""
     for r, (wc, settling) in {1: (0.1, 46.1), 2: (1.0, 6.6), 3: (2.15, 4.4), 4: (3.16, 3.3)}.items():
-        filt = est.butterworth(r, est.cutoff_for_attenuation(r))
-        assert abs(20 * np.log10(abs(est.frequency_response(filt, [10.0])[0])) + 40.0) < 1e-9
+        filt = estimator_filters.butterworth(r, estimator_noise.cutoff_for_attenuation(r))
+        assert abs(20 * np.log10(abs(estimator_filters.frequency_response(filt, [10.0])[0])) + 40.0) < 1e-9
         assert abs(filt.parameter - wc) < 0.005
-        assert abs(est.filter_step_metrics(filt).settling_time - settling) < 0.05
+        assert abs(estimator_noise.filter_step_metrics(filt).settling_time - settling) < 0.05
 
 
 def test_butterworth_wc_1_settles_within_30_s_up_to_r_11_only():
-    assert est.filter_step_metrics(est.butterworth(11, 1.0)).settling_time < 30.0
-    assert abs(est.filter_step_metrics(est.butterworth(12, 1.0)).settling_time - 31.0) < 0.1
+    assert estimator_noise.filter_step_metrics(estimator_filters.butterworth(11, 1.0)).settling_time < 30.0
+    assert abs(estimator_noise.filter_step_metrics(estimator_filters.butterworth(12, 1.0)).settling_time - 31.0) < 0.1
 
 
 def test_noise_gain_matches_the_continuous_integral():
     """Var = sigma^2 Ts (1/2pi) int |j w G|^2 dw = sigma^2 Ts wc^3 / (2 r sin(3 pi / 2r)) for r >= 2; about wc for r = 1."""
     Ts = 1e-3
-    assert abs(est.noise_gain(est.butterworth(1, 2.0), Ts) - 2.0) < 0.01
+    assert abs(estimator_noise.noise_gain(estimator_filters.butterworth(1, 2.0), Ts) - 2.0) < 0.01
     for r, wc in ((2, 1.0), (3, 2.0), (4, 1.5)):
         continuous = np.sqrt(Ts * wc**3 / (2 * r * np.sin(3 * np.pi / (2 * r))))
-        assert abs(est.noise_gain(est.butterworth(r, wc), Ts) / continuous - 1) < 0.02
+        assert abs(estimator_noise.noise_gain(estimator_filters.butterworth(r, wc), Ts) / continuous - 1) < 0.02
 
 
 def test_cutoff_for_noise_gain_inverts_noise_gain():
-    g = est.noise_gain(est.butterworth(2, 1.0), 1e-3)
+    g = estimator_noise.noise_gain(estimator_filters.butterworth(2, 1.0), 1e-3)
     for r in (1, 3):
-        wc = est.cutoff_for_noise_gain(r, g, 1e-3)
-        assert abs(est.noise_gain(est.butterworth(r, wc), 1e-3) / g - 1) < 1e-4
+        wc = estimator_noise.cutoff_for_noise_gain(r, g, 1e-3)
+        assert abs(estimator_noise.noise_gain(estimator_filters.butterworth(r, wc), 1e-3) / g - 1) < 1e-4
 
 
 def test_noise_passed_matches_the_prediction_on_a_hover_log():
@@ -607,7 +609,7 @@ def test_noise_passed_matches_the_prediction_on_a_hover_log():
     hover = flightlog.FlightLog(t=t, eta=zeros, eta_dot=zeros, p_dot=zeros, tau_b=zeros, u_T=np.full(n, 1.5 * 9.81),
                                 mass=1.5, inertia=flightlog.COURSE_INERTIA)
     noisy = flightlog.with_measurement_noise(hover, p_dot_std=0.02, eta_dot_std=0.005, seed=3)
-    for filt in (est.butterworth(1, 1.0), est.butterworth(2, 5.0)):
-        measured = est.noise_passed(hover, noisy, filt, last=30.0)
-        predicted = est.predicted_noise_rms(hover, filt, p_dot_std=0.02, eta_dot_std=0.005)
+    for filt in (estimator_filters.butterworth(1, 1.0), estimator_filters.butterworth(2, 5.0)):
+        measured = estimator_noise.noise_passed(hover, noisy, filt, last=30.0)
+        predicted = estimator_noise.predicted_noise_rms(hover, filt, p_dot_std=0.02, eta_dot_std=0.005)
         assert np.all(np.abs(measured / predicted - 1) < 0.2), (filt.label, measured, predicted)

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from multirotor_lib.physics import estimation
+from multirotor_lib.physics import estimation, estimator_filters
 from multirotor_lib.experiments import flightlog
 from multirotor_lib.panels import estimator_panel
 
@@ -20,7 +20,7 @@ def panel(short_flight):
 def test_panel_gives_the_estimators_numbers_and_follows_its_controls(panel, short_flight):
     before = panel.png
     estimate = panel.update(r=3, family="binomial", cutoff=2.0, form="course")
-    expected = estimation.estimate_wrench(short_flight, estimation.binomial(3, 2.0), form="course")
+    expected = estimation.estimate_wrench(short_flight, estimator_filters.binomial(3, 2.0), form="course")
     assert np.array_equal(estimate.wrench, expected.wrench)
     assert panel.settings() == {"r": 3, "family": "binomial", "cutoff": 2.0, "form": "course",
                                 "discretization": "euler"}
@@ -78,11 +78,11 @@ def test_the_fix_the_message_names_is_a_control(panel, short_flight):
     # The barely-stable warning at r = 100, wc = 20 names discretization='tustin': the panel offers it.
     estimate = panel.update(r=100, family="Butterworth", cutoff=20.0, form="robust", discretization="tustin")
     wc = panel.settings()["cutoff"]                          # 20 as the log slider holds it
-    expected = estimation.estimate_wrench(short_flight, estimation.butterworth(100, wc), discretization="tustin")
+    expected = estimation.estimate_wrench(short_flight, estimator_filters.butterworth(100, wc), discretization="tustin")
     assert np.array_equal(estimate.wrench, expected.wrench)
     assert "Tustin" in panel.status.value and "⚠" not in panel.status.value
     course = panel.update(r=3, cutoff=1.0, form="course")   # the class's cascade is Euler whatever the menu says
-    assert np.array_equal(course.wrench, estimation.estimate_wrench(short_flight, estimation.butterworth(3, 1.0),
+    assert np.array_equal(course.wrench, estimation.estimate_wrench(short_flight, estimator_filters.butterworth(3, 1.0),
                                                                     form="course").wrench)
     assert "Tustin" not in panel.status.value
     panel.update(form="robust", discretization="euler")

@@ -88,8 +88,8 @@ def test_controller_arrays_are_their_layouts_packed():
     np.testing.assert_array_equal(memory["R_d_prev"], np.eye(3))
     h = hierarchical.HierarchicalController.tuned(mass=1.2, inertia=(1.0, 1.0, 2.0))
     np.testing.assert_array_equal(hierarchical.PARAMS_LAYOUT.unpack(h.params)["K_e_dot"], h.K_e_dot)
-    from multirotor_lib.physics import estimation
-    p = passivity.PassivityController.tuned(mass=1.2, inertia=(1.0, 1.0, 2.0), estimator=estimation.butterworth(2, 5.0))
+    from multirotor_lib.physics import estimator_filters
+    p = passivity.PassivityController.tuned(mass=1.2, inertia=(1.0, 1.0, 2.0), estimator=estimator_filters.butterworth(2, 5.0))
     head = passivity.PARAMS_HEAD_LAYOUT.unpack(p.params[:passivity.PARAMS_HEAD_LAYOUT.size])
     np.testing.assert_array_equal(head["D_0"], p.D_0)
     assert head["estimator_order"] == 2 and p.params.size == passivity.PARAMS_HEAD_LAYOUT.size + 2

@@ -5,7 +5,7 @@ import pytest
 from numba import njit
 from numba.core.runtime import _nrt_python, rtsys
 
-from multirotor_lib.physics import attitude_planning, estimation, planning, rotations
+from multirotor_lib.physics import attitude_planning, estimation, estimator_filters, planning, rotations
 from multirotor_lib import course
 from multirotor_lib.sim import simulation
 from multirotor_lib.controllers.geometric import GeometricController
@@ -154,7 +154,7 @@ CONTROLLERS = {
     "hierarchical": (lambda: HierarchicalController.tuned(mass=VEHICLE.mass, inertia=VEHICLE.inertia),
                      planning.course_trajectory),
     "passivity + estimator": (lambda: PassivityController.tuned(mass=VEHICLE.mass, inertia=VEHICLE.inertia,
-                                                                estimator=estimation.butterworth(2, 5.0)),
+                                                                estimator=estimator_filters.butterworth(2, 5.0)),
                               planning.course_trajectory),
     "voliro": (VoliroController, attitude_planning.tilted_hover_trajectory),
 }

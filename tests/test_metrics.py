@@ -108,11 +108,11 @@ def test_has_step_uses_a_relative_zero():
 def _blown_up_estimate(r, wc):
     """What the estimator returned before issue 12 for an Euler-unstable filter on the course flight:
     the same sections, run without the stability check (scipy's sosfilt equals the library's kernel)."""
-    from multirotor_lib.physics import estimation
+    from multirotor_lib.physics import estimation, estimator_discretization, estimator_filters
     from multirotor_lib.experiments import flightlog
     log = flightlog.load_workspace(WS[2024], edition=2024)
     q, L = estimation.momentum_terms(log)
-    sos, first = estimation.discrete_sections(estimation.butterworth(r, wc), log.Ts)
+    sos, first = estimator_discretization.discrete_sections(estimator_filters.butterworth(r, wc), log.Ts)
     with np.errstate(all="ignore"):
         x = scipy.signal.sosfilt(first, q - q[0], axis=0) - scipy.signal.sosfilt(sos[:1], L, axis=0)
         return log, estimation.reference_wrench(log), scipy.signal.sosfilt(sos[1:], x, axis=0)

@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from multirotor_lib.physics import dynamics, estimation, planning, rotations
+from multirotor_lib.physics import dynamics, estimation, estimator_filters, planning, rotations
 from multirotor_lib.controllers import hierarchical as h
 from multirotor_lib.controllers.passivity import PassivityController, attitude_torque, passivity_gains
 from multirotor_lib.sim.simulation import simulate
@@ -123,7 +123,7 @@ def hover_call(controller, *, psi=0.3, p=(0.4, -0.2, -1.0)):
     return cmd
 
 
-@pytest.mark.parametrize("estimator", [None, estimation.butterworth(2, 5.0)], ids=["plain", "estimator"])
+@pytest.mark.parametrize("estimator", [None, estimator_filters.butterworth(2, 5.0)], ids=["plain", "estimator"])
 def test_equilibrium_hover_gives_m_g_and_zero_torque(estimator):
     cmd = hover_call(PassivityController.tuned(mass=MASS, inertia=INERTIA, estimator=estimator))
     assert cmd[0] == pytest.approx(MASS * dynamics.GRAVITY, rel=1e-14)
@@ -149,7 +149,7 @@ def test_tuned_gains_give_the_chosen_characteristic_polynomial():
 def test_in_loop_estimator_recovers_exercise_4_wrench_and_matches_the_offline_cascade():
     # exercise 4's conditions: model 1.5 kg, true 1.25 kg, 0.5 N along x and y, 0.2 N m about body z.
     # COURSE.md: f_hat -> [0.5, 0.5, -2.4525] N (= f_e + (m - m_true)(p_ddot - g e3) at rest).
-    filt = estimation.butterworth(2, 5.0)
+    filt = estimator_filters.butterworth(2, 5.0)
     ctrl = PassivityController.tuned(mass=1.5, inertia=INERTIA, estimator=filt)
     result = simulate(ctrl, planning.course_trajectory(), t_final=25.0, mass=1.25,
                       wrench=(0.5, 0.5, 0.0, 0.0, 0.0, 0.2))
@@ -186,7 +186,7 @@ def test_bad_options_are_named():
 
 def test_pure_python_twin_gives_the_same_flight():
     # the plain-Python path (simulate(jit=False)) runs the same equations, estimator included
-    ctrl = PassivityController.tuned(mass=1.5, inertia=INERTIA, estimator=estimation.butterworth(2, 5.0))
+    ctrl = PassivityController.tuned(mass=1.5, inertia=INERTIA, estimator=estimator_filters.butterworth(2, 5.0))
     options = dict(t_final=0.05, mass=1.25, wrench=(0.5, 0.5, 0.0, 0.0, 0.0, 0.2),
                    R0=rotations.rpy_to_R([0.2, 0.1, 0.0]))
     fast = simulate(ctrl, planning.course_trajectory(), **options)

@@ -6,7 +6,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-from multirotor_lib.physics import aero, airframe, estimation, planning
+from multirotor_lib.physics import aero, airframe, estimation, estimator_filters, planning
 from multirotor_lib.experiments import flightlog
 from multirotor_lib.plotting import surface
 from multirotor_lib.sim import simulation  # noqa: E402
@@ -49,7 +49,7 @@ def test_descent_force_and_ledge_figures_draw_the_flight(descent):
     assert fig.axes[0].get_ylim() == (0, 0.6)
     plt.close(fig)
     log = flightlog.from_simulation(descent, inputs="commanded")
-    estimate = estimation.estimate_wrench(log, estimation.butterworth(2, 5.0))
+    estimate = estimation.estimate_wrench(log, estimator_filters.butterworth(2, 5.0))
     added = aero.aerodynamic_wrench(descent)
     fig = surface.plot_surface_force(descent.t, added, estimate, estimate_label="estimate")
     truth, estimated = fig.axes[0].lines

@@ -16,7 +16,7 @@ import pytest
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
-from multirotor_lib.physics import airframe, estimation, planning
+from multirotor_lib.physics import airframe, estimator_filters, planning
 from multirotor_lib.controllers.geometric import GeometricController
 from multirotor_lib.controllers.hierarchical import HierarchicalController
 from multirotor_lib.controllers.passivity import PassivityController
@@ -80,7 +80,7 @@ def test_rotors_work_or_name_the_argument(position, axis, spin):
 
 # ----------------------------------------------------------------------------- estimator filters
 
-#: Orders up to 400 only. KNOWN BUG (estimation.py, not this file's to fix): nothing bounds r, so
+#: Orders up to 400 only. KNOWN BUG (estimator_filters.py, not this file's to fix): nothing bounds r, so
 #: butterworth(10**9, 1.0) or binomial(10**9) try to allocate tens of GB of poles (a MemoryError
 #: at best, a machine in swap at worst) instead of a ValueError naming r. Left out here on purpose.
 ORDER = st.one_of(st.integers(-2, 400), st.floats(allow_nan=False, allow_infinity=False), st.sampled_from([0, -1]))
@@ -88,7 +88,7 @@ ORDER = st.one_of(st.integers(-2, 400), st.floats(allow_nan=False, allow_infinit
 @FEW
 @given(r=ORDER, wc=SCALAR)
 def test_butterworth_works_or_names_the_argument(r, wc):
-    filt = works_or_names(lambda: estimation.butterworth(r, wc), "r", "wc")
+    filt = works_or_names(lambda: estimator_filters.butterworth(r, wc), "r", "wc")
     if filt is not None:
         assert filt.order == r and np.all(filt.poles.real < 0)
 
@@ -96,7 +96,7 @@ def test_butterworth_works_or_names_the_argument(r, wc):
 @FEW
 @given(r=ORDER, c0=SCALAR)
 def test_binomial_works_or_names_the_argument(r, c0):
-    filt = works_or_names(lambda: estimation.binomial(r, c0), "r", "c0")
+    filt = works_or_names(lambda: estimator_filters.binomial(r, c0), "r", "c0")
     if filt is not None:
         assert filt.order == r and np.all(filt.poles.real < 0)
 

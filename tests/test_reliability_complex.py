@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from multirotor_lib.physics import (aero, airframe, allocation, attitude_planning, dynamics, estimation,
-                                    metrics, planning, rotations, tilting, voliro)
+                                    estimator_filters, metrics, planning, rotations, tilting, voliro)
 from multirotor_lib import checks
 from multirotor_lib.sim import simulation
 
@@ -94,8 +94,8 @@ def test_voliro_refuses_a_complex_wrench_and_complex_states():
     (lambda: attitude_planning.rotation_about(np.array([0, 0, 1.0]) + 1j, 0.1), "axis"),
     (lambda: metrics.step_metrics(np.linspace(0, 1, 5), np.ones(5) + 1j), "y"),
     (lambda: estimation.body_torque(Z3 + 1j, Z3), "eta"),
-    (lambda: estimation.frequency_response(estimation.butterworth(2, 1.0), [1.0 + 1j]), "omega"),
-    (lambda: estimation.gains_from_denominator([1.0, 2.0 + 1j, 1.0]), "den"),
+    (lambda: estimator_filters.frequency_response(estimator_filters.butterworth(2, 1.0), [1.0 + 1j]), "omega"),
+    (lambda: estimator_filters.gains_from_denominator([1.0, 2.0 + 1j, 1.0]), "den"),
     (lambda: aero.rotor_world_positions(airframe.PRESETS["quadrotor_x"](0.25), position=Z3 + 1j), "position"),
     (lambda: checks.finite_vector(Z3 + 1j, "p0"), "p0"),
     (lambda: checks.gain_matrix(np.eye(3) + 1j, "K_R"), "K_R"),

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from numba import njit
 
-from multirotor_lib.physics import estimation
+from multirotor_lib.physics import estimation, estimator_filters
 
 K2 = np.array([1.0, 2.0])
 ENTRY_POINTS = {"observer_step": estimation.observer_step, "observer_update": estimation.observer_update}
@@ -120,6 +120,6 @@ def test_the_offline_estimators_refuse_complex_momentum():
     with pytest.raises(TypeError, match="q must be real"):
         estimation.cascade_estimate(q, np.zeros((10, 6)), 1e-3, K2)
     with pytest.raises(TypeError, match="L must be real"):
-        estimation.sos_estimate(np.zeros((10, 6)), np.zeros((10, 6)) + 1j, 1e-3, estimation.butterworth(2, 1.0))
+        estimation.sos_estimate(np.zeros((10, 6)), np.zeros((10, 6)) + 1j, 1e-3, estimator_filters.butterworth(2, 1.0))
     with pytest.raises(TypeError, match="K must be real"):
         estimation.cascade_estimate(np.zeros((10, 6)), np.zeros((10, 6)), 1e-3, K2 + 1j)

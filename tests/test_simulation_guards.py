@@ -15,7 +15,7 @@ import tracemalloc
 import numpy as np
 import pytest
 
-from multirotor_lib.physics import estimation, planning
+from multirotor_lib.physics import estimator_filters, planning
 from multirotor_lib.controllers import passivity
 from multirotor_lib.controllers.geometric import LOG_LAYOUT as GEOMETRIC_LOG, GeometricController
 from multirotor_lib.controllers.hierarchical import STATUS_MU_Z_LIMIT
@@ -37,7 +37,7 @@ from multirotor_lib.protocol import controller_kernel, rotor_gain_function
 from multirotor_lib.sim.simulation import simulate
 from multirotor_lib.controllers.geometric import GeometricController, LOG_LAYOUT
 from multirotor_lib.controllers.passivity import PassivityController
-from multirotor_lib.physics import estimation
+from multirotor_lib.physics import estimator_filters
 
 PLAN = planning.course_trajectory()
 INERTIA = (1.2416, 1.2416, 2 * 1.2416)
@@ -101,7 +101,7 @@ simulate(c, PLAN, t_final=1.0)
 """, "ValueError", "controller.params has 10 values, but its kernel geometric_kernel declares 49"),
     # the estimator's gamma (r, 6) lives in memory: memory sized for another order
     "memory of another estimator order": ("""
-c = PassivityController.tuned(mass=1.5, inertia=INERTIA, estimator=estimation.butterworth(3, 5.0))
+c = PassivityController.tuned(mass=1.5, inertia=INERTIA, estimator=estimator_filters.butterworth(3, 5.0))
 c.initial_memory = PassivityController.tuned(mass=1.5, inertia=INERTIA).initial_memory
 simulate(c, PLAN, t_final=1.0)
 """, "ValueError", r"initial_memory\(\) has 21 values, but its kernel passivity_kernel declares 39"),
@@ -232,10 +232,10 @@ def test_bad_controller_raises_a_python_exception_not_a_signal(case, bad_case_ou
 def test_good_controllers_pass_the_check_and_sizes_match_the_declarations():
     for controller in (GeometricController.course_template(),
                        PassivityController.tuned(mass=1.5, inertia=INERTIA),
-                       PassivityController.tuned(mass=1.5, inertia=INERTIA, estimator=estimation.butterworth(7, 1.0))):
+                       PassivityController.tuned(mass=1.5, inertia=INERTIA, estimator=estimator_filters.butterworth(7, 1.0))):
         checked = check_controller(controller)
         assert checked.params.size == controller.params.size and checked.log_width > 0
-    controller = PassivityController.tuned(mass=1.5, inertia=INERTIA, estimator=estimation.butterworth(7, 1.0))
+    controller = PassivityController.tuned(mass=1.5, inertia=INERTIA, estimator=estimator_filters.butterworth(7, 1.0))
     assert controller.params.size == passivity._HEAD + 7 and controller.initial_memory().size == passivity._GAMMA + 42
 
 
@@ -272,7 +272,7 @@ class UncheckedPassivity(PassivityController):
 def test_unstable_in_loop_estimator_is_refused_before_the_flight_naming_it():
     # issue 12 reproducer: butterworth(2, 1500) stopped with "mu_z >= g" while w_hat had reached 15.5;
     # the Euler poles 1 + p Ts leave the unit circle above 2 sin(pi/4)/Ts = 1414 rad/s
-    ctrl = PassivityController.tuned(mass=1.5, inertia=INERTIA, estimator=estimation.butterworth(2, 1500.0))
+    ctrl = PassivityController.tuned(mass=1.5, inertia=INERTIA, estimator=estimator_filters.butterworth(2, 1500.0))
     with pytest.raises(ValueError, match=r"in-loop estimator \(Butterworth r=2, ωc=1500 rad/s\) is unstable at "
                                          r"Ts = 0.001 s.* modulus 1.062.*largest stable cut-off wc at this Ts is "
                                          r"1414 rad/s.*Ts below 0.0009428 s"):
@@ -280,22 +280,22 @@ def test_unstable_in_loop_estimator_is_refused_before_the_flight_naming_it():
     # issue 12's table of limits (COURSE.md exercise 4): r -> largest stable wc at Ts = 1 ms
     for r, limit in ((1, 2000.0), (3, 1000.0), (4, 765.4), (10, 312.9), (100, 31.41)):
         with pytest.raises(ValueError, match=f"at this Ts is {limit:.4g} rad/s"):
-            PassivityController.tuned(mass=1.5, inertia=INERTIA, estimator=estimation.butterworth(
+            PassivityController.tuned(mass=1.5, inertia=INERTIA, estimator=estimator_filters.butterworth(
                 r, limit * 1.001)).check_sample_time(1e-3)
-        PassivityController.tuned(mass=1.5, inertia=INERTIA, estimator=estimation.butterworth(
+        PassivityController.tuned(mass=1.5, inertia=INERTIA, estimator=estimator_filters.butterworth(
             r, limit * 0.999)).check_sample_time(1e-3)
     # binomial (s + c0)^r: z = 1 - c0 Ts, unstable from c0 = 2/Ts on
     with pytest.raises(ValueError, match="binomial.*largest stable c0 at this Ts is 2000 rad/s"):
-        PassivityController.tuned(mass=1.5, inertia=INERTIA, estimator=estimation.binomial(2, 2000.0)).check_sample_time(1e-3)
-    PassivityController.tuned(mass=1.5, inertia=INERTIA, estimator=estimation.binomial(2, 1999.0)).check_sample_time(1e-3)
+        PassivityController.tuned(mass=1.5, inertia=INERTIA, estimator=estimator_filters.binomial(2, 2000.0)).check_sample_time(1e-3)
+    PassivityController.tuned(mass=1.5, inertia=INERTIA, estimator=estimator_filters.binomial(2, 1999.0)).check_sample_time(1e-3)
     PassivityController.tuned(mass=1.5, inertia=INERTIA).check_sample_time(1.0)   # no estimator: nothing to check
     # a pole so slow that 1 + p Ts rounds to 1 is not unstable: the test is on Ts, exactly
-    PassivityController.tuned(mass=1.5, inertia=INERTIA, estimator=estimation.butterworth(2, 1e-14)).check_sample_time(1e-3)
+    PassivityController.tuned(mass=1.5, inertia=INERTIA, estimator=estimator_filters.butterworth(2, 1e-14)).check_sample_time(1e-3)
 
 
 def test_loop_names_the_estimator_when_its_estimate_drives_the_position_loop_past_its_limit():
     # the same reproducer with the up-front check switched off: the loop itself reports the estimator
-    ctrl = UncheckedPassivity.tuned(mass=1.5, inertia=INERTIA, estimator=estimation.butterworth(2, 1500.0))
+    ctrl = UncheckedPassivity.tuned(mass=1.5, inertia=INERTIA, estimator=estimator_filters.butterworth(2, 1500.0))
     result = simulate(ctrl, planning.course_trajectory(), t_final=30.0, **EXERCISE_4)
     assert result.status == passivity.STATUS_ESTIMATE_PAST_LIMIT != STATUS_MU_Z_LIMIT
     assert "in-loop estimator (Butterworth r=2, ωc=1500 rad/s)" in result.reason
@@ -305,14 +305,14 @@ def test_loop_names_the_estimator_when_its_estimate_drives_the_position_loop_pas
 def test_fast_descent_without_estimate_is_still_the_position_loop():
     # a real planner-limit stop with the estimator in the loop is not blamed on the estimator
     plan = planning.RestToRest((0.0, 0.0, -10.0), (0.0, 0.0, -2.0), 2.2)
-    ctrl = PassivityController.tuned(mass=1.2, inertia=INERTIA, estimator=estimation.butterworth(2, 5.0))
+    ctrl = PassivityController.tuned(mass=1.2, inertia=INERTIA, estimator=estimator_filters.butterworth(2, 5.0))
     result = simulate(ctrl, plan, t_final=3.0)
     assert result.status == STATUS_MU_Z_LIMIT and "mu_z >= g" in result.reason
 
 
 @pytest.mark.parametrize("value", [1e9, np.nan])
 def test_kernel_reports_an_exploding_or_non_finite_estimate(value):
-    ctrl = PassivityController.tuned(mass=1.5, inertia=INERTIA, estimator=estimation.butterworth(2, 5.0))
+    ctrl = PassivityController.tuned(mass=1.5, inertia=INERTIA, estimator=estimator_filters.butterworth(2, 5.0))
     params, memory = ctrl.params, ctrl.initial_memory()
     memory[passivity.MEMORY_HEAD_LAYOUT.offsets.estimator_started] = 1.0   # running, with a blown-up state
     memory[passivity._GAMMA:] = value

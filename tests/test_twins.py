@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from multirotor_lib import course
-from multirotor_lib.physics import estimation, planning
+from multirotor_lib.physics import estimation, estimator_filters, planning
 from multirotor_lib.experiments import flightlog
 from multirotor_lib.sim import plant_numpy, simulation
 from multirotor_lib.controllers import (geometric, geometric_numpy, hierarchical, hierarchical_numpy, passivity,
@@ -116,7 +116,7 @@ def test_passivity_twin_flies_as_its_kernel(coriolis_form):
 def test_passivity_twin_with_its_estimator_flies_as_its_kernel():
     # exercise 4's conditions: a heavier plant than the model, a constant disturbance, the estimate fed back
     ctrl = PassivityController.tuned(mass=VEHICLE.mass, inertia=VEHICLE.inertia,
-                                     estimator=estimation.butterworth(2, 5.0))
+                                     estimator=estimator_filters.butterworth(2, 5.0))
     result = fly(ctrl, 2.0, mass=1.25, wrench=[0.5, 0.5, 0.0, 0.0, 0.0, 0.2])
     assert np.abs(result.w_hat[-1]).max() > 0.1           # the estimator is at work
     assert_twin_flies_as_kernel(passivity_numpy.passivity_numpy, ctrl, passivity_numpy.passivity_memory(ctrl), result)
@@ -220,7 +220,7 @@ def momentum():
 @pytest.mark.parametrize("r", [1, 3, 8])
 def test_observer_twin_and_the_cascade_are_the_compiled_step(momentum, r):
     q, L, Ts = momentum
-    K = estimation.butterworth(r, 2.0).K
+    K = estimator_filters.butterworth(r, 2.0).K
     gamma_fast, gamma_twin = np.zeros((r, 6)), np.zeros((r, 6))
     w_hat = np.zeros_like(q)
     for k in range(q.shape[0] - 1):

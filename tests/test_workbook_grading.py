@@ -14,7 +14,7 @@ import shutil
 
 import pytest
 
-from multirotor_lib.physics import aero, airframe, allocation, dynamics, estimation, voliro
+from multirotor_lib.physics import aero, airframe, allocation, dynamics, estimation, estimator_filters, voliro
 from multirotor_lib.controllers import hierarchical
 from multirotor_tools.grading import classroom, sandbox
 import multirotor_tools.grading.edition as editions
@@ -164,8 +164,8 @@ def _body_lines(function):
 REFERENCES = [allocation.allocation_matrix, allocation.wrench_matrix, airframe.dof_counting,
               airframe.regular_multirotor, dynamics.C_matrix, dynamics.M_matrix, aero.ground_effect_ratio,
               hierarchical.thrust_and_attitude, estimation.observer_step, estimation.observer_update,
-              estimation.gains_from_denominator,
-              estimation.butterworth, voliro.allocate]
+              estimator_filters.gains_from_denominator,
+              estimator_filters.butterworth, voliro.allocate]
 
 
 def test_no_solution_code_in_the_edition(edition):

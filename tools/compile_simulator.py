@@ -35,7 +35,7 @@ def compile_all(*, say=print):
     """Fly and estimate once with every compiled path; returns the seconds it took. A cold cache
     prints the package's compile notice first (``multirotor_lib.compile_notice``)."""
     start = time.perf_counter()
-    from multirotor_lib.physics import estimation, planning
+    from multirotor_lib.physics import estimation, estimator_filters, planning
     from multirotor_lib.experiments import flightlog, scenarios, tuning
     from multirotor_lib.sim import simulation
     from multirotor_lib.controllers.voliro_kernel import fly_tilting
@@ -46,7 +46,7 @@ def compile_all(*, say=print):
                         inertia=(0.02, 0.02, 0.04))         # a Python function (a workbook answer)
     log = flightlog.from_simulation(runs[-1].result)
     for form in estimation.FORMS:                           # the course's cascade, the robust sections
-        estimation.estimate_wrench(log, estimation.butterworth(2, 5.0), form=form)
+        estimation.estimate_wrench(log, estimator_filters.butterworth(2, 5.0), form=form)
     seconds = time.perf_counter() - start
     say(f"the simulator's compiled code is cached ({seconds:.0f} s)")
     return seconds

@@ -52,7 +52,9 @@ from numba import njit
 
 from multirotor_lib.checks import check_flag, gain_matrix, positive_number
 from multirotor_lib.physics.dynamics import GRAVITY, inertia_matrix
-from multirotor_lib.physics.estimation import EstimatorFilter, euler_limits, observer_update
+from multirotor_lib.physics.estimation import observer_update
+from multirotor_lib.physics.estimator_discretization import euler_limits
+from multirotor_lib.physics.estimator_filters import EstimatorFilter
 from multirotor_lib.layout import Layout
 from multirotor_lib.physics.planning import REFERENCE_LAYOUT
 from multirotor_lib.protocol import THRUST_TORQUE, controller_kernel
@@ -280,8 +282,8 @@ class PassivityController:
     Parameters (keyword-only): ``mass`` [kg], ``inertia`` [kg m^2] of the controller's model;
     linear gains ``K_p`` [N/m], ``D_p`` [N s/m], ``sigma_p`` [1/s]; angular gains ``K_0`` [N m],
     ``D_0`` [N m s], ``sigma`` [1/s] (matrices: scalar, 3 diagonal entries or 3x3; sigmas scalar);
-    ``estimator``: None (no compensation) or an :class:`~multirotor_lib.physics.estimation.EstimatorFilter`
-    (e.g. ``estimation.butterworth(2, 5.0)``) run in the loop in the course's discrete form;
+    ``estimator``: None (no compensation) or an :class:`~multirotor_lib.physics.estimator_filters.EstimatorFilter`
+    (e.g. ``estimator_filters.butterworth(2, 5.0)``) run in the loop in the course's discrete form;
     ``coriolis_form`` "skew" (default, passive) or "course"; ``filter_frequency``,
     ``filter_damping``, ``max_pitch`` [rad], ``attitude_feedforward`` and ``gravity`` as in the
     hierarchical controller.
@@ -296,8 +298,8 @@ class PassivityController:
         if coriolis_form not in CORIOLIS_FORMS:
             raise ValueError(f"coriolis_form must be one of {CORIOLIS_FORMS}, got {coriolis_form!r}")
         if estimator is not None and not isinstance(estimator, EstimatorFilter):
-            raise TypeError("estimator must be None or an estimation.EstimatorFilter (e.g. "
-                            f"estimation.butterworth(2, 5.0)), got {type(estimator).__name__}")
+            raise TypeError("estimator must be None or an estimator_filters.EstimatorFilter (e.g. "
+                            f"estimator_filters.butterworth(2, 5.0)), got {type(estimator).__name__}")
         self.mass = positive_number(mass, "mass", "kg")
         self.inertia = inertia_matrix(inertia)
         self.gravity = positive_number(gravity, "gravity", "m/s^2")
@@ -335,14 +337,14 @@ class PassivityController:
         ``z = 1 + p Ts``, stable only inside the unit circle, i.e. for ``Ts < -2 Re(p) / |p|^2``;
         scaling the filter's cut-off by ``s`` scales its poles, so the largest stable cut-off is
         ``min(-2 Re(p) / (|p|^2 Ts))`` times the present one (COURSE.md, exercise 4;
-        :func:`multirotor_lib.physics.estimation.euler_limits`).  The test is on ``Ts``, not on a rounded
+        :func:`multirotor_lib.physics.estimator_discretization.euler_limits`).  The test is on ``Ts``, not on a rounded
         ``|1 + p Ts|``.
 
         >>> from multirotor_lib import course
-        >>> from multirotor_lib.physics import estimation
+        >>> from multirotor_lib.physics import estimator_filters
         >>> vehicle = course.TEMPLATE_QUADROTOR
         >>> PassivityController.tuned(mass=vehicle.mass, inertia=vehicle.inertia,
-        ...     estimator=estimation.butterworth(2, 1500.0)).check_sample_time(1e-3)  # doctest: +ELLIPSIS
+        ...     estimator=estimator_filters.butterworth(2, 1500.0)).check_sample_time(1e-3)  # doctest: +ELLIPSIS
         Traceback (most recent call last):
             ...
         ValueError: the in-loop estimator (Butterworth r=2, ωc=1500 rad/s) is unstable at Ts = 0.001 s: ...

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from multirotor_lib import course
-from multirotor_lib.physics import estimation
+from multirotor_lib.physics import estimator_filters
 from multirotor_lib.controllers.geometric import GeometricController
 from multirotor_lib.controllers.hierarchical import HierarchicalController
 from multirotor_lib.controllers.passivity import PassivityController
@@ -95,7 +95,7 @@ def make_controller(kind, *, mass=VEHICLE.mass, inertia=VEHICLE.inertia, tuning=
     if kind in ("passivity", "passivity+estimator"):
         estimator = None
         if kind == "passivity+estimator":
-            estimator = estimation.butterworth(tuning.estimator_order, tuning.estimator_cutoff)
+            estimator = estimator_filters.butterworth(tuning.estimator_order, tuning.estimator_cutoff)
         return PassivityController.tuned(mass=mass, inertia=inertia, **loops, sigma_ratio=tuning.sigma_ratio,
                                          estimator=estimator, **rpy_filter)
     if kind == "geometric":

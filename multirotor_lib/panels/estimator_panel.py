@@ -18,11 +18,11 @@ import warnings
 
 import numpy as np
 
-from multirotor_lib.physics import estimation, metrics
+from multirotor_lib.physics import estimation, estimator_discretization, estimator_filters, metrics
 from multirotor_lib.panels.widgets import LivePanel, choice_slider, dropdown, log_slider
 
 #: The gain families of the course, by the names the panel's menu shows.
-FAMILIES = {"Butterworth": estimation.butterworth, "binomial": estimation.binomial}
+FAMILIES = {"Butterworth": estimator_filters.butterworth, "binomial": estimator_filters.binomial}
 #: The two realisations: the robust second-order sections and the class's Euler cascade.
 FORM_CHOICES = (("robust sections", "robust"), ("class cascade", "course"))
 #: The robust sections' discretizations (the class's cascade is forward Euler only).
@@ -34,7 +34,7 @@ DIVERGED_CLIP = 10.0
 
 
 def estimator_filter(r, family, cutoff):
-    """The :class:`~multirotor_lib.physics.estimation.EstimatorFilter` of order ``r`` of ``family`` at ``cutoff`` [rad/s]."""
+    """The :class:`~multirotor_lib.physics.estimator_filters.EstimatorFilter` of order ``r`` of ``family`` at ``cutoff`` [rad/s]."""
     if family not in FAMILIES:
         raise ValueError(f"family must be one of {list(FAMILIES)}, got {family!r}")
     return FAMILIES[family](r, cutoff)
@@ -92,13 +92,13 @@ class EstimatorPanel(LivePanel):
         how = f"{s['form']} form" + (", Tustin" if discretization == "tustin" else "")
         try:
             with warnings.catch_warnings(record=True) as caught:
-                warnings.simplefilter("always", estimation.MarginalStabilityWarning)
+                warnings.simplefilter("always", estimator_discretization.MarginalStabilityWarning)
                 self.estimate = estimation.estimate_wrench(self.log, filt, form=s["form"],
                                                            discretization=discretization, terms=self.terms)
             wrench = self.estimate.wrench
             self.status.value = f"<b>{html.escape(filt.label)}, {how}</b>" + "".join(
                 f"<br>⚠ {html.escape(str(w.message))}" for w in caught
-                if issubclass(w.category, estimation.MarginalStabilityWarning))
+                if issubclass(w.category, estimator_discretization.MarginalStabilityWarning))
             rows = metrics.step_metrics_table(self.log.t, wrench, final_values=self.target[-1],
                                               settling_threshold=0.01)
             self.table.value = metrics.StepTable([(f"r = {s['r']}", rows)], estimation.CHANNELS)._repr_html_()
@@ -108,7 +108,7 @@ class EstimatorPanel(LivePanel):
             self.status.value = (f"<b>{html.escape(filt.label)}, {how}: {html.escape(str(error))}</b> "
                                  f"(drawn clipped to ±{DIVERGED_CLIP:g})")
             self.table.value = "<pre>no metrics: the estimate diverged</pre>"
-        except estimation.UnstableEstimatorError as error:
+        except estimator_discretization.UnstableEstimatorError as error:
             self.estimate = None
             wrench = np.full((self.log.n_samples, 6), np.nan)        # nothing to draw: no garbage
             self.status.value = (f"<b>{html.escape(filt.label)}, {how}: not run.</b> "

@@ -11,7 +11,8 @@ torque [N m], ``tau_e = Q^T tau_e,body``). The estimator of order r,
     gamma_1 = K_1 (q - int(w_hat + L) dt),   gamma_i = K_i int(-w_hat + gamma_{i-1}) dt,   w_hat = gamma_r,
 
 filters the true wrench through ``G(s) = c_0 / (s^r + c_{r-1} s^{r-1} + ... + c_0)``
-with ``prod_{i=j+1..r} K_i = c_j``. Two realisations are offered:
+with ``prod_{i=j+1..r} K_i = c_j`` (the filter and its gains:
+:mod:`~multirotor_lib.physics.estimator_filters`). Two realisations are offered:
 
 * ``form="course"`` — the class's discrete cascade (forward Euler at Ts, zero
   start), step for step; students can compare their MATLAB numbers with it.
@@ -26,20 +27,20 @@ with ``prod_{i=j+1..r} K_i = c_j``. Two realisations are offered:
   the same substitution ``s -> (z - 1)/Ts`` the course's cascade amounts to,
   so both forms agree to rounding where the cascade works.
 
-Forward Euler maps a pole p to ``z = 1 + p Ts``: stable only while ``|1 + p Ts| < 1``, i.e.
-``wc < 2 sin(pi/2r) / Ts`` for Butterworth and ``c0 < 2 / Ts`` for the binomial family
-(:func:`euler_limits`). Before either form runs, :func:`check_discretization` checks every
-section's discrete poles: an unstable realisation raises :class:`UnstableEstimatorError`
-(naming the limit and the fixes, ``discretization="tustin"`` or a smaller Ts), a barely stable
-one warns :class:`MarginalStabilityWarning`.
+Before either form runs, the discrete poles are checked
+(:func:`~multirotor_lib.physics.estimator_discretization.check_discretization`): an unstable
+realisation raises ``UnstableEstimatorError``, a barely stable one warns
+``MarginalStabilityWarning``. How the order trades tracking speed against noise:
+:mod:`~multirotor_lib.physics.estimator_noise`; the figure: :mod:`multirotor_lib.plotting.wrench`.
 
->>> filt = butterworth(2, 1.0)
->>> filt.K, filt.den
-(array([0.70710678, 1.41421356]), array([1.        , 1.41421356, 1.        ]))
+>>> from multirotor_lib.physics.estimator_filters import butterworth
+>>> q = np.outer(np.arange(3000) * 1e-3, np.ones(6))      # q grows at 1 per second: w = 1 - L = 1
+>>> w_hat = sos_estimate(q, np.zeros_like(q), 1e-3, butterworth(2, 20.0))
+>>> np.round(w_hat[-1], 6)
+array([1., 1., 1., 1., 1., 1.])
 """
 from __future__ import annotations
 
-import warnings
 import weakref
 from dataclasses import dataclass
 
@@ -48,31 +49,20 @@ from numba import njit
 from numba.extending import overload
 
 from multirotor_lib.physics.dynamics import GRAVITY, C_matrix, generalized_momentum
+from multirotor_lib.physics.estimator_discretization import DISCRETIZATIONS, check_discretization, discrete_sections
+from multirotor_lib.physics.estimator_filters import EstimatorFilter, denominator_from_gains
 from multirotor_lib.physics.rotations import Q_matrix
 from multirotor_lib.checks import positive_number, real_array
 from multirotor_lib.compile_notice import announce
 
 announce(__file__)   # numba compiles this module's functions now, or loads them from its cache
 
-FAMILIES = ("butterworth", "binomial", "custom")
-_REAL_TOL = 1e-12  # a pole with |Im p| below this fraction of |p| is real
 FORMS = ("course", "robust")
-DISCRETIZATIONS = ("euler", "tustin")
 
 #: The course cascade is declared diverged when |w_hat| exceeds this multiple of the largest momentum
 #: residual. A stable filter's output is bounded by ||g||_1 times its input's bound; ||g||_1 is 1 for the
 #: binomial family and below 10 for Butterworth filters up to order 150, so 1e3 flags only a blow-up.
 DIVERGENCE_FACTOR = 1e3
-
-#: A discrete pole closer than this to the unit circle (``1 - |z|``, i.e. decaying over more than 5000
-#: samples) while the discretization has removed more than half of its damping (``-ln|z| < sigma Ts / 2``)
-#: makes the estimate ring through the flight: on the course flight, Butterworth r >= 50 near the Euler
-#: limit then errs by 0.1 to 0.3 N. :func:`check_discretization` warns there.
-NEAR_UNIT_CIRCLE = 2e-4
-#: Real forward-Euler poles left of z = 0 (c0 Ts > 1) alternate in sign each sample; a chain of them can
-#: amplify a step by up to the product of their l1 gains (the filter's own is 1). Above this the estimate
-#: is refused (above ``sqrt`` of it, a warning).
-AMPLIFICATION_LIMIT = 1e3
 
 
 class EstimatorDivergedError(ValueError):
@@ -81,281 +71,6 @@ class EstimatorDivergedError(ValueError):
     def __init__(self, message, *, index, time, partial):
         super().__init__(message)
         self.index, self.time, self.partial = index, time, partial
-
-
-class UnstableEstimatorError(ValueError):
-    """The discrete realisation of a stable filter is unstable at this Ts (refused before running)."""
-
-
-class MarginalStabilityWarning(UserWarning):
-    """The discrete realisation is stable, but so close to the unit circle that accuracy is lost."""
-
-
-# --------------------------------------------------------------------------------------------
-# Gains <-> denominator, and the two families
-# --------------------------------------------------------------------------------------------
-
-#: Orders above this are refused: r = 10**9 would ask for tens of GB of poles, and r = 2000 already takes
-#: about 2 s (scipy expands the Butterworth denominator in O(r^2)). The course looks at r <= 150.
-MAX_ORDER = 2000
-
-
-def _order(r):
-    if isinstance(r, bool) or not isinstance(r, (int, np.integer)):
-        raise TypeError(f"r (the estimator's order) must be an integer, got {type(r).__name__}")
-    if not 1 <= r <= MAX_ORDER:
-        raise ValueError(f"r (the estimator's order) must be between 1 and {MAX_ORDER}, got {r}")
-    return int(r)
-
-
-def gains_from_denominator(den):
-    """Cascade gains ``K_1..K_r`` from a monic denominator ``[1, c_{r-1}, ..., c_0]``.
-
-    ``prod_{i=j+1..r} K_i = c_j`` gives ``K_r = c_{r-1}`` and ``K_j = c_{j-1} / c_j``.
-    All c_j must be positive (a necessary condition for a stable denominator).
-
-    >>> gains_from_denominator([1.0, 3.0, 3.0, 1.0])      # (s + 1)^3
-    array([0.33333333, 1.        , 3.        ])
-    """
-    den = real_array(den, "den")
-    if den.ndim != 1 or den.size < 2:
-        raise ValueError(f"den must be a 1-D coefficient array [1, c_(r-1), ..., c_0], got shape {den.shape}")
-    if den[0] != 1.0:
-        raise ValueError(f"den must be monic (leading coefficient 1), got {den[0]}")
-    c = den[1:][::-1]  # c_0, c_1, ..., c_{r-1}
-    if not np.all(np.isfinite(c)):
-        raise ValueError(f"every coefficient c_j of den must be finite, got {c[::-1]} (inf or nan: an "
-                         "overflow in forming it?)")
-    if np.any(c <= 0):
-        raise ValueError(f"every coefficient c_j of den must be positive (a Hurwitz polynomial's are), got {c[::-1]}")
-    K = np.empty(c.size)
-    K[-1] = c[-1]
-    K[:-1] = c[:-1] / c[1:]
-    return K
-
-
-def denominator_from_gains(K):
-    """Monic denominator ``[1, c_{r-1}, ..., c_0]`` with ``c_j = prod_{i=j+1..r} K_i`` (inverse of the above)."""
-    K = real_array(K, "K")
-    if K.ndim != 1 or K.size < 1 or not np.all(np.isfinite(K)) or np.any(K <= 0):
-        raise ValueError(f"K must be a 1-D array of positive gains K_1..K_r, got {K}")
-    c = np.cumprod(K[::-1])[::-1]  # c_j = K_{j+1} ... K_r  for j = 0..r-1
-    return np.concatenate([[1.0], c[::-1]])
-
-
-def butterworth_poles(r, wc):
-    """Poles of the Butterworth filter of order r and cut-off ``wc`` [rad/s]: ``wc exp(j pi (2k + r - 1) / 2r)``."""
-    r, wc = _order(r), positive_number(wc, "wc", "rad/s")
-    k = np.arange(1, r + 1)
-    return wc * np.exp(1j * np.pi * (2 * k + r - 1) / (2 * r))
-
-
-@dataclass(frozen=True, eq=False)
-class EstimatorFilter:
-    """The estimator's filter ``G(s) = c_0 / den(s)`` of order r: family, poles, denominator, gains.
-
-    Build it with :func:`butterworth`, :func:`binomial` or :func:`from_denominator`.
-    ``poles`` (r,) complex [rad/s] are the source of truth for the robust
-    realisation; ``den`` = ``[1, c_{r-1}, ..., c_0]`` and ``K`` (K_1..K_r) for the
-    course's cascade. ``parameter`` is ``wc`` (Butterworth) or ``c0`` (binomial).
-    """
-
-    family: str
-    order: int
-    poles: np.ndarray
-    den: np.ndarray
-    parameter: float | None = None
-
-    def __post_init__(self):
-        if self.family not in FAMILIES:
-            raise ValueError(f"family must be one of {FAMILIES}, got {self.family!r}")
-        poles = np.asarray(self.poles, dtype=complex)
-        if poles.shape != (_order(self.order),) or np.any(poles.real >= 0):
-            raise ValueError(f"poles must be {self.order} poles with negative real parts, got {poles}")
-        complex_ = np.abs(poles.imag) > _REAL_TOL * np.abs(poles)
-        upper, lower = poles[complex_ & (poles.imag > 0)], poles[complex_ & (poles.imag < 0)]
-        if upper.size != lower.size or not np.allclose(np.sort_complex(upper), np.sort_complex(lower.conj()),
-                                                       rtol=1e-9, atol=0.0):
-            raise ValueError("complex poles must come in conjugate pairs")
-        if not np.all(np.isfinite(np.abs(poles[complex_]) ** 2)):
-            raise ValueError(f"complex poles must have |p|^2 below {np.finfo(float).max:.3g} (their sections "
-                             f"carry it), got |p| up to {np.max(np.abs(poles)):.3g} rad/s")
-        object.__setattr__(self, "poles", poles)
-        object.__setattr__(self, "den", np.asarray(self.den, dtype=float))
-
-    @property
-    def K(self) -> np.ndarray:
-        """Cascade gains K_1..K_r (``prod_{i=j+1..r} K_i = c_j``).
-
-        The poles of the two families are exact; their polynomial may not be representable: its
-        coefficients overflow (``wc^r`` above 1.8e308) or, at orders of several hundred, the
-        expansion's rounding makes some ``c_j <= 0``. Then the course cascade cannot be built,
-        and the ValueError says so (the robust form, built from the poles, still works).
-        """
-        c = self.den[1:]
-        if self.family != "custom" and not (np.all(np.isfinite(c)) and np.all(c > 0)):
-            if not np.all(np.isfinite(c)):
-                why = (f"its coefficients c_j overflow double precision (largest {np.finfo(float).max:.3g}): "
-                       f"c_0 = {self.parameter:g}^{self.order} = 10^{self.order * np.log10(self.parameter):.0f}")
-            elif np.any(c == 0):
-                why = (f"its coefficients c_j underflow to 0 in double precision (smallest "
-                       f"{np.finfo(float).smallest_subnormal:.3g}): c_0 = {self.parameter:g}^{self.order} = "
-                       f"10^{self.order * np.log10(self.parameter):.0f}")
-            else:
-                why = (f"{np.count_nonzero(c <= 0)} of its coefficients c_j come out <= 0 from rounding in "
-                       f"expanding {self.order} poles (spanning {np.log10(c.max() / c[c > 0].min()):.0f} "
-                       "decades), though every coefficient of this stable filter is positive")
-            raise ValueError(f"the course cascade needs the gains K from the denominator of {self.label}, and "
-                             f"{why}. The filter itself is fine: use form='robust', built from its poles.")
-        return gains_from_denominator(self.den)
-
-    @property
-    def label(self) -> str:
-        if self.family == "butterworth":
-            return f"Butterworth r={self.order}, ωc={self.parameter:g} rad/s"
-        if self.family == "binomial":
-            return f"binomial (s+{self.parameter:g})^{self.order}"
-        return f"custom r={self.order}"
-
-    def sections(self):
-        """Continuous second-order sections: list of ``(a1, a0)`` for ``s^2 + a1 s + a0`` or ``(a0,)`` for ``s + a0``.
-
-        Each section has unit DC gain (numerator a0), so their product is ``G(s)``.
-        Complex poles pair with their conjugates; each real pole is its own
-        first-order section (a repeated real pole stays exact).
-        """
-        out = []
-        for p in self.poles:
-            if abs(p.imag) <= _REAL_TOL * abs(p):
-                out.append((-p.real,))
-            elif p.imag > 0:
-                out.append((-2.0 * p.real, abs(p) ** 2))
-        if sum(len(sec) for sec in out) != self.order:
-            raise ValueError(f"the poles of this {self.label} do not pair into sections of total order {self.order}")
-        return out
-
-    def step_response(self, t):
-        """Continuous step response of ``G(s)`` at times ``t`` [s] (from ``t[0]``, zero initial state): exact samples.
-
-        On the chain of sections' state space (block-bidiagonal, well conditioned at any order), a
-        zero-order hold is exact for a step: ``x(k+1) = Phi x(k) + Gamma`` with ``Phi = e^{A Ts}`` and
-        ``Gamma = int_0^Ts e^{A s} ds B``, one matrix exponential of ``[[A, B], [0, 0]] Ts``. The
-        recursion is unrolled in blocks of ``m`` samples, ``x(k0 + j) = Phi^j x(k0) + sum_{i<j} Phi^i Gamma``,
-        so numpy does it in a few products (``scipy.signal.lsim`` runs the same recursion one sample
-        at a time: 30 times slower). A reference for the discrete realisations.
-        """
-        import scipy.linalg
-        t = real_array(t, "t", unit="s")
-        if t.ndim != 1 or t.size < 2 or not np.all(np.isfinite(t)):
-            raise ValueError(f"t must be a 1-D array of at least 2 finite times [s], got shape {t.shape}")
-        A, B, C = _sections_state_space(self.sections())
-        dt = np.diff(t)
-        Ts = float(t[-1] - t[0]) / (t.size - 1)
-        if not (Ts > 0 and np.allclose(dt, Ts)):          # the tolerance lsim allows
-            raise ValueError(f"t must be increasing in equal steps [s]; its steps range from {dt.min():.6g} to "
-                             f"{dt.max():.6g} s")
-        n = A.shape[0]
-        augmented = np.zeros((n + 1, n + 1))
-        augmented[:n, :n], augmented[:n, n] = A, B[:, 0]
-        hold = scipy.linalg.expm(augmented * Ts)
-        Phi, Gamma = hold[:n, :n], hold[:n, n]
-        m = min(t.size, 512)
-        powers, sums = np.empty((m + 1, n, n)), np.empty((m + 1, n))   # Phi^j and sum_{i<j} Phi^i Gamma
-        powers[0], sums[0] = np.eye(n), 0.0
-        for j in range(1, m + 1):
-            powers[j], sums[j] = Phi @ powers[j - 1], Phi @ sums[j - 1] + Gamma
-        C_powers, C_sums = C[0] @ powers[:m], sums[:m] @ C[0]            # y(k0 + j) = C Phi^j x(k0) + C sum_j
-        y, x = np.empty(t.size), np.zeros(n)
-        for k0 in range(0, t.size, m):
-            size = min(m, t.size - k0)
-            y[k0:k0 + size] = C_powers[:size] @ x + C_sums[:size]
-            x = powers[m] @ x + sums[m]
-        return y
-
-
-def _sections_state_space(sections):
-    """Continuous state space of the chain of unit-DC-gain sections (input to the first, output of the last)."""
-    n = sum(len(s) for s in sections)
-    A, B = np.zeros((n, n)), np.zeros((n, 1))
-    C = np.zeros((1, n))
-    i, prev_out = 0, None
-    for sec in sections:
-        if len(sec) == 1:
-            (a0,) = sec
-            A[i, i] = -a0
-            out, size = i, 1
-            if prev_out is None:
-                B[i, 0] = a0
-            else:
-                A[i, prev_out] = a0
-        else:
-            a1, a0 = sec
-            A[i, i + 1] = 1.0
-            A[i + 1, i], A[i + 1, i + 1] = -a0, -a1
-            out, size = i, 2
-            if prev_out is None:
-                B[i + 1, 0] = a0
-            else:
-                A[i + 1, prev_out] = a0
-        prev_out, i = out, i + size
-    C[0, prev_out] = 1.0
-    return A, B, C
-
-
-def butterworth(r, wc=1.0):
-    """Butterworth estimator filter of order r and cut-off ``wc`` [rad/s] (the seed uses wc = 1).
-
-    The denominator is ``scipy.signal.butter(r, wc, analog=True)``; the poles are
-    the analytic ones (:func:`butterworth_poles`), not roots of that polynomial.
-    """
-    import scipy.signal
-    r, wc = _order(r), positive_number(wc, "wc", "rad/s")
-    if not np.finfo(float).tiny <= wc * wc < np.inf:
-        raise ValueError(f"wc must be between {np.sqrt(np.finfo(float).tiny):.2g} and "
-                         f"{np.sqrt(np.finfo(float).max):.3g} rad/s (the sections carry wc^2), got {wc:g}")
-    poles = butterworth_poles(r, wc)
-    try:
-        _, den = scipy.signal.butter(r, wc, analog=True)
-    except OverflowError:  # c_0 = wc^r passes 1.8e308: keep the poles, mark the polynomial unrepresentable
-        den = np.concatenate([[1.0], np.full(r, np.inf)])
-    return EstimatorFilter("butterworth", r, poles, np.asarray(den, dtype=float), wc)
-
-
-def binomial(r, c0=1.0):
-    """Binomial estimator filter ``(s + c0)^r`` (repeated real pole ``-c0`` [rad/s]); its DC gain is 1.
-
-    >>> binomial(3, 2.0).den
-    array([ 1.,  6., 12.,  8.])
-    """
-    from scipy.special import comb
-    r, c0 = _order(r), positive_number(c0, "c0", "rad/s")
-    with np.errstate(over="ignore"):  # an overflowing c_j stays inf: only the course cascade needs it
-        den = comb(r, np.arange(r + 1)) * c0 ** np.arange(r + 1)
-    return EstimatorFilter("binomial", r, np.full(r, -c0, dtype=complex), den, c0)
-
-
-def from_denominator(den):
-    """Estimator filter from any monic Hurwitz denominator ``[1, c_{r-1}, ..., c_0]``.
-
-    The poles come from ``np.roots``, which is ill-conditioned at high order
-    (for a Butterworth polynomial of order 100 it returns poles in the right
-    half-plane): prefer :func:`butterworth` / :func:`binomial` there.
-    """
-    den = real_array(den, "den")
-    gains_from_denominator(den)  # validates
-    poles = np.roots(den).astype(complex)
-    if np.any(poles.real >= 0):
-        raise ValueError(f"den is not Hurwitz: np.roots finds poles with non-negative real part "
-                         f"{poles[poles.real >= 0]} (at high order this may be np.roots' rounding: build the "
-                         "filter from its poles instead)")
-    # Repeated real roots come back from np.roots as near-real complex clusters: make those real,
-    # and pair the rest as exact conjugates.
-    nearly_real = np.abs(poles.imag) <= 1e-6 * np.abs(poles)
-    upper = np.sort_complex(poles[~nearly_real & (poles.imag > 0)])
-    if 2 * upper.size != np.count_nonzero(~nearly_real):
-        raise ValueError(f"the roots of den do not form conjugate pairs: {poles}")
-    poles = np.concatenate([poles[nearly_real].real, upper, upper.conj()]).astype(complex)
-    return EstimatorFilter("custom", den.size - 1, poles, den, None)
 
 
 # --------------------------------------------------------------------------------------------
@@ -730,188 +445,10 @@ def cascade_estimate(q, L, Ts, K, *, poles=None):
     return w_hat
 
 
+
 # --------------------------------------------------------------------------------------------
 # The robust realisation: second-order sections on the momentum residual
 # --------------------------------------------------------------------------------------------
-
-def _discrete_section(sec, Ts, method, derivative):
-    """z^-1 coefficients (b (3,), a (3,)) of one unit-DC-gain section, or of ``s`` times it (``derivative``)."""
-    if method == "euler":  # s -> (z - 1) / Ts, exactly what the course's cascade does
-        if len(sec) == 1:
-            (a0,) = sec
-            a = [1.0, a0 * Ts - 1.0, 0.0]
-            b = [a0, -a0, 0.0] if derivative else [0.0, a0 * Ts, 0.0]
-        else:
-            a1, a0 = sec
-            a = [1.0, a1 * Ts - 2.0, 1.0 - a1 * Ts + a0 * Ts * Ts]
-            b = [0.0, a0 * Ts, -a0 * Ts] if derivative else [0.0, 0.0, a0 * Ts * Ts]
-        return np.array(b), np.array(a)
-    import scipy.signal  # tustin: s -> (2/Ts)(z - 1)/(z + 1)
-    a0 = sec[-1]
-    num = [a0, 0.0] if derivative else [a0]
-    den = [1.0, sec[0]] if len(sec) == 1 else [1.0, sec[0], sec[1]]
-    b, a = scipy.signal.bilinear(num, den, fs=1.0 / Ts)
-    b, a = np.pad(b, (0, 3 - b.size)), np.pad(a, (0, 3 - a.size))
-    return b, a
-
-
-def discrete_sections(filt, Ts, *, discretization="euler"):
-    """``(sos_G, sos_H1)``: the SOS matrix of G(z) and the first section of ``s G(s)`` (the derivative on q).
-
-    ``sos_G`` has one row ``[b0, b1, b2, 1, a1, a2]`` per section (as
-    :func:`scipy.signal.sosfilt` wants); ``sos_H1`` replaces its first row when
-    filtering the momentum: ``w_hat = rest[H_1 q - G_1 L]``.
-    """
-    if discretization not in DISCRETIZATIONS:
-        raise ValueError(f"discretization must be one of {DISCRETIZATIONS}, got {discretization!r}")
-    positive_number(Ts, "Ts", "s")
-    secs = filt.sections()
-    rows = [np.concatenate(_discrete_section(s, Ts, discretization, False)) for s in secs]
-    first = np.concatenate(_discrete_section(secs[0], Ts, discretization, True))
-    return np.array(rows), first[None, :]
-
-
-def _setting(filt):
-    """'Butterworth filter r = 4, ωc = 800 rad/s': the family, order and cut-off, for messages."""
-    if filt.family == "butterworth":
-        return f"the Butterworth filter r = {filt.order}, ωc = {filt.parameter:g} rad/s"
-    if filt.family == "binomial":
-        return f"the binomial filter r = {filt.order}, c0 = {filt.parameter:g} rad/s"
-    return f"the custom filter r = {filt.order}"
-
-
-def euler_limits(filt, Ts):
-    """``(scale, Ts_max)``: forward Euler at ``Ts`` [s] is stable iff the poles are scaled by less than ``scale``,
-    or sampled below ``Ts_max`` [s].
-
-    ``|1 + p Ts|^2 = 1 - 2 sigma Ts + |p|^2 Ts^2 < 1`` (``sigma = -Re p``) iff ``Ts |p|^2 < 2 sigma``:
-    Butterworth needs ``wc < 2 sin(pi / 2r) / Ts``, the binomial family ``c0 < 2 / Ts``.
-
-    >>> scale, Ts_max = euler_limits(butterworth(4, 500.0), 1e-3)
-    >>> round(500.0 * scale, 1), round(Ts_max, 6)          # 2 sin(pi/8) / 1 ms
-    (765.4, 0.001531)
-    """
-    if filt.family == "butterworth":                      # |p| = wc, sigma_min = wc sin(pi / 2r)
-        Ts_max = 2.0 * float(np.sin(np.pi / (2 * filt.order))) / filt.parameter
-    elif filt.family == "binomial":                       # p = -c0
-        Ts_max = 2.0 / filt.parameter
-    else:
-        with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
-            Ts_max = float(np.min(2.0 * -filt.poles.real / np.abs(filt.poles) ** 2))
-    return Ts_max / Ts, Ts_max
-
-
-def _limit_text(filt, Ts):
-    scale, _ = euler_limits(filt, Ts)
-    if filt.family == "butterworth":
-        return (f"At Ts = {Ts:g} s forward Euler is stable for ωc < 2 sin(π/2r)/Ts = {filt.parameter * scale:.4g} "
-                f"rad/s (r = {filt.order})")
-    if filt.family == "binomial":
-        return f"At Ts = {Ts:g} s forward Euler is stable for c0 < 2/Ts = {filt.parameter * scale:.4g} rad/s"
-    return f"At Ts = {Ts:g} s forward Euler is stable for these poles scaled by less than {scale:.3g}"
-
-
-def _fixes(filt, Ts, form, discretization, Ts_max=None):
-    Ts_max = euler_limits(filt, Ts)[1] if Ts_max is None else Ts_max
-    smaller = f"a smaller Ts (below {Ts_max:.3g} s: a flight sampled faster) or a lower cut-off"
-    if discretization == "tustin":
-        return "Fixes: a smaller Ts or a lower cut-off."
-    if form == "course":
-        return (f"Fixes: form='robust' with discretization='tustin' (stable at any cut-off; the class's "
-                f"cascade is forward Euler), or {smaller}.")
-    return f"Fixes: discretization='tustin' (stable at any cut-off), or {smaller}."
-
-
-def _discrete_poles(filt, Ts, discretization):
-    """Per discrete pole: the continuous pole p, z and |z| from its section's coefficients; and the l1 gain of
-    the chain of first-order (real-pole) sections."""
-    sos, _ = discrete_sections(filt, Ts, discretization=discretization)
-    p, z, mod, gain = [], [], [], 1.0
-    for sec, (b0, b1, _, _, a1, a2) in zip(filt.sections(), sos):
-        if len(sec) == 1:                                  # z + a1: one real pole z0 = -a1
-            z0 = -a1
-            p.append(-sec[0])
-            z.append(z0)
-            mod.append(abs(z0))
-            if abs(z0) < 1.0:                             # h(0) = b0, h(k) = (b1 + z0 b0) z0^(k-1)
-                gain *= abs(b0) + abs(b1 + z0 * b0) / (1.0 - abs(z0))
-        else:
-            a1c, a0c = sec
-            pole = complex(-a1c / 2.0, np.sqrt(max(a0c - a1c * a1c / 4.0, 0.0)))
-            if a1 * a1 < 4.0 * a2:                        # complex pair: |z|^2 = a2
-                mod.append(np.sqrt(a2))
-                z.append(complex(-a1 / 2.0, np.sqrt(a2 - a1 * a1 / 4.0)))
-                p.append(pole)
-            else:
-                root = np.sqrt(a1 * a1 - 4.0 * a2)
-                z.extend([(-a1 + root) / 2.0, (-a1 - root) / 2.0])
-                mod.extend([abs(z[-2]), abs(z[-1])])
-                p.extend([pole, pole])
-    return np.array(p), np.array(z), np.array(mod), gain
-
-
-def check_discretization(filt, Ts, *, discretization="euler", form="robust"):
-    """Check the discrete poles of every section of ``filt`` at ``Ts`` [s] before an estimate runs; returns max |z|.
-
-    Forward Euler maps a pole p to ``z = 1 + p Ts`` (:func:`euler_limits`), Tustin every stable pole inside
-    the unit circle. Raises :class:`UnstableEstimatorError` when a pole has ``|z| >= 1``, or when real poles
-    left of ``z = 0`` can amplify the wrench by more than :data:`AMPLIFICATION_LIMIT`; warns
-    :class:`MarginalStabilityWarning` when a pole lies within :data:`NEAR_UNIT_CIRCLE` of the circle
-    with less than half its damping left. ``form="course"`` only changes the fixes the message names.
-
-    >>> round(check_discretization(butterworth(1, 500.0), 1e-3), 3)    # z = 1 - 500 * 1e-3
-    0.5
-    >>> check_discretization(butterworth(1, 2500.0), 1e-3)
-    Traceback (most recent call last):
-        ...
-    multirotor_lib.physics.estimation.UnstableEstimatorError: the Butterworth filter r = 1, ωc = 2500 rad/s is unstable in forward Euler at Ts = 0.001 s: its pole p = -2500 rad/s maps to |z| = 1.5 >= 1, so the estimate would blow up. At Ts = 0.001 s forward Euler is stable for ωc < 2 sin(π/2r)/Ts = 2000 rad/s (r = 1). Fixes: discretization='tustin' (stable at any cut-off), or a smaller Ts (below 0.0008 s: a flight sampled faster) or a lower cut-off.
-    """
-    if discretization not in DISCRETIZATIONS:
-        raise ValueError(f"discretization must be one of {DISCRETIZATIONS}, got {discretization!r}")
-    Ts = positive_number(Ts, "Ts", "s")
-    with np.errstate(over="ignore", invalid="ignore"):   # an overflowing coefficient gives |z| = inf or nan: unstable
-        p, z, mod, gain = _discrete_poles(filt, Ts, discretization)
-    how = "forward Euler" if discretization == "euler" else "Tustin"
-    what = f"{_setting(filt)} is {{}} in {how} at Ts = {Ts:g} s: its pole p = {{:.4g}} rad/s maps to |z| = {{}}"
-    limit = _limit_text(filt, Ts) if discretization == "euler" else "Tustin keeps |z| < 1 only up to rounding"
-    fixes = _fixes(filt, Ts, form, discretization)
-    bad = ~np.isfinite(mod) | (mod >= 1.0)
-    if np.any(bad) and discretization == "euler" and Ts < euler_limits(filt, Ts)[1]:
-        k = int(np.argmin(np.abs(p)))                     # stable in exact arithmetic: lost to rounding
-        raise UnstableEstimatorError(what.format("lost to rounding", p[k], f"{mod[k]:.17g}")
-                                     + f": |p| Ts = {abs(p[k]) * Ts:.3g} is below what 1 + p Ts resolves in double "
-                                     "precision, so the estimate would never converge. Raise the cut-off.")
-    if np.any(bad):
-        k = int(np.argmax(np.where(np.isfinite(mod), mod, np.inf)))
-        raise UnstableEstimatorError(what.format("unstable", p[k], f"{mod[k]:.6g} >= 1")
-                                     + f", so the estimate would blow up. {limit}. {fixes}")
-    real = np.isclose(p.imag, 0.0)
-    if gain > AMPLIFICATION_LIMIT ** 0.5:
-        k = int(np.argmax(np.where(real, mod, -1.0)))
-        right = 1 if discretization == "euler" else 2     # z = 1 - |p| Ts, or (2 - |p| Ts) / (2 + |p| Ts)
-        text = (f"{_setting(filt)} is ill-behaved in {how} at Ts = {Ts:g} s: its pole p = {p[k].real:.4g} rad/s "
-                f"maps to z = {z[k].real:.4g}, left of 0, so the estimate alternates in sign each sample, and "
-                f"{np.count_nonzero(real)} such poles in series amplify the wrench by up to {gain:.3g} (the filter "
-                f"itself: 1). {how[0].upper() + how[1:]} keeps a real pole p right of z = 0 for |p| < {right}/Ts = {right / Ts:g} rad/s. "
-                + _fixes(filt, Ts, form, discretization, Ts_max=float(np.min(right / np.abs(p[real])))))
-        if gain > AMPLIFICATION_LIMIT:
-            raise UnstableEstimatorError(text)
-        warnings.warn(text, MarginalStabilityWarning, stacklevel=2)
-    sigma = -p.real
-    with np.errstate(divide="ignore"):                   # z = 0 (deadbeat): infinitely fast
-        kept = -np.log(mod) / (sigma * Ts)               # decay rate of z over that of the pole p
-    near = (1.0 - mod < NEAR_UNIT_CIRCLE) & (kept < 0.5)
-    if np.any(near):
-        k = int(np.argmax(np.where(near, mod, -1.0)))
-        warnings.warn(what.format("barely stable", p[k], f"{mod[k]:.6f}, {1 - mod[k]:.1e} from the unit circle")
-                      + f": the discretization keeps {100 * kept[k]:.0f} % of its damping, so it decays in "
-                      f"{Ts / -np.log(mod[k]):.3g} s instead of the filter's {1 / sigma[k]:.3g} s and the estimate "
-                      f"rings that long (on the course flight: errors of 0.1 to 0.3 N). {limit}. "
-                      # Euler keeps half the damping or more (1 - Ts/Ts_max of it) at half the stability limit
-                      + _fixes(filt, Ts, form, discretization, Ts_max=euler_limits(filt, Ts)[1] / 2),
-                      MarginalStabilityWarning, stacklevel=2)
-    return float(np.max(mod))
-
 
 @njit(cache=True)
 def _sos_run(q_rel, L, sos, first):
@@ -946,7 +483,7 @@ def sos_estimate(q, L, Ts, filt, *, discretization="euler"):
     ``discretization="euler"`` it equals the course cascade up to rounding;
     ``"tustin"`` maps every stable pole inside the unit circle for any Ts.
     Same result as ``scipy.signal.sosfilt`` on the rows of
-    :func:`discrete_sections` (a test checks it), in one compiled pass.
+    :func:`~multirotor_lib.physics.estimator_discretization.discrete_sections` (a test checks it), in one compiled pass.
     """
     q, L = _check_momentum(q, L, Ts)
     check_discretization(filt, Ts, discretization=discretization)
@@ -1013,9 +550,10 @@ def estimate_wrench(log, filt, *, form="robust", discretization="euler", terms=N
 
     ``form="course"`` runs the class's Euler cascade (raises
     :class:`EstimatorDivergedError` if it blows up), ``"robust"`` the
-    second-order-section realisation (``discretization`` "euler" or "tustin"). Both first
-    check the discrete poles (:func:`check_discretization`): an unstable realisation raises
-    :class:`UnstableEstimatorError`, a barely stable one warns :class:`MarginalStabilityWarning`.
+    second-order-section realisation (``discretization`` "euler" or "tustin"). Both first check the
+    discrete poles (:func:`~multirotor_lib.physics.estimator_discretization.check_discretization`): an
+    unstable realisation raises :class:`~multirotor_lib.physics.estimator_discretization.UnstableEstimatorError`,
+    a barely stable one warns :class:`~multirotor_lib.physics.estimator_discretization.MarginalStabilityWarning`.
     ``terms`` may pass ``(q, L)`` computed elsewhere; by default :func:`momentum_terms`
     (computed once per log).
     """
@@ -1043,201 +581,3 @@ def estimate_wrench(log, filt, *, form="robust", discretization="euler", terms=N
 #: Channel names of the estimated wrench (world force, eta-space torque), for tables and figures.
 CHANNELS = ("f_x [N]", "f_y [N]", "f_z [N]", "τ_φ [N m]", "τ_θ [N m]", "τ_ψ [N m]")
 
-
-def frequency_response(filt, omega):
-    """``G(j omega)`` of the estimator's filter at angular frequencies ``omega`` [rad/s] (complex array).
-
-    Evaluated as the product of the unit-DC-gain factors ``-p / (j omega - p)``
-    over the poles, so it is accurate at any order. ``|1 - G(j omega)|`` is the
-    relative steady-state error on a sinusoidal disturbance of that frequency.
-
-    >>> bool(np.isclose(abs(frequency_response(butterworth(4, 2.0), [2.0])[0]), 1 / np.sqrt(2)))
-    True
-    """
-    omega = real_array(omega, "omega", unit="rad/s")
-    s = 1j * omega[..., None]
-    return np.prod(-filt.poles / (s - filt.poles), axis=-1)
-
-
-def plot_wrench(t, estimates, *, truth=None, truth_label="to estimate", title=None, axes=None):
-    """The homework's figure: the six channels of each estimate over time, with the applied wrench dashed.
-
-    ``estimates``: dict label -> (N, 6) array (or :class:`WrenchEstimate`); ``truth``
-    (N, 6), e.g. :func:`reference_wrench`, drawn black dashed when given. Returns the figure.
-    """
-    import matplotlib.pyplot as plt
-
-    if axes is None:
-        fig, axes = plt.subplots(2, 3, figsize=(13, 6), sharex=True, constrained_layout=True)
-    else:
-        fig = np.ravel(axes)[0].figure
-    axes = np.ravel(axes)
-    for label, w in estimates.items():
-        w = w.wrench if isinstance(w, WrenchEstimate) else np.asarray(w)
-        for j, ax in enumerate(axes):
-            ax.plot(t, w[:, j], lw=1.2, label=label)
-    if truth is not None:
-        for j, ax in enumerate(axes):
-            ax.plot(t, truth[:, j], "k--", lw=1.0, label=truth_label)
-    for j, ax in enumerate(axes):
-        ax.set_title(CHANNELS[j])
-        ax.grid(True, alpha=0.3)
-        if j >= 3:
-            ax.set_xlabel("t [s]")
-    axes[0].legend(fontsize=8, loc="best")
-    if title:
-        fig.suptitle(title)
-    return fig
-
-
-# --------------------------------------------------------------------------------------------
-# Order against bandwidth: equal rejection, settling of the filter, noise passed through
-# --------------------------------------------------------------------------------------------
-
-def cutoff_for_attenuation(r, *, omega=10.0, attenuation_db=40.0):
-    """Cut-off ``wc`` [rad/s] of the Butterworth filter of order r whose gain at ``omega`` [rad/s] is
-    ``-attenuation_db``: from ``|G(j omega)|^2 = 1 / (1 + (omega / wc)^(2r))``,
-    ``wc = omega / (10^(attenuation_db / 10) - 1)^(1 / 2r)``.
-
-    Equal high-frequency rejection for every order: the order buys a larger cut-off.
-
-    >>> [round(cutoff_for_attenuation(r), 2) for r in (1, 2, 3, 4)]      # -40 dB at 10 rad/s
-    [0.1, 1.0, 2.15, 3.16]
-    """
-    r = _order(r)
-    omega = positive_number(omega, "omega", "rad/s")
-    attenuation_db = positive_number(attenuation_db, "attenuation_db", "dB")
-    return float(omega / (10.0 ** (attenuation_db / 10.0) - 1.0) ** (1.0 / (2 * r)))
-
-
-def filter_step_metrics(filt, *, settling_threshold=0.01, samples=20000):
-    """Overshoot and settling time of the filter's own step response (a :class:`~multirotor_lib.physics.metrics.StepMetrics`),
-    over a record long enough for it to settle: ``(10 + 3 r) / sigma_min`` seconds (``sigma_min`` the
-    slowest pole's decay rate) in ``samples`` steps, doubled until it has.
-
-    >>> m = filter_step_metrics(butterworth(1, 0.1))      # ln(100) / 0.1 rad/s
-    >>> round(m.settling_time, 1), m.overshoot
-    (46.1, 0.0)
-    """
-    from multirotor_lib.physics.metrics import step_metrics
-
-    t_final = (10.0 + 3.0 * filt.order) / float(np.min(-filt.poles.real))
-    for _ in range(4):
-        t = np.linspace(0.0, t_final, int(samples) + 1)
-        m = step_metrics(t, filt.step_response(t), final_value=1.0, settling_threshold=settling_threshold)
-        if m.settled and m.settling_time < 0.9 * t_final:
-            return m
-        t_final *= 2.0
-    return m
-
-
-def noise_gain(filt, Ts, *, discretization="euler"):
-    """RMS of the estimate per unit RMS of white noise on the momentum ``q`` (per sample), at ``Ts`` [s].
-
-    The estimate takes ``q`` through ``s G(s)`` (the robust form's first section carries the ``s``),
-    discretised as the estimator runs it, so white noise of standard deviation ``sigma`` on ``q``
-    leaves ``sigma sqrt(sum_k h_k^2)`` in ``w_hat``, with ``h`` that discrete filter's impulse response
-    [1/s]. For r = 1, ``s G(s) = wc s / (s + wc)`` does not roll off: the gain is about ``wc``, the noise
-    passes unfiltered. From r = 2 on, ``s G(s)`` falls like ``1/s^(r-1)`` and the gain is about
-    ``sqrt(Ts wc^3 / (2 r sin(3 pi / 2r)))`` for Butterworth.
-
-    >>> round(noise_gain(butterworth(1, 1.0), 1e-3), 3)
-    1.0
-    >>> round(noise_gain(butterworth(2, 1.0), 1e-3) / float(np.sqrt(1e-3 / (4 * np.sin(3 * np.pi / 4)))), 2)
-    1.0
-    """
-    import scipy.signal
-
-    Ts = positive_number(Ts, "Ts", "s")
-    check_discretization(filt, Ts, discretization=discretization)
-    sos, first = discrete_sections(filt, Ts, discretization=discretization)
-    sos = np.array(sos)
-    sos[0] = first[0]
-    n = int(np.ceil((20.0 + 3.0 * filt.order) / float(np.min(-filt.poles.real)) / Ts))   # until h has died out
-    impulse = np.zeros(max(n, 16))
-    impulse[0] = 1.0
-    h = scipy.signal.sosfilt(sos, impulse)
-    return float(np.sqrt(np.sum(h * h)))
-
-
-def predicted_noise_rms(log, filt, *, p_dot_std, eta_dot_std):
-    """Noise the estimate passes at hover (6,) [N, N m], predicted from the filter alone (:func:`noise_gain`):
-    white noise ``p_dot_std`` [m/s] on the velocity puts ``m p_dot_std`` on the force rows of ``q``, and
-    ``eta_dot_std`` [rad/s] on the rates puts ``||row k of M(eta)|| eta_dot_std`` on torque row k (M at the
-    last sample). The noise that reaches ``L`` through ``C^T eta_dot`` is second order and left out.
-    """
-    gain = noise_gain(filt, log.Ts)
-    M = (Q_matrix(log.eta[-1]).T @ log.inertia @ Q_matrix(log.eta[-1]))
-    sigma_q = np.concatenate([np.full(3, log.mass * p_dot_std), np.linalg.norm(M, axis=1) * eta_dot_std])
-    return gain * sigma_q
-
-
-def noise_passed(clean, noisy, filt, *, last=10.0, discretization="euler"):
-    """RMS (6,) [N, N m] of the difference between the estimates on ``noisy`` and on ``clean`` (the same flight
-    without the noise, e.g. :func:`~multirotor_lib.experiments.flightlog.with_measurement_noise`), over the ``last``
-    seconds: the noise the estimator lets through, measured on the flight.
-    """
-    late = clean.t >= clean.t[-1] - positive_number(last, "last", "s")
-    (q_clean, L_clean), (q_noisy, L_noisy) = momentum_terms(clean), momentum_terms(noisy)
-    # the estimator is linear: the estimate's noise is the estimate of the terms' difference
-    difference = sos_estimate(q_noisy - q_clean, L_noisy - L_clean, clean.Ts, filt, discretization=discretization)
-    return np.sqrt(np.mean(difference[late] ** 2, axis=0))
-
-
-def cutoff_for_noise_gain(r, gain, Ts):
-    """Butterworth cut-off [rad/s] of order r whose :func:`noise_gain` at ``Ts`` [s] is ``gain`` [1/s]: equal
-    broadband (white) noise passed through for every order. Solved by bisection on ``log wc`` (the gain
-    grows with wc).
-
-    >>> wc = cutoff_for_noise_gain(3, noise_gain(butterworth(2, 1.0), 1e-3), 1e-3)
-    >>> round(wc, 2)                                    # (4 sin(3 pi/4) / (6 sin(pi/2)))^(1/3)
-    1.28
-    """
-    from scipy.optimize import brentq
-
-    r, gain, Ts = _order(r), positive_number(gain, "gain", "1/s"), positive_number(Ts, "Ts", "s")
-    limit = 0.5 * euler_limits(butterworth(r, 1.0), Ts)[0]      # half the Euler limit
-    lo, hi = np.log(5e-3), np.log(limit)
-    f = lambda x: np.log(noise_gain(butterworth(r, float(np.exp(x))), Ts)) - np.log(gain)  # noqa: E731
-    if not f(lo) < 0 < f(hi):
-        raise ValueError(f"no Butterworth cut-off of order {r} between 0.005 and {limit:.3g} rad/s has noise gain {gain:g}")
-    return float(np.exp(brentq(f, lo, hi, xtol=1e-6)))
-
-
-@dataclass(frozen=True)
-class TradeOffRow:
-    """One filter of :func:`order_trade_off`: its ``settling_time`` [s] and ``overshoot`` [%] (the filter's step),
-    the noise the estimate passes, ``noise`` (6,) measured on the flight and ``predicted`` (6,) [N, N m]."""
-
-    filt: EstimatorFilter
-    settling_time: float
-    overshoot: float
-    noise: np.ndarray
-    predicted: np.ndarray
-
-
-def order_trade_off(clean, noisy, filters, *, p_dot_std, eta_dot_std, last=20.0):
-    """Tracking speed against noise passed through, per filter: a list of :class:`TradeOffRow`.
-
-    ``clean`` and ``noisy`` are the same flight without and with measurement noise of the stated levels
-    (:func:`~multirotor_lib.experiments.flightlog.with_measurement_noise`); the noise is measured over the ``last`` seconds
-    (:func:`noise_passed`) and predicted from the filter alone (:func:`predicted_noise_rms`).
-    """
-    rows = []
-    for filt in filters:
-        step = filter_step_metrics(filt)
-        rows.append(TradeOffRow(filt, step.settling_time, step.overshoot, noise_passed(clean, noisy, filt, last=last),
-                                predicted_noise_rms(clean, filt, p_dot_std=p_dot_std, eta_dot_std=eta_dot_std)))
-    return rows
-
-
-def format_vector(v, digits=4):
-    """``v`` as comma-separated numbers of ``digits`` significant digits, for text printed from the data;
-    an entry below 1e-6 of the largest is rounding and shown as ``0``.
-
-    >>> format_vector([0.5, 0.5, -2.4525, -1e-10], 5)
-    '0.5, 0.5, -2.4525, 0'
-    """
-    values = np.asarray(v, dtype=float).ravel()
-    scale = float(np.max(np.abs(values))) if values.size else 0.0
-    return ", ".join(f"{0.0 if abs(x) <= 1e-6 * scale else x:.{digits}g}" for x in values)

@@ -4,7 +4,7 @@ Two plug-in points:
 
 * ``butterworth_gains(r, wc) -> K`` (r,): the cascade gains with ``prod_{i=j+1..r} K_i = c_j`` for the
   Butterworth denominator ``s^r + c_{r-1} s^{r-1} + ... + c_0`` of cut-off ``wc`` [rad/s];
-  :func:`check_butterworth_gains` compares with ``estimation.butterworth(r, wc).K``, names a gain off
+  :func:`check_butterworth_gains` compares with ``estimator_filters.butterworth(r, wc).K``, names a gain off
   by a factor, reversed gains or the denominator returned instead, and plots both filters' step
   responses on the same axes;
 * ``estimator_step(gamma, w_hat, q_k, q_k1, L_k, K, Ts) -> (gamma, w_hat)``: one step of the course's
@@ -30,6 +30,7 @@ denominator returned (named).
 import numpy as np
 
 from multirotor_lib.physics import estimation as _estimation
+from multirotor_lib.physics import estimator_filters as _estimator_filters
 from multirotor_lib.workbook.feedback import (Report, as_array, call, check, compare_plot, fail,
                                               figures_on, function_name, show, state_note, type_name)
 
@@ -41,13 +42,13 @@ CHANNELS = ("f_x [N]", "f_y [N]", "f_z [N]", "tau_phi [N m]", "tau_theta [N m]",
 
 def reference_gains(r, wc):
     """The library's cascade gains K_1..K_r of the Butterworth filter of order r and cut-off wc."""
-    return _estimation.butterworth(r, wc).K
+    return _estimator_filters.butterworth(r, wc).K
 
 
 def _gain_message(K, ref, r, wc):
     ratio = K / ref
     off = np.flatnonzero(~np.isclose(ratio, 1.0, rtol=1e-6))
-    den = _estimation.butterworth(r, wc).den
+    den = _estimator_filters.butterworth(r, wc).den
     if np.allclose(K[::-1], ref, rtol=1e-6):
         return "your gains are in reverse order: K_1 multiplies the momentum residual, K_r gives the estimate"
     if np.allclose(np.sort(K), np.sort(den[1:]), rtol=1e-6) or np.allclose(K, den[1:], rtol=1e-6) \
@@ -82,8 +83,8 @@ def check_butterworth_gains(butterworth_gains, *, cases=((2, 1.0), (3, 1.0)), pl
         if plot and figures_on() and np.all(K > 0) and np.all(np.isfinite(K)):
             from scipy import signal
             t = np.linspace(0.0, 15.0 / wc, 400)
-            mine = signal.step((np.prod(K), _estimation.denominator_from_gains(K)), T=t)[1]
-            theirs = signal.step((np.prod(ref), _estimation.denominator_from_gains(ref)), T=t)[1]
+            mine = signal.step((np.prod(K), _estimator_filters.denominator_from_gains(K)), T=t)[1]
+            theirs = signal.step((np.prod(ref), _estimator_filters.denominator_from_gains(ref)), T=t)[1]
             fig = compare_plot(t, [(mine, theirs)], xlabel="t [s]", ylabels=["step response of G(s)"],
                                title=f"the estimator's filter with your gains, r = {r}")
             show(fig, plot)

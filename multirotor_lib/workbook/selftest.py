@@ -5,7 +5,7 @@ import numpy as np
 
 def reference_answers():
     """{name: function} answering each exercise with the library's reference."""
-    from multirotor_lib.physics import aero, airframe, allocation, dynamics, estimation
+    from multirotor_lib.physics import aero, airframe, allocation, dynamics, estimation, estimator_filters
     from multirotor_lib.controllers import hierarchical
     from multirotor_lib.workbook import voliro as voliro_workbook
 
@@ -23,7 +23,7 @@ def reference_answers():
         "coriolis_matrix": lambda eta, eta_dot, I_b: dynamics.C_matrix(eta, eta_dot, I_b),
         "outer_loop_inversion": lambda mu, psi_d, m, g: hierarchical.thrust_and_attitude(np.asarray(mu, float), psi_d, m, g),
         "ground_effect_ratio": aero.ground_effect_ratio,
-        "butterworth_gains": lambda r, wc: estimation.butterworth(r, wc).K,
+        "butterworth_gains": lambda r, wc: estimator_filters.butterworth(r, wc).K,
         "estimator_step": step,
         "voliro_allocation": voliro_allocation,
     }
