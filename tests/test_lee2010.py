@@ -78,10 +78,11 @@ def test_flip_starts_inside_the_attractiveness_region():
     assert np.linalg.norm(r.e_w[0]) < lee2010.attractiveness_rate_bound(np.radians(178.0))
 
 
-def test_plot_case_draws_four_panels(case_one):
+def test_plot_lee_case_draws_four_panels(case_one):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    fig = lee2010.plot_case(case_one.until(1.0))
+    from multirotor_lib.plotting.flight import plot_lee_case
+    fig = plot_lee_case(case_one.until(1.0))
     assert len(fig.axes) == 4
     plt.close(fig)

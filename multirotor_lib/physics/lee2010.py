@@ -96,39 +96,3 @@ def attractiveness_rate_bound(angle, *, k_R=K_R, inertia=INERTIA):
     psi0 = 1.0 - np.cos(float(angle))
     lam = float(np.linalg.eigvalsh(real_array(inertia, "inertia")).max())
     return float(np.sqrt(max(0.0, 2.0 * float(k_R) * (2.0 - psi0) / lam)))
-
-
-def plot_case(result, *, title="Lee et al. (2010), case I"):
-    """The quantities of the paper's figures: Psi, position error, Omega with Omega_d, rotor thrusts.
-
-    Returns the figure (2 x 2 axes).
-    """
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(2, 2, figsize=(11, 6.5), sharex=True, constrained_layout=True)
-    fig.suptitle(title)
-    t = result.t
-    ax = axes[0, 0]
-    ax.semilogy(t, np.maximum(result.Psi, 1e-16), color="k")
-    ax.set(ylabel="Ψ [-]", title="attitude error function Ψ = ½ tr(I − R_dᵀ R)")
-    ax = axes[0, 1]
-    for i, name in enumerate("xyz"):
-        ax.plot(t, result.e_p[:, i], label=f"e_x,{name}")
-    ax.plot(t, np.linalg.norm(result.e_p, axis=1), "k--", lw=1, label="‖e_x‖")
-    ax.set(ylabel="[m]", title="position error x − x_d")
-    ax.legend(fontsize="small", ncol=2)
-    ax = axes[1, 0]
-    w_d_body = np.einsum("nji,njk,nk->ni", result.R, result.R_d, result.w_d)   # R^T R_d Omega_d
-    for i, colour in enumerate(("tab:blue", "tab:orange", "tab:green")):
-        ax.plot(t, result.w[:, i], color=colour, label=f"Ω_{i + 1}")
-        ax.plot(t, w_d_body[:, i], color=colour, ls=":", lw=1)
-    ax.set(xlabel="t [s]", ylabel="[rad/s]", title="angular velocity Ω (dotted: Rᵀ R_d Ω_d)")
-    ax.legend(fontsize="small", ncol=3)
-    ax = axes[1, 1]
-    for i, f in enumerate(rotor_thrusts(result).T):
-        ax.plot(t, f, label=f"f_{i + 1}")
-    ax.set(xlabel="t [s]", ylabel="[N]", title="rotor thrusts (paper's arm and c_τf)")
-    ax.legend(fontsize="small", ncol=2)
-    for ax in axes.flat:
-        ax.grid(True, alpha=0.3)
-    return fig
