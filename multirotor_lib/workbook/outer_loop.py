@@ -22,6 +22,7 @@ import numpy as np
 from multirotor_lib.physics import planning as _planning
 from multirotor_lib.controllers import hierarchical as _hierarchical
 from multirotor_lib.physics.dynamics import GRAVITY
+from multirotor_lib.physics.estimation import thrust_axis
 from multirotor_lib.workbook.feedback import (Report, as_number, call, check, compare_plot, fail,
                                               figures_on, function_name, show, state_note)
 
@@ -32,13 +33,6 @@ def reference_inversion(mu, psi_d, m, g):
     """The library's ``(u_T, phi_d, theta_d)`` for one virtual acceleration ``mu`` (3,)."""
     u_T, phi_d, theta_d = _hierarchical.thrust_and_attitude(np.asarray(mu, dtype=float), float(psi_d), m, g)
     return float(u_T), float(phi_d), float(theta_d)
-
-
-def thrust_axis(phi, theta, psi):
-    """``R_b e3`` for ``R_b = Rz(psi) Ry(theta) Rx(phi)``."""
-    return np.array([np.cos(psi) * np.sin(theta) * np.cos(phi) + np.sin(psi) * np.sin(phi),
-                     np.sin(psi) * np.sin(theta) * np.cos(phi) - np.cos(psi) * np.sin(phi),
-                     np.cos(theta) * np.cos(phi)])
 
 
 def _student(outer_loop_inversion, mu, psi_d, m, g):
@@ -87,7 +81,7 @@ def check_outer_loop_inversion(outer_loop_inversion, *, m=1.2, g=GRAVITY, plot=T
             report.passed(text)
             continue
         # the physics behind it: does the student's (u_T, phi_d, theta_d) produce mu at all?
-        produced = g * np.array([0, 0, 1.0]) - yours[0] / m * thrust_axis(yours[1], yours[2], psi_d)
+        produced = g * np.array([0, 0, 1.0]) - yours[0] / m * thrust_axis([yours[1], yours[2], psi_d])
         miss = produced - np.asarray(mu, float)
         advice = (f"; with your numbers the vehicle accelerates at {np.round(produced, 3).tolist()} m/s^2 instead of "
                   f"mu = {np.round(mu, 3).tolist()} (m mu = m g e3 - u_T R_b e3 with R_b = Rz Ry Rx)"
