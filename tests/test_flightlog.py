@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import scipy.io
 
-from multirotor_lib.experiments import flightlog
+from multirotor_lib.experiments import flightlog, workspace_file
 from multirotor_lib.experiments.flightlog import FlightLog, load_workspace
 
 from course_data import WS, needs_workspace
@@ -332,7 +332,7 @@ def test_permission_denied_keeps_the_os_reason(tmp_path, monkeypatch):
     def denied(file, *args, **kwargs):
         raise PermissionError(13, "Permission denied", str(file))
 
-    monkeypatch.setattr(flightlog, "open", denied, raising=False)   # as for a file without read permission
+    monkeypatch.setattr(workspace_file, "open", denied, raising=False)   # as for a file without read permission
     err = _contract_error(path)
     assert isinstance(err, PermissionError) and "Permission denied" in str(err) and "locked.mat" in str(err)
 
@@ -411,7 +411,7 @@ def test_an_oversized_file_is_refused_before_it_is_read(tmp_path, monkeypatch):
     import time
     path = _write(tmp_path, _good_variables())
     with open(path, "r+b") as handle:
-        handle.truncate(flightlog.MAX_WORKSPACE_BYTES + 1)   # sparse: no data written
+        handle.truncate(workspace_file.MAX_WORKSPACE_BYTES + 1)   # sparse: no data written
     monkeypatch.setattr(scipy.io, "loadmat", lambda *a, **k: pytest.fail("the file must not be read"))
     start = time.perf_counter()
     err = _contract_error(path)

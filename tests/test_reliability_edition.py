@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 from multirotor_lib import course
-from multirotor_lib.experiments import flightlog
+from multirotor_lib.experiments import flightlog, workspace_file
 
 DATA = Path("/work/shared/data")
 
@@ -57,7 +57,7 @@ def test_the_2024_flight_named_2025_is_analysed_as_2024_with_a_warning(tmp_path)
 
 def test_asking_for_the_edition_the_data_contradict_is_an_error_naming_both(tmp_path):
     path = _copy(tmp_path, 2024, "ws_homework_3_2025.mat")
-    with pytest.raises(flightlog.WorkspaceError, match=r"edition=2025 was asked for, but the data are the 2024"):
+    with pytest.raises(workspace_file.WorkspaceError, match=r"edition=2025 was asked for, but the data are the 2024"):
         flightlog.load_workspace(path, edition=2025)
     with warnings.catch_warnings():
         warnings.simplefilter("error")                 # what the data say, asked for: no warning

@@ -11,8 +11,9 @@ disturbances that were really applied (world force ``f_e`` [N], body torque
 
 :func:`load_workspace` reads the course's MATLAB file (five Simulink
 "structure with time" variables ``attitude``, ``attitude_vel``, ``linear_vel``,
-``tau``, ``thrust``) with :func:`scipy.io.loadmat` only: no pickle, nothing in
-the file is executed. Every defect is reported with the name of the variable.
+``tau``, ``thrust``; the file itself is checked and read by
+:mod:`~multirotor_lib.experiments.workspace_file`, with :func:`scipy.io.loadmat` only: no pickle,
+nothing in the file is executed). Every defect is reported with the name of the variable.
 
 >>> import numpy as np
 >>> t = np.arange(5) * 1e-3
@@ -34,6 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from multirotor_lib import config, course
+from multirotor_lib.experiments import workspace_file
 from multirotor_lib.physics.rotations import SINGULARITY_TOL
 from multirotor_lib.physics.dynamics import inertia_matrix
 from multirotor_lib.checks import positive_number, real_array
@@ -189,215 +191,12 @@ def guess_edition(path):
     return year if year in COURSE_EDITIONS else None
 
 
-class _OneLine:
-    """Mixin: IPython and Jupyter show the error as its one-line message, without the traceback.
-
-    A wrong path or a corrupt file is the reader's mistake, not the library's: the message
-    says what is wrong with which file; the stack of frames says nothing more.
-    """
-
-    def _render_traceback_(self):
-        return [f"{type(self).__name__}: {self}"]
-
-
-class WorkspaceError(_OneLine, ValueError):
-    """A course workspace that exists but cannot be used (corrupt, too large, wrong layout)."""
-
-
 class WorkspaceEditionWarning(UserWarning):
     """A workspace's data and its name (or the edition asked for) tell different editions, or none."""
 
 
-class WorkspaceNotFoundError(_OneLine, FileNotFoundError):
-    """The workspace path names nothing (or a dangling symbolic link)."""
-
-
-class WorkspacePermissionError(_OneLine, PermissionError):
-    """The workspace cannot be read: the operating system's reason is in the message."""
-
-
-class WorkspaceIsADirectoryError(_OneLine, IsADirectoryError):
-    """The workspace path names a folder, not a file."""
-
-
-#: The largest workspace :func:`load_workspace` reads by default [bytes], on disk and once decompressed
-#: (the course files: 3 MB on disk, 4.3 MB of data). Pass ``max_bytes`` for a longer flight.
-MAX_WORKSPACE_BYTES = 64 * 2**20
 #: The longest sampling period accepted [s]: a longer one is a time vector in milliseconds or in samples.
 MAX_WORKSPACE_TS = 0.1
-_MAT_HEADER_BYTES = 128
-_MI_MATRIX, _MI_COMPRESSED = 14, 15
-
-
-def _megabytes(n):
-    return f"{n / 2**20:.3g} MiB" if n >= 2**20 else f"{n} bytes"
-
-
-def _os_reason(err):
-    return err.strerror or type(err).__name__
-
-
-def _not_found_message(path):
-    from difflib import get_close_matches
-    message = f"course workspace {str(path)!r} does not exist"
-    parent = path.parent
-    try:
-        names = sorted(entry.name for entry in parent.iterdir() if entry.name.lower().endswith(".mat"))
-    except OSError:
-        names = []
-    close = get_close_matches(path.name, names, n=1, cutoff=0.8)
-    if close:
-        message += f" (did you mean {str(parent / close[0])!r}?)"
-    elif not parent.is_dir():
-        message += f" (nor does its folder {str(parent)!r})"
-    return message
-
-
-def _check_file(path, max_bytes):
-    """The workspace's size after checking it names a readable regular file; raises the contract's errors."""
-    import errno as errnos
-    import os
-    import stat
-
-    try:
-        link = os.lstat(path)
-    except FileNotFoundError:
-        raise WorkspaceNotFoundError(_not_found_message(path)) from None
-    except NotADirectoryError:
-        raise WorkspaceNotFoundError(f"course workspace {str(path)!r} does not exist: "
-                                     "a part of its path is a file, not a folder") from None
-    except PermissionError as err:
-        raise WorkspacePermissionError(f"course workspace {str(path)!r} cannot be reached: {_os_reason(err)} "
-                                       "(a folder on its path is not searchable)") from None
-    except (OSError, ValueError) as err:
-        raise WorkspaceError(f"course workspace {str(path)!r} cannot be looked up: "
-                             f"{_os_reason(err) if isinstance(err, OSError) else err}") from None
-    info = link
-    if stat.S_ISLNK(link.st_mode):
-        try:
-            target = os.readlink(path)
-        except OSError:
-            target = "?"
-        try:
-            info = os.stat(path)
-        except FileNotFoundError:
-            raise WorkspaceNotFoundError(f"course workspace {str(path)!r} is a symbolic link to {target!r}, "
-                                         "which does not exist (a dangling link)") from None
-        except PermissionError as err:
-            raise WorkspacePermissionError(f"course workspace {str(path)!r} is a symbolic link to {target!r}, "
-                                           f"which cannot be reached: {_os_reason(err)}") from None
-        except OSError as err:
-            reason = "a loop of symbolic links" if err.errno == errnos.ELOOP else _os_reason(err)
-            raise WorkspaceError(f"course workspace {str(path)!r} is a symbolic link to {target!r}, "
-                                 f"which cannot be followed: {reason}") from None
-    if stat.S_ISDIR(info.st_mode):
-        raise WorkspaceIsADirectoryError(f"course workspace {str(path)!r} is a folder, not a .mat file")
-    if not stat.S_ISREG(info.st_mode):
-        kind = ("a named pipe" if stat.S_ISFIFO(info.st_mode) else "a socket" if stat.S_ISSOCK(info.st_mode)
-                else "a device" if stat.S_ISCHR(info.st_mode) or stat.S_ISBLK(info.st_mode) else "not a file")
-        raise WorkspaceError(f"course workspace {str(path)!r} is {kind}, not a regular .mat file")
-    size = int(info.st_size)
-    if size == 0:
-        raise WorkspaceError(f"course workspace {str(path)!r} is empty (0 bytes): not a MATLAB workspace")
-    if size < _MAT_HEADER_BYTES:
-        raise WorkspaceError(f"course workspace {str(path)!r} has only {size} bytes, fewer than the "
-                             f"{_MAT_HEADER_BYTES}-byte header of a MATLAB 5 file: it is truncated or not a workspace")
-    if size > max_bytes:
-        raise WorkspaceError(f"course workspace {str(path)!r} is {_megabytes(size)}, above the limit of "
-                             f"{_megabytes(max_bytes)} (the course file is 3 MB); pass max_bytes= to read it anyway")
-    return size
-
-
-def _scan_mat5(path, size, max_bytes):
-    """Check the MATLAB 5 header and every top-level element's size before scipy reads the file.
-
-    Each element's tag states its byte count: it must fit in the file, and the data once
-    decompressed (streamed, never held) must stay within ``max_bytes``. A forged or
-    truncated tag is reported here instead of becoming a "missing variable" or a huge
-    allocation inside scipy.
-    """
-    import struct
-
-    name = str(path)
-    try:
-        handle = open(path, "rb")
-    except PermissionError as err:
-        raise WorkspacePermissionError(f"course workspace {name!r} cannot be read: {_os_reason(err)}") from None
-    except IsADirectoryError:
-        raise WorkspaceIsADirectoryError(f"course workspace {name!r} is a folder, not a .mat file") from None
-    except FileNotFoundError:
-        raise WorkspaceNotFoundError(_not_found_message(path)) from None
-    except OSError as err:
-        raise WorkspaceError(f"course workspace {name!r} cannot be opened: {_os_reason(err)}") from None
-    with handle:
-        header = handle.read(_MAT_HEADER_BYTES)
-        if len(header) < _MAT_HEADER_BYTES:
-            raise WorkspaceError(f"course workspace {name!r} has only {len(header)} bytes, fewer than the "
-                                 f"{_MAT_HEADER_BYTES}-byte header of a MATLAB 5 file")
-        endian = {b"IM": "<", b"MI": ">"}.get(header[126:128])
-        if header[:10] == b"MATLAB 7.3" or (endian and struct.unpack(endian + "H", header[124:126])[0] == 0x0200):
-            raise WorkspaceError(f"{path.name}: MATLAB v7.3 (HDF5) files are not supported; "
-                                 "save the workspace with save(..., '-v7')")
-        if endian is None or not header.startswith(b"MATLAB"):
-            raise WorkspaceError(f"{path.name} is not a readable MATLAB workspace: no MATLAB 5 header "
-                                 "(the file should start with 'MATLAB 5.0 MAT-file')")
-        position, data_bytes = _MAT_HEADER_BYTES, 0
-        while size - position >= 8:
-            handle.seek(position)
-            kind, nbytes = struct.unpack(endian + "II", handle.read(8))
-            if kind >> 16:   # a "small data element": type and size share the first word, 4 bytes of data
-                position += 8
-                continue
-            if nbytes > size - position - 8:
-                raise WorkspaceError(
-                    f"{path.name} is corrupt or truncated: the element at byte {position} claims "
-                    f"{_megabytes(nbytes)} but only {_megabytes(size - position - 8)} follow it")
-            if kind == _MI_COMPRESSED:
-                data_bytes = _inflated_size(handle, nbytes, path, position, data_bytes, max_bytes, endian)
-            else:
-                data_bytes += nbytes
-            if data_bytes > max_bytes:
-                raise WorkspaceError(f"{path.name} holds {_megabytes(data_bytes)} of data or more once "
-                                     f"decompressed, above the limit of {_megabytes(max_bytes)} (the course "
-                                     "file holds 4.3 MB); pass max_bytes= to read it anyway")
-            position += 8 + nbytes
-            if kind == _MI_MATRIX:
-                position += -nbytes % 8
-    return data_bytes
-
-
-def _inflated_size(handle, nbytes, path, position, data_bytes, max_bytes, endian):
-    """Decompress one miCOMPRESSED element chunk by chunk, counting bytes; stops past ``max_bytes``."""
-    import struct
-    import zlib
-
-    inflater, remaining, inflated, inner = zlib.decompressobj(), nbytes, 0, b""
-    chunk = 1 << 20
-    try:
-        while remaining > 0 or inflater.unconsumed_tail:
-            data = inflater.unconsumed_tail
-            if not data:
-                data = handle.read(min(chunk, remaining))
-                remaining -= len(data)
-                if not data:
-                    break
-            out = inflater.decompress(data, chunk)
-            if len(inner) < 8:
-                inner += out[:8 - len(inner)]
-            inflated += len(out)
-            if data_bytes + inflated > max_bytes:
-                return data_bytes + inflated
-            if inflater.eof:
-                break
-    except zlib.error as err:
-        raise WorkspaceError(f"{path.name} is corrupt: the compressed element at byte {position} "
-                             f"does not decompress ({err})") from None
-    if len(inner) == 8:
-        declared = struct.unpack(endian + "II", inner)[1]
-        if declared > inflated - 8:
-            raise WorkspaceError(f"{path.name} is corrupt or truncated: the compressed element at byte "
-                                 f"{position} claims {_megabytes(declared)} but holds {_megabytes(inflated - 8)}")
-    return data_bytes + inflated
 
 
 def _structure_with_time(workspace, name):
@@ -433,17 +232,18 @@ def _check_clock_in_seconds(time, name):
                          "(the course's period is 0.001 s)")
 
 
-def load_workspace(path, *, edition=None, mass=COURSE_MODEL_MASS, inertia=COURSE_INERTIA, max_bytes=MAX_WORKSPACE_BYTES):
+def load_workspace(path, *, edition=None, mass=COURSE_MODEL_MASS, inertia=COURSE_INERTIA,
+                   max_bytes=workspace_file.MAX_WORKSPACE_BYTES):
     """Read the course workspace (``ws_homework_3_2024.mat``) into a :class:`FlightLog`.
 
-    Uses ``scipy.io.loadmat(path, squeeze_me=True, struct_as_record=False)``.
+    Uses ``scipy.io.loadmat(path, squeeze_me=True, struct_as_record=False)``, after the file's checks.
     ``edition`` (2024 or 2025, see :func:`guess_edition`) attaches that edition's
     applied disturbances and true mass from :data:`COURSE_EDITIONS`; None leaves
     them unknown; ``"auto"`` takes the edition from the data (:func:`identify_edition`).
 
     The data are checked against an edition asked for: the hover residual at the end of the flight
     equals the applied wrench, which differs between the editions. When the data are another
-    edition's flight, a :class:`WorkspaceError` says which: attaching the wrong truths would make
+    edition's flight, a ``WorkspaceError`` says which: attaching the wrong truths would make
     every comparison after it fail with physics messages that point nowhere near the cause (a
     renamed or mixed-up file), so it is stopped here, where the cause is known. When the data match
     no edition (another flight, or not hovering at its end), a :class:`WorkspaceEditionWarning`
@@ -451,55 +251,36 @@ def load_workspace(path, *, edition=None, mass=COURSE_MODEL_MASS, inertia=COURSE
     name telling another one (``ws_homework_3_2025.mat`` holding the 2024 flight) is a warning: the
     data decide; a flight matching no edition gets the edition its name tells, or no truths
     (either with a warning). ``mass`` and ``inertia`` are the estimator's model (the course's by
-    default). ``max_bytes`` bounds the file's size and its data once decompressed
-    (default :data:`MAX_WORKSPACE_BYTES`, 64 MiB): a larger file is refused before it is read.
+    default). ``max_bytes`` bounds the file's size and its data once decompressed (default
+    :data:`~multirotor_lib.experiments.workspace_file.MAX_WORKSPACE_BYTES`, 64 MiB): a larger file is
+    refused before it is read.
 
     Every failure is one of four exceptions, whose message names the file and the cause:
     FileNotFoundError (nothing there, a dangling link), PermissionError (with the
     operating system's reason), IsADirectoryError (a folder), ValueError (an empty,
     truncated, corrupt, oversized or v7.3 file; a missing variable, mismatched lengths,
     complex samples, a time vector that is not uniform, increasing and in seconds, or a
-    non-finite sample, each named). They are the subclasses :class:`WorkspaceNotFoundError`,
-    :class:`WorkspacePermissionError`, :class:`WorkspaceIsADirectoryError` and
-    :class:`WorkspaceError`, which Jupyter shows as their one-line message.
+    non-finite sample, each named). They are the subclasses of
+    :mod:`~multirotor_lib.experiments.workspace_file` (``WorkspaceNotFoundError``,
+    ``WorkspacePermissionError``, ``WorkspaceIsADirectoryError`` and ``WorkspaceError``, which
+    Jupyter shows as their one-line message): the file is read by
+    :func:`~multirotor_lib.experiments.workspace_file.read_workspace_file`.
 
     >>> load_workspace("/nonexistent/ws_homework_3_2O25.mat")
     Traceback (most recent call last):
         ...
-    multirotor_lib.experiments.flightlog.WorkspaceNotFoundError: course workspace '/nonexistent/ws_homework_3_2O25.mat' does not exist (nor does its folder '/nonexistent')
+    multirotor_lib.experiments.workspace_file.WorkspaceNotFoundError: course workspace '/nonexistent/ws_homework_3_2O25.mat' does not exist (nor does its folder '/nonexistent')
     """
-    import os
-
-    import scipy.io
-
     if edition is not None and edition != "auto" and edition not in COURSE_EDITIONS:
         raise ValueError(f"edition must be one of {sorted(COURSE_EDITIONS)}, 'auto' or None, got {edition!r}")
-    if isinstance(max_bytes, (bool, np.bool_)) or not isinstance(max_bytes, numbers.Integral) or max_bytes < 1:
-        raise ValueError(f"max_bytes must be a positive whole number of bytes, got {max_bytes!r}")
-    if not isinstance(path, (str, os.PathLike)):
-        raise TypeError(f"path must be a file path (str or pathlib.Path), got {type(path).__name__}")
+    workspace = workspace_file.read_workspace_file(path, max_bytes=max_bytes)
     path = Path(path)
-    size = _check_file(path, max_bytes)
-    _scan_mat5(path, size, max_bytes)
-    try:
-        workspace = scipy.io.loadmat(path, squeeze_me=True, struct_as_record=False)
-    except NotImplementedError:
-        raise WorkspaceError(f"{path.name}: MATLAB v7.3 (HDF5) files are not supported; "
-                             "save the workspace with save(..., '-v7')") from None
-    except PermissionError as err:
-        raise WorkspacePermissionError(f"course workspace {str(path)!r} cannot be read: {_os_reason(err)}") from None
-    except MemoryError:
-        raise WorkspaceError(f"{path.name} needs more memory than is available to be read") from None
-    except Exception as err:   # scipy's MatReadError, struct.error, IndexError, zlib.error, ...
-        reason = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
-        raise WorkspaceError(f"{path.name} is not a readable MATLAB workspace: {reason}") from None
-
     try:
         return _workspace_log(workspace, path, edition, mass, inertia)
-    except WorkspaceError:
+    except workspace_file.WorkspaceError:
         raise
     except ValueError as err:
-        raise WorkspaceError(f"{path.name}: {err}") from None
+        raise workspace_file.WorkspaceError(f"{path.name}: {err}") from None
 
 
 def _workspace_log(workspace, path, edition, mass, inertia):
@@ -549,9 +330,9 @@ def _workspace_log(workspace, path, edition, mass, inertia):
                       "edition's truths are attached, but may not be this flight's",
                       WorkspaceEditionWarning, stacklevel=4)
     elif found != edition:
-        raise WorkspaceError(f"{path.name}: edition={edition} was asked for, but the data are the {found} edition's "
-                             f"flight ({seen}); load it with edition={found} (or 'auto'), or edition=None for no "
-                             "truths")
+        raise workspace_file.WorkspaceError(
+            f"{path.name}: edition={edition} was asked for, but the data are the {found} edition's flight ({seen}); "
+            f"load it with edition={found} (or 'auto'), or edition=None for no truths")
     label = f"course workspace {path.name} ({edition} edition" + (
         f", from its data; its name says {named})" if named not in (None, edition) else ")")
     return dataclasses.replace(log, source=label, **_truths(edition))
@@ -607,7 +388,7 @@ def identify_edition(log):
 WORKSPACE_VARIABLE = config.WORKSPACE_VARIABLE
 
 
-def exercise_flight(workspace=None, *, max_bytes=MAX_WORKSPACE_BYTES):
+def exercise_flight(workspace=None, *, max_bytes=workspace_file.MAX_WORKSPACE_BYTES):
     """The flight notebook 04 analyses: the course workspace if one is named, else the synthetic flight.
 
     The path comes from the environment variable ``MULTIROTOR_WORKSPACE`` when it is set
@@ -635,7 +416,8 @@ def exercise_flight(workspace=None, *, max_bytes=MAX_WORKSPACE_BYTES):
     path = Path(candidate).expanduser()
     try:
         return load_workspace(path, edition="auto", max_bytes=max_bytes)
-    except (WorkspaceNotFoundError, WorkspacePermissionError, WorkspaceIsADirectoryError, WorkspaceError) as err:
+    except (workspace_file.WorkspaceNotFoundError, workspace_file.WorkspacePermissionError,
+            workspace_file.WorkspaceIsADirectoryError, workspace_file.WorkspaceError) as err:
         raise type(err)(f"{err}; {origin}") from None
 
 
