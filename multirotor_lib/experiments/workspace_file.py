@@ -37,7 +37,6 @@ class WorkspaceError(_OneLine, ValueError):
     """A course workspace that exists but cannot be used (corrupt, too large, wrong layout)."""
 
 
-
 class WorkspaceNotFoundError(_OneLine, FileNotFoundError):
     """The workspace path names nothing (or a dangling symbolic link)."""
 
@@ -48,7 +47,6 @@ class WorkspacePermissionError(_OneLine, PermissionError):
 
 class WorkspaceIsADirectoryError(_OneLine, IsADirectoryError):
     """The workspace path names a folder, not a file."""
-
 
 
 #: The largest workspace :func:`read_workspace_file` reads by default [bytes], on disk and once decompressed

@@ -445,7 +445,6 @@ def cascade_estimate(q, L, Ts, K, *, poles=None):
     return w_hat
 
 
-
 # --------------------------------------------------------------------------------------------
 # The robust realisation: second-order sections on the momentum residual
 # --------------------------------------------------------------------------------------------

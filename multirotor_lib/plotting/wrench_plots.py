@@ -40,7 +40,6 @@ def plot_wrench(t, estimates, *, truth=None, truth_label="to estimate", title=No
     return fig
 
 
-
 def format_vector(v, digits=4):
     """``v`` as comma-separated numbers of ``digits`` significant digits, for text printed from the data;
     an entry below 1e-6 of the largest is rounding and shown as ``0``.
