@@ -1,5 +1,5 @@
-"""The compiled loop's cheap step (issue 18): R kept on SO(3) by Newton-Schulz, nothing allocated per
-sample, the in-place estimator update, and the Python twins equal to the compiled code bit for bit."""
+"""What numba compiles, against its Python: R kept on SO(3) by Newton-Schulz, nothing allocated per
+sample, the in-place estimator update, and the interpreted twins equal to the compiled code bit for bit."""
 import numpy as np
 import pytest
 from numba import njit
@@ -133,12 +133,14 @@ def test_the_compiled_plant_step_and_its_python_twin_agree_bit_for_bit():
     assert tuple(state) == compiled
 
 
-def test_observer_update_is_observer_step_in_place_bit_for_bit():
+def test_the_in_place_observer_update_is_the_readable_step_bit_for_bit():
+    """observer_update (in place, what the kernels call) against the numpy twin's new array, an
+    independent computation of the same recursion."""
     for r in (1, 2, 5):
         K = RNG.uniform(1.0, 40.0, r)                            # any positive gains
         gamma = RNG.normal(size=(r, 6))
         delta_q, L_k = RNG.normal(size=6), RNG.normal(size=6)
-        stepped = estimation.observer_step(gamma, K, 1e-3, delta_q, L_k)
+        stepped = estimation.observer_step_numpy(gamma, K, 1e-3, delta_q, L_k)
         for form in (lambda a: a, tuple):                        # arrays, or the tuples a kernel holds
             updated = gamma.copy()
             estimation.observer_update(updated, K, 1e-3, form(delta_q), form(L_k))

@@ -80,10 +80,10 @@ def test_rotors_work_or_name_the_argument(position, axis, spin):
 
 # ----------------------------------------------------------------------------- estimator filters
 
-#: Orders up to 400 only. KNOWN BUG (estimator_filters.py, not this file's to fix): nothing bounds r, so
-#: butterworth(10**9, 1.0) or binomial(10**9) try to allocate tens of GB of poles (a MemoryError
-#: at best, a machine in swap at worst) instead of a ValueError naming r. Left out here on purpose.
-ORDER = st.one_of(st.integers(-2, 400), st.floats(allow_nan=False, allow_infinity=False), st.sampled_from([0, -1]))
+#: Orders: small ones, the bound's edges, and absurd ones (r = 10**9 once tried to allocate tens of GB
+#: of poles; it is refused, naming r, like any order above the bound).
+ORDER = st.one_of(st.integers(-2, 400), st.floats(allow_nan=False, allow_infinity=False),
+                  st.sampled_from([0, -1, 2000, 2001, 10**9, 10**18]))
 
 @FEW
 @given(r=ORDER, wc=SCALAR)

@@ -235,3 +235,12 @@ def test_panels_name_a_bad_point_budget(make, max_points, error):
         args = (flightlog.synthetic_flight(t_final=1.0),)
     with pytest.raises(error, match=r"^max_points must be a whole number of points per line \(>= 2\), got"):
         cls(*args, max_points=max_points)
+
+
+@pytest.mark.parametrize("c_T, c_Q, named", [(0.0, 2e-7, "c_T"), (-1e-5, 2e-7, "c_T"), (1.2e-5, float("nan"), "c_Q"), (1.2e-5, -1e-7, "c_Q")])
+def test_the_rotor_speed_panel_names_a_coefficient_that_is_not_positive(c_T, c_Q, named):
+    """RotorSpeedPanel(c_T=0) divided by zero (hover speed m g / (n c_T)); now a ValueError naming it."""
+    from multirotor_lib.panels import allocation_panel
+    from multirotor_lib.physics import airframe
+    with pytest.raises(ValueError, match=named):
+        allocation_panel.RotorSpeedPanel(airframe.octocopter(0.3), c_T=c_T, c_Q=c_Q, mass=1.5)

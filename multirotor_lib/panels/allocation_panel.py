@@ -88,7 +88,8 @@ class RotorSpeedPanel(LivePanel):
     """
 
     def __init__(self, airframe, *, c_T, c_Q, mass, figsize=(7.0, 3.6), dpi=80):
-        self.airframe, self.c_T, self.c_Q = airframe, c_T, c_Q
+        self.airframe = airframe
+        self.c_T, self.c_Q = allocation.check_coefficients(c_T, c_Q)    # c_T > 0 (the hover speed divides by it)
         self.hover_thrust = positive_number(mass, "mass", "kg") * GRAVITY
         super().__init__({
             "u_T": slider(self.hover_thrust, 1.0, 60.0, 0.5, "u_T", "N"),

@@ -48,7 +48,8 @@ def _check_airframe(airframe):
     return airframe
 
 
-def _check_coefficients(c_T, c_Q):
+def check_coefficients(c_T, c_Q):
+    """``(c_T, c_Q)`` as floats: c_T > 0 [N s^2/rad^2], c_Q >= 0 [N m s^2/rad^2], both finite (else a ValueError naming it)."""
     for name, value, lowest in (("c_T", c_T, "positive"), ("c_Q", c_Q, "non-negative")):
         if isinstance(value, bool) or not isinstance(value, Real) or not np.isfinite(value):
             raise ValueError(f"{name} must be a finite number, got {value!r}")
@@ -68,7 +69,7 @@ def wrench_matrix(airframe, c_T, c_Q):
     Column i is ``[c_T a_i; c_T p_i x a_i + s_i c_Q a_i]`` (module docstring).
     """
     _check_airframe(airframe)
-    c_T, c_Q = _check_coefficients(c_T, c_Q)
+    c_T, c_Q = check_coefficients(c_T, c_Q)
     axes, positions, spins = airframe.axes, airframe.positions, airframe.spins
     force = c_T * axes.T
     torque = c_T * np.cross(positions, axes).T + c_Q * spins * axes.T
@@ -214,7 +215,7 @@ def rotor_speeds_for(command, airframe, c_T, c_Q, *, w_max=None, w_min=0.0, meth
     failure raises :class:`InfeasibleCommandError`.
     """
     _check_airframe(airframe)
-    c_T, c_Q = _check_coefficients(c_T, c_Q)
+    c_T, c_Q = check_coefficients(c_T, c_Q)
     w_min, w_max = _check_speed_limits(w_min, w_max)
     b = np.array(real_array(command, "command"))
     if b.shape == (4,):
