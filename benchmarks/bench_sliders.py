@@ -13,7 +13,7 @@ time of ``panel.update`` split into
 
 and how many of the moves needed a full draw. Then the moves of :data:`RELEASES`: a drag released far
 from where it began, and a first move on a panel just built. The browser adds the widget round trip and the image
-decode on top (about 100 ms measured by tests/test_browser.py's latency log); the goal is
+decode on top (about 100 ms measured by tests/project/test_browser.py's latency log); the goal is
 <= 150 ms from the key press to the redrawn plot, so the kernel's part should stay under ~50 ms.
 Prints figures only; asserts nothing.
 """

@@ -24,7 +24,7 @@ HOOK = "multirotor_tools.jupyter_hooks.strip_tracked_notebook"
 #: notebook metadata stripped in addition to nbstripout's defaults: JupyterLab writes the
 #: kernel's full language_info (Python version included) on every save. (It also writes the
 #: kernel's display name, which nbformat requires: the notebooks are stored with ipykernel's,
-#: "Python 3 (ipykernel)", and tests/test_policy.py checks it.)
+#: "Python 3 (ipykernel)", and tests/project/test_policy.py checks it.)
 EXTRA_KEYS = ("metadata.language_info",)
 
 

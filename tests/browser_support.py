@@ -1,6 +1,6 @@
 """Helpers for the end-to-end browser tests: servers, headless Chromium, notebook driving.
 
-The tests in ``tests/test_browser.py`` start JupyterLab (and Voila) on 127.0.0.1,
+The tests in ``tests/project/test_browser.py`` start JupyterLab (and Voila) on 127.0.0.1,
 open notebooks in Debian's Chromium through Playwright, run them, move sliders and
 check that the plots are redrawn. This module holds the machinery so the tests
 read as a list of checks:

@@ -40,7 +40,7 @@ An instructor who wants nbgrader's UI back: ``jupyter labextension enable
 @jupyter/nbgrader:create-assignment`` (and the other plugin names in that file).
 
 The committed notebooks are stored in exactly the form the filter writes
-(``tests/test_policy.py`` checks it). Outside a git checkout (a downloaded
+(``tests/project/test_policy.py`` checks it). Outside a git checkout (a downloaded
 archive) there is nothing to protect: the script says so. ``nbstripout
 --uninstall`` and removing ``pre_save_hook`` from the JSON file it names undo it.
 """

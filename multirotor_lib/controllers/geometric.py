@@ -35,7 +35,7 @@ Three ways to get ``w_d = (R_d^T R_d_dot)^v`` and ``w_d_dot``:
   the very rotation it should follow) -- kept to show why ``w_d`` matters.
 
 The kernel is written in tuple algebra, to allocate nothing; the same law in plain numpy, to read,
-is :func:`multirotor_lib.controllers.geometric_numpy.geometric_numpy` (tests/test_twins.py checks
+is :func:`multirotor_lib.controllers.geometric_numpy.geometric_numpy` (tests/controllers/test_twins.py checks
 them equal on the course's flight).
 
 >>> ctrl = GeometricController.course_template()

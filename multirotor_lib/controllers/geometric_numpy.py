@@ -4,7 +4,7 @@
 The compiled kernel writes the law in tuple algebra (``sub(scale(m, sub(a_d, g_e3)), ...)``) so that
 a sample allocates nothing; :func:`geometric_numpy` is the same law, line for line as on the slide
 (Lee, Leok, McClamroch, CDC 2010, in the course's NED form; :mod:`~multirotor_lib.controllers.geometric`
-gives the equations).  ``tests/test_twins.py`` flies the compiled kernel on the course's trajectory and
+gives the equations).  ``tests/controllers/test_twins.py`` flies the compiled kernel on the course's trajectory and
 feeds its recorded states to this twin, sample by sample: the commands and the logged quantities agree.
 
 >>> from types import SimpleNamespace

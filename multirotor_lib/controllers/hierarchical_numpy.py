@@ -8,7 +8,7 @@ The law (:mod:`~multirotor_lib.controllers.hierarchical` gives it in full), with
     nu    = eta_ddot_d - K_e_dot e_eta_dot - K_e e_eta        (inner loop: feedback linearisation)
     tau_b = I_b Q nu + Q^-T C eta_dot
 
-``tests/test_twins.py`` feeds the compiled kernel's recorded flight to :func:`hierarchical_numpy`
+``tests/controllers/test_twins.py`` feeds the compiled kernel's recorded flight to :func:`hierarchical_numpy`
 sample by sample: the commands agree.
 """
 import numpy as np

@@ -2,7 +2,7 @@
 unit-vector rounding of the kernels and the exception a twin raises where its kernel returns a status.
 
 The twins (``geometric_numpy``, ``rpy_cascade_numpy``, ``hierarchical_numpy``, ``passivity_numpy``)
-are the compiled kernels' laws written in numpy for reading; ``tests/test_twins.py`` checks each
+are the compiled kernels' laws written in numpy for reading; ``tests/controllers/test_twins.py`` checks each
 against its kernel on flights.
 """
 import numpy as np

@@ -21,7 +21,7 @@ so the map ``tau_e -> nu`` is passive and, without disturbance, V decreases stri
 (the tests check this identity).  With the course's factorisation ``C_course`` the term
 ``nu^T (M_dot/2 - C_course) nu`` does not vanish (only its value at ``nu = eta_dot`` does)
 and the proof fails; ``coriolis_form="course"`` builds the controller with it, for comparison
-(tests/test_passivity.py shows the identity failing).
+(tests/controllers/test_passivity.py shows the identity failing).
 
 Linear part, ``e_p = p - p_d``, ``sigma_p`` [1/s]::
 

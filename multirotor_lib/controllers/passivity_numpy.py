@@ -13,7 +13,7 @@ The law (:mod:`~multirotor_lib.controllers.passivity` gives it in full, with the
 With an estimator (``gains.estimator``), ``w_hat = [f_e_hat, tau_e_hat]`` is the course's discrete
 momentum-based estimator (:func:`multirotor_lib.physics.estimation.observer_step_numpy`) run on
 ``q = [m v ; M(eta) eta_dot]`` and ``L = [m g e3 - u_T R e3 ; C^T eta_dot + Q^T tau_b]`` of the
-controller's own model and last command.  ``tests/test_twins.py`` feeds the compiled kernel's
+controller's own model and last command.  ``tests/controllers/test_twins.py`` feeds the compiled kernel's
 recorded flight to :func:`passivity_numpy` sample by sample: the commands agree.
 """
 import numpy as np

@@ -20,7 +20,7 @@ its parameter, memory and log layouts (:class:`~multirotor_lib.layout.Layout`), 
 the calling convention of :mod:`multirotor_lib.protocol` (``@controller_kernel`` declares the
 layouts), the status codes it may return, and a class with ``kernel``, ``params``,
 ``initial_memory()`` and ``tuned(...)``. A new law also gets its numpy twin
-(``controllers/<name>_numpy.py``) and a test that flies it (``tests/test_template_controller.py``).
+(``controllers/<name>_numpy.py``) and a test that flies it (``tests/controllers/test_template_controller.py``).
 
 >>> from multirotor_lib.course import TEMPLATE_QUADROTOR as vehicle
 >>> from multirotor_lib.physics import planning

@@ -184,7 +184,7 @@ NO_ESTIMATOR = ("Estimator in the loop: not available here. The geometric contro
                 "estimator compensates in the loop of exercise 2's passivity controller "
                 "(passivity + estimator).")
 
-#: What the page adds to a scenario's note: why its numbers look as they do (tests/test_tuning.py checks each).
+#: What the page adds to a scenario's note: why its numbers look as they do (tests/experiments/test_tuning.py checks each).
 SCENARIO_REMARKS = {
     "constant wrench": "Peak |τ| is one sample at the step: ω_d steps by K_v Δf/(m|A|), and the template's "
                        "backward difference gives τ = I_b Δω_d/Ts.",

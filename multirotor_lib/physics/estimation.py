@@ -211,7 +211,7 @@ def observer_step_numpy(gamma, K, Ts, delta_q, L_k):
 
     No argument checks: the readable twin of the compiled step (:func:`observer_step`,
     :func:`observer_update`, :func:`_observer_update_kernel`), equal to it to the last bit
-    (tests/test_twins.py).
+    (tests/controllers/test_twins.py).
 
     >>> observer_step_numpy(np.zeros((2, 6)), np.array([1.0, 2.0]), 1e-3, np.full(6, 0.5), np.zeros(6))[0]
     array([0.5, 0.5, 0.5, 0.5, 0.5, 0.5])

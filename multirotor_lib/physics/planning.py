@@ -180,19 +180,14 @@ def _point(p, name):
 
 
 @dataclass(frozen=True)
-class RestToRest:
-    """Plan of a rest-to-rest motion ``p_start -> p_end``, ``psi_start -> psi_end``.
+class RestToRest(course.RestToRestFacts):
+    """Plan of a rest-to-rest motion ``p_start -> p_end``, ``psi_start -> psi_end``: the course's
+    facts (:class:`~multirotor_lib.course.RestToRestFacts`, whose fields it has) and a start time.
 
     Each axis and the yaw follow :func:`polynomial_time_law` of ``order`` over
     ``duration`` seconds starting at ``t_start``; the end point is held afterwards.
     Call :meth:`sample` on a time grid to get a :class:`Reference`.
     """
-    p_start: tuple
-    p_end: tuple
-    duration: float
-    order: int = 7
-    psi_start: float = 0.0
-    psi_end: float = 0.0
     t_start: float = 0.0
 
     def __post_init__(self):

@@ -9,7 +9,7 @@ frame [N m]. The state is ``x = [p, v, R (row-major), w]`` (:data:`STATE_SIZE` =
 loop the state and the constants are tuples (:func:`state_rates`, :func:`rk4_state`): a step
 allocates nothing. After every step ``R`` is put back on SO(3) by Newton-Schulz steps
 (:func:`newton_schulz`, :func:`orthonormalise`). The same plant in plain numpy, to read:
-:mod:`multirotor_lib.sim.plant_numpy` (tests/test_twins.py checks the two equal).
+:mod:`multirotor_lib.sim.plant_numpy` (tests/controllers/test_twins.py checks the two equal).
 """
 from typing import NamedTuple
 

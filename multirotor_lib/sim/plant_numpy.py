@@ -16,7 +16,7 @@ written here as a student reads them on the slide (world frame NED, body frame F
 inputs held, then ``R`` put back on SO(3) (its closest rotation, ``U diag(1, 1, det(U V^T)) V^T``
 of the SVD; the compiled loop reaches the same matrix by Newton-Schulz steps).
 
-``tests/test_twins.py`` flies the compiled loop and checks these twins against it, state by state.
+``tests/controllers/test_twins.py`` flies the compiled loop and checks these twins against it, state by state.
 
 >>> from multirotor_lib.sim.plant import PlantModel
 >>> plant = PlantModel(1.2, np.diag([1.2416, 1.2416, 2.4832]), np.diag(1 / np.array([1.2416, 1.2416, 2.4832])), 9.81)

@@ -18,7 +18,7 @@ bound, 1e-15 at 1 rad/s and 1 kHz), which one or two steps bring down to round-o
 loop the state and the plant's constants are tuples (:func:`state_rates`, :func:`rk4_state`): a
 sample allocates nothing and counts no references, whatever the controller.  The same plant in
 plain numpy, to read: :mod:`multirotor_lib.sim.plant_numpy` (``state_rates_numpy``, ``rk4_state_numpy``,
-``plant_step_numpy``; tests/test_twins.py checks them against this compiled step).
+``plant_step_numpy``; tests/controllers/test_twins.py checks them against this compiled step).
 
 Sampling: the controller runs at ``t_k = k Ts``; it sees the state sampled at
 ``t_k`` (zero-order hold on p, v, R, w) and its command is held over
@@ -407,7 +407,7 @@ def _rotor_hook(rotor_positions, allocation, rotor_gain, rotor_gain_params, x0, 
 #: Float64 values held per sample at the peak of a flight, besides one log row: the time grid, the
 #: planner's sampling (19) and its reference table (18, read by the loop in place), the wrench
 #: table (6), state (18), command (4 for [u_T, tau]) and body wrench (6), and the planner's
-#: temporaries.  Measured with tracemalloc on exercise 5's flight: 73 (tests/test_simulation_guards.py).
+#: temporaries.  Measured with tracemalloc on exercise 5's flight: 73 (tests/sim/test_simulate_arguments.py).
 _VALUES_PER_SAMPLE = 74
 #: Default of simulate's memory_budget [bytes].
 MEMORY_BUDGET = 2e9

@@ -15,7 +15,7 @@ from multirotor_lib.workbook.feedback import STRICT, as_array, call
 
 @pytest.fixture(autouse=True)
 def strict(monkeypatch):
-    """These tests read the grader's side: a failed check raises CheckFailed (tests/test_workbook_contract.py
+    """These tests read the grader's side: a failed check raises CheckFailed (tests/workbook/test_workbook_contract.py
     checks the notebook's side, where it prints and returns)."""
     monkeypatch.setenv(STRICT, "1")
 

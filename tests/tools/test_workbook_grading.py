@@ -3,7 +3,7 @@
 One student edition is generated from notebooks/ for the module; the solution notebooks must grade at full
 marks, the blank edition at zero on every exercise, an edition with one planted mistake per exercise must get
 that mistake's message through the sandbox's boundary, and the edition must hold no solution code and no
-hidden check. The submissions written to cheat or to harm are in tests/test_grading_attacks.py.
+hidden check. The submissions written to cheat or to harm are in tests/tools/test_grading_attacks.py.
 """
 import csv
 import inspect

@@ -15,7 +15,7 @@ from multirotor_lib.controllers.geometric import GeometricController
 from multirotor_lib.physics.dynamics import GRAVITY
 from multirotor_lib.physics.rotations import rpy_to_R
 
-LIBRARY = Path(__file__).resolve().parents[1] / "multirotor_lib"
+LIBRARY = Path(__file__).resolve().parents[2] / "multirotor_lib"
 
 #: Numbers that belong to the course (COURSE.md) and are distinctive enough to find by value:
 #: the quadrotor's inertia, the tilting quadrotor's vehicle, Lee 2010's vehicle and gains.

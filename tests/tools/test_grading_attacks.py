@@ -20,7 +20,7 @@ import pytest
 from multirotor_tools.grading import classroom, grader, sandbox
 import multirotor_tools.grading.edition as editions
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 NB01 = "01_dof_and_allocation"
 STUB = "# YOUR CODE HERE\n    raise NotImplementedError()"
 

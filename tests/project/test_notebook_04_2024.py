@@ -16,7 +16,7 @@ import nbformat
 
 from course_data import WS, needs_workspace
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 NOTEBOOK = REPO / "notebooks" / "04_wrench_estimator.ipynb"
 _spec = importlib.util.spec_from_file_location("build_book", REPO / "tools" / "build_book.py")
 build_book = importlib.util.module_from_spec(_spec)

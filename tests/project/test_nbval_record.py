@@ -15,7 +15,7 @@ import nbformat
 
 import nbval_record
 
-TESTS = Path(__file__).resolve().parent
+TESTS = Path(__file__).resolve().parents[1]
 
 
 def _comm(kind, comm_id, data, buffers=(), target=None):

@@ -6,7 +6,7 @@ import textwrap
 import nbformat
 import numpy as np
 
-NOTEBOOKS = pathlib.Path(__file__).resolve().parents[1] / "notebooks"
+NOTEBOOKS = pathlib.Path(__file__).resolve().parents[2] / "notebooks"
 
 
 def _cell(notebook, cell_id):

@@ -3,7 +3,7 @@ import importlib.util
 import pathlib
 import re
 
-REPO = pathlib.Path(__file__).resolve().parents[1]
+REPO = pathlib.Path(__file__).resolve().parents[2]
 
 
 def _build_book():

@@ -10,7 +10,7 @@ import sys
 import time
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 SCRIPT = REPO / "tools" / "compile_simulator.py"
 WAITING = "another run is compiling the simulator; waiting for it"
 _spec = importlib.util.spec_from_file_location("compile_simulator", SCRIPT)
