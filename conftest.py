@@ -28,7 +28,8 @@ for _year in (2025, 2024):
 
 #: Files whose tests take minutes: they start right after the notebooks, so that the two xdist
 #: workers finish together (xdist hands out whole files, in this order: --no-loadscope-reorder).
-LONG_FILES = ("tests/project/test_browser.py", "tests/tools/test_workbook_grading.py", "tests/tools/test_grading_attacks.py")
+LONG_FILES = ("tests/project/test_browser.py", "tests/project/test_browser_student.py", "tests/tools/test_workbook_grading.py",
+              "tests/tools/test_grading_attacks.py")
 #: Made from nbval's run of the notebooks (tests/nbval_record.py): after them and the long files, and
 #: before the many short files, which fill the workers' last minutes.
 AFTER_THE_NOTEBOOKS = ("tests/project/test_book.py",)

@@ -1,7 +1,7 @@
 """Compile the simulator's numba code once, so that the first notebook does not wait for it.
 
     python tools/compile_simulator.py            # compile (or load) everything
-    python tools/compile_simulator.py --if-cold  # only when the loop's cache is cold
+    python tools/compile_simulator.py --if-cold  # only when a compiled module's cache is cold
 
 numba compiles the closed loop, the controllers' kernels and the estimators the first time they
 run, and caches the machine code on disk (see ``multirotor_lib.compile_notice``). This script first
@@ -18,6 +18,8 @@ share one cache) take turns: the second waits for the first, then finds the cach
 import argparse
 import contextlib
 import hashlib
+import importlib
+import importlib.util
 import sys
 import tempfile
 import time
@@ -47,17 +49,29 @@ def compile_all(*, say=print):
     log = flightlog.from_simulation(runs[-1].result)
     for form in estimation.FORMS:                           # the course's cascade, the robust sections
         estimation.estimate_wrench(log, estimator_filters.butterworth(2, 5.0), form=form)
+    for source in compiling_modules():                      # what compiles at import (aero's rotor gains, ...)
+        importlib.import_module(_module_name(source))
     seconds = time.perf_counter() - start
     say(f"the simulator's compiled code is cached ({seconds:.0f} s)")
     return seconds
 
 
-def cache_is_cold():
-    """True when the simulator's loop would compile again (a fresh clone, or its source changed)."""
-    import importlib.util
+def compiling_modules():
+    """The source of every library module that compiles numba code (it calls ``announce(__file__)``)."""
+    root = Path(importlib.util.find_spec("multirotor_lib").origin).parent
+    return sorted(path for path in root.rglob("*.py") if "\nannounce(__file__)" in path.read_text())
 
+
+def _module_name(source):
+    root = Path(importlib.util.find_spec("multirotor_lib").origin).parent
+    return ".".join(("multirotor_lib",) + source.relative_to(root).with_suffix("").parts)
+
+
+def cache_is_cold():
+    """True when any of the library's compiled modules would compile again (a fresh clone, or a source
+    changed): a notebook's first cell would then wait, and say so."""
     from multirotor_lib.compile_notice import cache_is_cold as cold
-    return cold(Path(importlib.util.find_spec("multirotor_lib.sim.simulation").origin))
+    return any(cold(source) for source in compiling_modules())
 
 
 @contextlib.contextmanager
@@ -85,7 +99,7 @@ def one_at_a_time(*, say=print):
 def main(argv=None):
     """The command line (module docstring); an unknown option is an error (exit status 2), not ignored."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--if-cold", action="store_true", help="only compile when the loop's cache is cold")
+    parser.add_argument("--if-cold", action="store_true", help="only compile when a compiled module's cache is cold")
     args = parser.parse_args(argv)
     from multirotor_tools.numba_cache import drop_stale_caches
     with one_at_a_time():

@@ -34,3 +34,14 @@ def test_a_second_run_waits_for_the_first():
         assert run.poll() is None, "the second run went on while the lock was held"
     rest, _ = run.communicate(timeout=600)
     assert run.returncode == 0, first + "\n" + rest
+
+
+def test_after_the_set_up_no_compiled_module_makes_a_notebook_wait():
+    """The suite's start ran the set-up's compile when any cache was cold (conftest): every module that
+    compiles at import (aero's rotor gains, the template controller, ...) now loads from its cache, so
+    no notebook's first cell prints the compile notice."""
+    from multirotor_lib.compile_notice import cache_is_cold
+    modules = compile_simulator.compiling_modules()
+    assert len(modules) >= 10, [m.name for m in modules]
+    assert [m.name for m in modules if cache_is_cold(m)] == []
+    assert not compile_simulator.cache_is_cold()
