@@ -487,8 +487,7 @@ def simulate(controller, reference, *, t_final=30.0, Ts=1e-3, substeps=1,
         past, a flight above ``memory_budget``, ``t_final < Ts``.
     """
     settings = _checked_settings(t_final, Ts, substeps, memory_budget, jit, compile, reference)
-    controller, checked, interpreted, is_function, n_samples = _checked_controller(controller, params, memory, settings)
-    settings = settings._replace(n_samples=n_samples)
+    controller, checked, interpreted, is_function = _checked_controller(controller, params, memory, settings)
     flight = _Flight(controller, checked, interpreted, is_function, reference, settings,
                      _checked_plant(controller, mass, inertia, gravity, max_position, max_speed, max_rate),
                      wrench=wrench, initial=(p0, v0, R0, w0),
@@ -501,10 +500,14 @@ class _Settings(NamedTuple):
     t_final: float
     Ts: float
     substeps: int
-    n_samples: Any      # set once the memory budget allows the flight
     budget: float
     jit: bool
     compile: Any
+
+    @property
+    def n_samples(self):
+        """Samples ``k = 0..round(t_final / Ts)`` (read after the memory budget allowed the flight)."""
+        return int(round(self.t_final / self.Ts)) + 1
 
 
 def _checked_settings(t_final, Ts, substeps, memory_budget, jit, compile, reference):
@@ -524,12 +527,12 @@ def _checked_settings(t_final, Ts, substeps, memory_budget, jit, compile, refere
     budget = positive_number(memory_budget, "memory_budget", "bytes")
     if not hasattr(reference, "sample"):
         raise TypeError("reference must be a plan with a sample(t) method, e.g. planning.course_trajectory()")
-    return _Settings(t_final, Ts, int(substeps), None, budget, jit, compile)   # n_samples: once the budget allows
+    return _Settings(t_final, Ts, int(substeps), budget, jit, compile)
 
 
 def _checked_controller(controller, params, memory, settings):
     """Step 1b: the controller as the loop flies it (a function wrapped, a kernel checked), and its
-    flight's size against the memory budget; ``(controller, checked, interpreted, is_function, n_samples)``."""
+    flight's size against the memory budget; ``(controller, checked, interpreted, is_function)``."""
     function_controller = sys.modules.get(f"{__package__}.function_controller")
     if function_controller is None and (any(option is not None for option in (params, memory, settings.compile))
                                         or (callable(controller) and not hasattr(controller, "kernel"))):
@@ -549,13 +552,12 @@ def _checked_controller(controller, params, memory, settings):
                          f"{t_final:g} s at Ts = {Ts:g} s is {samples:.4g} samples, whose arrays would take about "
                          f"{_format_bytes(needed)} ({flight_bytes(1, checked.log_width):.0f} B per sample); shorten "
                          f"t_final, raise Ts, or pass a larger memory_budget [bytes]")
-    n_samples = int(round(t_final / Ts)) + 1
-    if abs((n_samples - 1) * Ts - t_final) > 1e-9 * max(1.0, t_final):
+    if abs((settings.n_samples - 1) * Ts - t_final) > 1e-9 * max(1.0, t_final):
         raise ValueError(f"t_final ({t_final}) must be a whole number of samples Ts ({Ts})")
     check_sample_time = getattr(controller, "check_sample_time", None)
     if check_sample_time is not None:
         check_sample_time(Ts)
-    return controller, checked, interpreted, is_function, n_samples
+    return controller, checked, interpreted, is_function
 
 
 class _Plant(NamedTuple):

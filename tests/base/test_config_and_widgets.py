@@ -171,7 +171,7 @@ def test_every_module_that_compiles_announces_it_and_no_other():
             f"{path.name}: {'announces but compiles nothing' if announces else 'compiles without announce(__file__)'}"
 
 
-def test_importing_the_library_installs_and_deletes_nothing(tmp_path):
+def test_importing_the_library_adds_no_import_hook_and_physics_no_simulator(tmp_path):
     """``import multirotor_lib`` adds no import hook, and a physics module does not load the simulator."""
     import subprocess
     import sys
