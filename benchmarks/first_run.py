@@ -8,8 +8,9 @@ Prints (never asserts) three figures:
 1. ``python -c "import multirotor_lib"`` wall time (median over ``--repeat`` runs),
    next to ``python -c "pass"`` for the interpreter's own start;
 2. for each notebook, the time its first code cell (the imports cell) takes in a
-   fresh kernel — once with an empty numba cache (a fresh clone: every
-   ``cache=True`` function compiles) and once with the cache the first run left;
+   fresh kernel: once with an empty numba cache (a fresh clone: every
+   ``cache=True`` function the cell reaches compiles), and ``--repeat`` times with the
+   clone's cache (warm: median and best). The goal for notebook 02, warm, is 2.5 s;
 3. the slowest modules of each imports cell, from ``python -X importtime``
    (self + children, cumulative), so a slow import can be traced to its cause.
 """
@@ -106,18 +107,20 @@ def main(argv=None):
         for notebook in notebooks:
             source = first_code_cell(notebook)
             entry = {}
-            for label, cache in (("cold", cold_cache), ("warm", None)):
-                kernel_env = dict(env)
-                if cache is not None:
-                    kernel_env["NUMBA_CACHE_DIR"] = tempfile.mkdtemp(dir=cache)
-                started, ran, error = time_in_fresh_kernel(source, env=kernel_env, cwd=notebook.parent)
-                entry[label] = {"kernel_start_s": round(started, 2), "first_cell_s": round(ran, 2),
-                                "error": error}
+            kernel_env = dict(env, NUMBA_CACHE_DIR=tempfile.mkdtemp(dir=cold_cache))
+            started, ran, error = time_in_fresh_kernel(source, env=kernel_env, cwd=notebook.parent)
+            entry["cold"] = {"kernel_start_s": round(started, 2), "first_cell_s": round(ran, 2), "error": error}
+            warm = [time_in_fresh_kernel(source, env=env, cwd=notebook.parent) for _ in range(args.repeat)]
+            ran = [r for _, r, _ in warm]
+            entry["warm"] = {"kernel_start_s": round(statistics.median(s for s, _, _ in warm), 2),
+                             "first_cell_s": round(statistics.median(ran), 2), "best_s": round(min(ran), 2),
+                             "error": next((e for _, _, e in warm if e), None)}
             entry["slowest_imports_s"] = [(name, round(s, 3)) for name, s in slowest_imports(source, env=env)]
             figures["notebooks"][notebook.name] = entry
             print(f"{notebook.name}: kernel start {entry['warm']['kernel_start_s']:.1f} s; first cell "
-                  f"{entry['cold']['first_cell_s']:.2f} s cold numba cache, {entry['warm']['first_cell_s']:.2f} s "
-                  f"warm" + (f"  ERROR {entry['warm']['error']}" if entry["warm"]["error"] else ""))
+                  f"{entry['cold']['first_cell_s']:.2f} s cold numba cache, warm {entry['warm']['first_cell_s']:.2f} s "
+                  f"(median of {args.repeat}; best {entry['warm']['best_s']:.2f} s)"
+                  + (f"  ERROR {entry['warm']['error']}" if entry["warm"]["error"] else ""))
             print("    slowest imports: " + ", ".join(f"{n} {s:.2f} s" for n, s in entry["slowest_imports_s"]))
     if args.json is not None:
         args.json.parent.mkdir(parents=True, exist_ok=True)

@@ -31,11 +31,9 @@ import numpy as np
 
 from multirotor_lib import course
 from multirotor_lib.physics import estimator_filters
-from multirotor_lib.controllers.geometric import GeometricController
-from multirotor_lib.controllers.hierarchical import HierarchicalController
-from multirotor_lib.controllers.passivity import PassivityController
 from multirotor_lib.physics.rotations import attitude_error_angles, rpy_to_R
-from multirotor_lib.sim.simulation import SimulationDiverged, simulate
+# The controllers and the simulator are imported where a flight is made (make_controller, run):
+# they load numba and its compiled code, about 1.5 s that a notebook's imports cell need not wait.
 
 #: Controllers the harness knows; "passivity+estimator" is the passivity-based controller with the
 #: exercise 4 estimator in the loop.
@@ -90,6 +88,9 @@ def make_controller(kind, *, mass=VEHICLE.mass, inertia=VEHICLE.inertia, tuning=
                       attitude_feedforward=tuning.attitude_feedforward, **options)
     if kind == "geometric" and options:
         raise TypeError(f"the geometric controller takes no RPY options, got {sorted(options)}")
+    from multirotor_lib.controllers.geometric import GeometricController
+    from multirotor_lib.controllers.hierarchical import HierarchicalController
+    from multirotor_lib.controllers.passivity import PassivityController
     if kind == "hierarchical":
         return HierarchicalController.tuned(mass=mass, inertia=inertia, **loops, **rpy_filter)
     if kind in ("passivity", "passivity+estimator"):
@@ -194,6 +195,7 @@ def run(flight, kind, *, tuning=None, variant=""):
     if not isinstance(flight, Flight):
         raise TypeError(f"flight must be a comparison.Flight, got {type(flight).__name__}")
     controller = make_controller(kind, mass=flight.controller_mass, inertia=flight.inertia, tuning=tuning)
+    from multirotor_lib.sim.simulation import SimulationDiverged, simulate
     R0 = None if flight.initial_rpy is None else rpy_to_R(flight.initial_rpy)
     start = time.perf_counter()
     try:

@@ -24,7 +24,6 @@ from multirotor_lib.experiments.comparison import (THREE, Flight, LoopDesign, Me
                                                    make_controller, run)
 from multirotor_lib.physics.dynamics import GRAVITY
 from multirotor_lib.physics.rotations import attitude_error_angles
-from multirotor_lib.sim.simulation import simulate
 from multirotor_lib.checks import real_array
 
 #: line styles of :func:`plot_runs`: the hierarchical and passivity flights often coincide,
@@ -240,6 +239,7 @@ def scenario_3_steep_manoeuvre(*, tuning=None, fast=None):
     runs = compare(flight, tuning=tuning)
     t, ref = _sample_plan(flight.plan, flight.t_final)
     geometric = next(r for r in runs if r.kind == "geometric").result
+    from multirotor_lib.sim.simulation import simulate   # here: it loads numba (see comparison.run)
     unguarded = simulate(make_controller("hierarchical", tuning=tuning, max_pitch=np.radians(UNGUARDED_PITCH)),
                          flight.plan, t_final=flight.t_final, Ts=flight.Ts)
     facts = {"t_cross": first_time(t, ref.a[:, 2] >= GRAVITY),

@@ -19,7 +19,6 @@ controller rely on ``M_dot = C + C^T``, so they need the default form.
 over samples), checked against the symbolic ones in the tests.
 """
 import numpy as np
-import sympy as sp
 
 from multirotor_lib.checks import real_array
 from multirotor_lib.physics.rotations import Q_matrix, Q_dot, hat
@@ -48,6 +47,7 @@ def rpy_model_symbolic():
     skew-symmetric form) and ``C_course`` (the course's form).
     ``Q_dot`` is obtained by differentiating ``Q`` along time, not typed in.
     """
+    import sympy as sp   # here, not at the top: sympy takes 1.6 s to import, and only this derivation needs it
     t = sp.symbols("t")
     phi_f, theta_f, psi_f = (sp.Function(n)(t) for n in ("phi", "theta", "psi"))
     phi, theta, psi = sp.symbols("phi theta psi")

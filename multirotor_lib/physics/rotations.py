@@ -15,7 +15,6 @@ True
 array([1., 2., 3.])
 """
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from multirotor_lib.checks import real_array
 
@@ -79,6 +78,7 @@ def Rz(psi):
 def rpy_to_R(eta):
     """``R_b = Rz(psi) Ry(theta) Rx(phi)`` for ``eta = [phi, theta, psi]`` [rad]."""
     phi, theta, psi = _vector3(eta, "eta")
+    from scipy.spatial.transform import Rotation   # here, not at the top: scipy.spatial takes 0.5 s to import
     return Rotation.from_euler("ZYX", [psi, theta, phi]).as_matrix()
 
 
@@ -97,6 +97,7 @@ def R_to_rpy(R, *, allow_singular=False):
             "roll and yaw cannot be told apart; use the rotation matrix, or pass allow_singular=True"
         )
     import warnings
+    from scipy.spatial.transform import Rotation
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)  # scipy's gimbal-lock warning
         psi, theta, phi = Rotation.from_matrix(R).as_euler("ZYX")

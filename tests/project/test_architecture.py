@@ -6,8 +6,10 @@ that the document does not place, or an import the document does not allow, fail
 document cannot go stale silently.
 """
 import ast
-import sys
+import os
 import re
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -149,3 +151,37 @@ def test_the_library_never_imports_its_tools(name):
     imported = [alias.name for node in ast.walk(tree) if isinstance(node, ast.Import) for alias in node.names]
     imported += [node.module or "" for node in ast.walk(tree) if isinstance(node, ast.ImportFrom) and not node.level]
     assert not [m for m in imported if m.split(".")[0] == "multirotor_tools"], f"multirotor_lib.{name} imports the tools"
+
+
+def _modules_loaded_by(code):
+    """The top-level and ``multirotor_lib`` module names a fresh interpreter holds after ``code``."""
+    probe = code + "\nimport sys\nprint(' '.join(sorted(sys.modules)))"
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, cwd=REPO,
+                          env={**os.environ, "MPLBACKEND": "Agg"})
+    assert done.returncode == 0, done.stderr
+    return set(done.stdout.split())
+
+
+def test_physics_never_loads_the_simulator():
+    """Importing every physics module (the ground-effect formula, say) loads no part of ``sim/``."""
+    physics = [n for n in module_names() if n.startswith("physics.")]
+    loaded = _modules_loaded_by("\n".join(f"import multirotor_lib.{n}" for n in physics))
+    assert not {m for m in loaded if m.startswith("multirotor_lib.sim")}, \
+        sorted(m for m in loaded if m.startswith("multirotor_lib.sim"))
+
+
+HEAVY = ("numba", "sympy", "scipy.spatial")   # about 1 s, 1.6 s and 0.5 s to import (benchmarks/first_run.py)
+
+
+def test_notebook_02s_imports_cell_leaves_the_heavy_modules_for_their_first_use():
+    """Notebook 02's first cell imports the library without numba, sympy or scipy.spatial: the
+    flights load the compiled simulator, the derivation sympy, where each is first used (issue
+    27's first cell under 2.5 s; the figure is printed by benchmarks/first_run.py)."""
+    import nbformat
+    notebook = nbformat.read(REPO / "notebooks" / "02_controller_comparison.ipynb", as_version=4)
+    first = next(cell.source for cell in notebook.cells if cell.cell_type == "code")
+    library = [line for line in first.splitlines() if "multirotor_lib" in line]
+    assert library, "notebook 02's first cell imports nothing of the library any more: update this test"
+    loaded = _modules_loaded_by("\n".join(library))
+    assert not [m for m in HEAVY if m in loaded], \
+        f"notebook 02's imports cell loads {[m for m in HEAVY if m in loaded]}: import it where first used"
