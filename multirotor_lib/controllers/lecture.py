@@ -55,6 +55,7 @@ def lecture_kernel(k, t, Ts, p, v, R, w, ref_row, u_prev, params, memory, out_cm
     (seeded at k = 0: a flight is repeatable). The controller's kernel is called unchanged. Limits
     (``limits_on``): the command is allocated to four rotors; thrust and roll/pitch come first, then
     as much yaw torque as the limits leave (a yaw-last mixer), then each thrust is clipped.
+    Its readable twin, tested equal on flights: :func:`~multirotor_lib.controllers.lecture_numpy.lecture_numpy`.
     """
     if params[_P.noise_on] > 0.5:
         if k == 0:

@@ -15,8 +15,11 @@ from multirotor_lib import course
 from multirotor_lib.physics import estimation, estimator_filters, planning
 from multirotor_lib.experiments import flightlog
 from multirotor_lib.sim import plant, plant_numpy, simulation
-from multirotor_lib.controllers import (geometric, geometric_numpy, hierarchical, hierarchical_numpy, passivity,
-                                        passivity_numpy, rpy_cascade, rpy_cascade_numpy)
+from multirotor_lib.controllers import (geometric, geometric_numpy, hierarchical, hierarchical_numpy,
+                                        lecture_numpy, passivity, passivity_numpy, rpy_cascade, rpy_cascade_numpy)
+from multirotor_lib.controllers.lecture import LectureController
+from multirotor_lib.experiments import tuning
+from multirotor_lib.physics.rotations import rpy_to_R
 from multirotor_lib.controllers.geometric import GeometricController
 from multirotor_lib.controllers.hierarchical import HierarchicalController
 from multirotor_lib.controllers.numpy_common import ControllerSingularity
@@ -120,6 +123,31 @@ def test_passivity_twin_with_its_estimator_flies_as_its_kernel():
     result = fly(ctrl, 2.0, mass=1.25, wrench=[0.5, 0.5, 0.0, 0.0, 0.0, 0.2])
     assert np.abs(result.w_hat[-1]).max() > 0.1           # the estimator is at work
     assert_twin_flies_as_kernel(passivity_numpy.passivity_numpy, ctrl, passivity_numpy.passivity_memory(ctrl), result)
+
+
+@pytest.mark.parametrize("noise, limits", [(True, False), (False, True), (True, True)],
+                         ids=["noise", "rotor limits", "both"])
+def test_lecture_twin_flies_as_its_kernel(noise, limits):
+    """The lecture's sensor noise and yaw-last mixer, sample by sample (the noise drawn from the same seed)."""
+    ctrl = LectureController(GeometricController.course_template(), seed=7,
+                             noise=tuning.MEASUREMENT_NOISE if noise else None,
+                             rotor_limits=tuning.ROTOR_THRUST_LIMITS if limits else None)
+    result = fly(ctrl, 2.0, R0=rpy_to_R([np.radians(20.0), 0.0, 0.0]))   # a tilted start, as in the lecture view
+    if limits:
+        assert result.log["saturated"].any(), "the flight should saturate a rotor, or the mixer is not tested"
+    assert_twin_flies_as_kernel(lecture_numpy.lecture_numpy, ctrl, lecture_numpy.lecture_memory(ctrl), result)
+
+
+def test_yaw_last_mixer_gives_up_yaw_before_thrust():
+    A = lecture_numpy.quad_x_allocation()
+    wanted = np.array([12.0, 0.05, 0.0, 0.3])         # more yaw than 0.5-4.0 N a rotor can give
+    T, saturated = lecture_numpy.yaw_last_mixer(wanted, A, 0.5, 4.0)
+    given = A @ T
+    assert saturated and np.all((T >= 0.5) & (T <= 4.0))
+    assert np.allclose(given[:3], wanted[:3]), "thrust and roll/pitch torque are kept whole"
+    assert 0.0 < given[3] < wanted[3], "only part of the yaw torque is given"
+    T, saturated = lecture_numpy.yaw_last_mixer(np.array([12.0, 0.0, 0.0, 0.01]), A, 0.5, 4.0)
+    assert not saturated and np.allclose(A @ T, [12.0, 0.0, 0.0, 0.01])
 
 
 def test_twins_stop_where_their_kernels_stop():
