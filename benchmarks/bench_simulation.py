@@ -31,7 +31,7 @@ from multirotor_lib.physics import estimator_filters, planning           # noqa:
 from multirotor_lib.controllers.hierarchical import HierarchicalController  # noqa: E402
 from multirotor_lib.controllers.passivity import PassivityController      # noqa: E402
 from multirotor_lib.controllers.geometric import GeometricController  # noqa: E402  (compiles or loads cache)
-from multirotor_lib.sim.simulation import simulate                         # noqa: E402
+from multirotor_lib.sim.simulation import Plant, simulate                  # noqa: E402
 t_import = time.perf_counter() - t_import
 
 GOAL_SECONDS = 0.015
@@ -171,7 +171,7 @@ def main():
         u_T = hover_thrust + 6.0 * (state.p[2] - reference.p_d[2]) + 4.0 * (state.v[2] - reference.v_d[2])
         return (u_T, -0.5 * state.R[2, 1] - 0.2 * state.w[0], 0.5 * state.R[2, 0] - 0.2 * state.w[1],
                 -0.1 * state.w[2])
-    options = dict(t_final=args.t_final, mass=vehicle.mass, inertia=vehicle.inertia)
+    options = dict(t_final=args.t_final, plant=Plant(mass=vehicle.mass, inertia=vehicle.inertia))
     interpreted = timed(lambda: simulate(hover, planning.hover((0.0, 0.0, -1.0)), **options))
     compile_first = timed(lambda: simulate(hover, planning.hover((0.0, 0.0, -1.0)), compile=True, **options))
     compiled = timed(lambda: simulate(hover, planning.hover((0.0, 0.0, -1.0)), compile=True, **options))

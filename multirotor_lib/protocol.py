@@ -4,13 +4,15 @@ them and record the sizes it reads and writes.
 
 The conventions themselves (what each argument means) are written in
 :mod:`multirotor_lib.sim.simulation`'s docstring; this module only holds what a controller or a
-surface model needs to be compiled, so that the physics (a rotor gain of
-:mod:`multirotor_lib.physics.aero`) and the controllers do not import the simulator.
+surface model needs to be compiled, and the rotor hook it is flown with (:class:`RotorHook`), so
+that the physics (a rotor gain of :mod:`multirotor_lib.physics.aero`) and the controllers do not
+import the simulator.
 
 >>> layout_size((("mass", ()), ("I_b", (3, 3))))
 10
 """
 import math
+from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -167,3 +169,53 @@ class ActuatorMap:
         declared = getattr(function, "params_size", None)
         if declared is not None and np.size(params) != declared:
             raise ValueError(f"ActuatorMap params has {np.size(params)} values, but {self.name} declares {declared}")
+
+
+def _frozen_array(value):
+    """A read-only C-contiguous float64 copy of an array already checked (what a frozen object holds)."""
+    array = np.array(value, dtype=float, order="C")
+    array.flags.writeable = False
+    return array
+
+
+@dataclass(frozen=True, eq=False)
+class RotorHook:
+    """Rotor-level actuation of ``[u_T, tau]`` commands: ``simulate(..., rotor_hook=RotorHook(...))``.
+
+    Each sample the command is allocated to rotor thrusts by the pseudo-inverse of ``allocation``
+    (4, n) [rotor thrusts -> ``[u_T, tau]``], each thrust multiplied by ``rotor_gain(rotor_world_positions
+    (n, 3) [m], rotor_gain_params) -> (n,)`` at its rotor's world position, and the ``[u_T, tau]`` they
+    make is applied.  ``rotor_positions`` (n, 3) [m, body frame]; ``rotor_gain`` compiled with
+    :func:`rotor_gain_function`; ``rotor_gain_params`` its 1-D parameters (None: none).  Checked here;
+    ``simulate`` checks the rest against the flight (the gain compiled, the parameters it reads, one
+    gain per rotor at the start).  For an airframe near a surface:
+    :func:`multirotor_lib.physics.aero.rotor_hook`.
+    """
+    rotor_positions: Any = None
+    allocation: Any = None
+    rotor_gain: Any = None
+    rotor_gain_params: Any = None
+
+    def __post_init__(self):
+        if not all(part is not None for part in (self.rotor_positions, self.allocation, self.rotor_gain)):
+            raise ValueError("the rotor hook needs rotor_positions, allocation and rotor_gain together")
+        positions = real_array(self.rotor_positions, "rotor_positions", unit="m")
+        if positions.ndim != 2 or positions.shape[1] != 3:
+            raise ValueError(f"rotor_positions must have shape (n, 3) [m, body frame], got {positions.shape}")
+        A = real_array(self.allocation, "allocation")
+        if A.shape != (4, positions.shape[0]):
+            raise ValueError(f"allocation must have shape (4, n) = (4, {positions.shape[0]}) mapping rotor "
+                             f"thrusts to [u_T, tau], got {A.shape}")
+        if np.linalg.matrix_rank(A) < 4:
+            raise ValueError("allocation must have rank 4 to realise any [u_T, tau]")
+        params = self.rotor_gain_params
+        if params is not None:
+            params = _frozen_array(_float_vector(np.atleast_1d(params), "rotor_gain_params"))
+        declared = getattr(self.rotor_gain, "params_size", None)
+        given = 0 if params is None else params.size
+        if declared is not None and given != declared:
+            raise ValueError(f"rotor_gain_params has {given} values, but rotor_gain "
+                             f"{_function_name(self.rotor_gain)} declares {declared}")
+        for name, value in (("rotor_positions", _frozen_array(positions)), ("allocation", _frozen_array(A)),
+                            ("rotor_gain_params", params)):
+            object.__setattr__(self, name, value)

@@ -44,8 +44,8 @@ def compile_all(*, say=print):
     runs = scenarios.scenario_1_nominal(fast=True).runs     # hierarchical, passivity, geometric
     tuning.lecture_flight("nominal", t_final=0.5)           # the course template's geometric controller
     fly_tilting(t_final=0.2)                                # the Voliro controller
-    simulation.simulate(_hover, planning.hover((0.0, 0.0, -1.0)), t_final=0.01, mass=1.2,
-                        inertia=(0.02, 0.02, 0.04))         # a Python function (a workbook answer)
+    simulation.simulate(_hover, planning.hover((0.0, 0.0, -1.0)), t_final=0.01,   # a Python function
+                        plant=simulation.Plant(mass=1.2, inertia=(0.02, 0.02, 0.04)))   # (a workbook answer)
     log = flightlog.from_simulation(runs[-1].result)
     for form in estimation.FORMS:                           # the course's cascade, the robust sections
         estimation.estimate_wrench(log, estimator_filters.butterworth(2, 5.0), form=form)

@@ -195,12 +195,13 @@ def run(flight, kind, *, tuning=None, variant=""):
         raise TypeError(f"flight must be a comparison.Flight, got {type(flight).__name__}")
     controller = make_controller(kind, mass=flight.controller_mass, inertia=flight.inertia, tuning=tuning)
     R0 = None if flight.initial_rpy is None else rpy_to_R(flight.initial_rpy)
+    from multirotor_lib.sim.simulation import Plant
+    plant = Plant(mass=flight.plant_mass,
+                  inertia=flight.inertia if flight.plant_inertia is None else flight.plant_inertia)
     start = time.perf_counter()
     try:
         result = simulate(controller, flight.plan, t_final=flight.t_final, Ts=flight.Ts, R0=R0,
-                          w0=flight.initial_rate, mass=flight.plant_mass,
-                          inertia=flight.inertia if flight.plant_inertia is None else flight.plant_inertia,
-                          wrench=flight.wrench)
+                          w0=flight.initial_rate, plant=plant, wrench=flight.wrench)
         outcome = None
     except SimulationDiverged as diverged:
         result, outcome = diverged.result, "diverged"

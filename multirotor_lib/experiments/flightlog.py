@@ -471,7 +471,7 @@ def synthetic_flight(*, edition=2024, wrench=None, t_final=None, Ts=COURSE_TS,
     """
     from multirotor_lib.controllers.geometric import GeometricController
     from multirotor_lib.physics.planning import course_trajectory
-    from multirotor_lib.sim.simulation import simulate
+    from multirotor_lib.sim.simulation import Plant, simulate
 
     if edition not in COURSE_EDITIONS:
         raise ValueError(f"edition must be one of {sorted(COURSE_EDITIONS)}, got {edition!r}")
@@ -493,7 +493,8 @@ def synthetic_flight(*, edition=2024, wrench=None, t_final=None, Ts=COURSE_TS,
     plan = course_trajectory(facts.trajectory)
     t_final = facts.t_final if t_final is None else t_final
     controller = GeometricController.course_template(mode="template", mass=model_mass, inertia=inertia)
-    result = simulate(controller, plan, t_final=t_final, Ts=Ts, mass=true_mass, inertia=inertia, wrench=wrench)
+    result = simulate(controller, plan, t_final=t_final, Ts=Ts, plant=Plant(mass=true_mass, inertia=inertia),
+                      wrench=wrench)
     if not result.completed:
         raise RuntimeError(f"the synthetic flight stopped at t = {result.t[-1]:.3f} s: {result.reason}")
     return from_simulation(result, mass=model_mass, inertia=inertia, with_truth=True,

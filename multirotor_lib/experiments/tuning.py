@@ -182,8 +182,8 @@ def lecture_flight(scenario="nominal", *, t_final=None, seed=1, **settings):
     t_final = s["duration"] + 10.0 if t_final is None else t_final
     inertia = None if sc.inertia_scale is None else sc.inertia_scale * base.inertia
     try:
-        flight = simulation.simulate(controller, plan, t_final=t_final, mass=sc.mass, inertia=inertia,
-                                     wrench=sc.wrench, R0=start_state(s["start_tilt"]))
+        flight = simulation.simulate(controller, plan, t_final=t_final, R0=start_state(s["start_tilt"]),
+                                     plant=simulation.Plant(mass=sc.mass, inertia=inertia), wrench=sc.wrench)
     except simulation.SimulationDiverged as error:
         return error.result, f"diverged: {error}"
     if not flight.completed:

@@ -15,7 +15,7 @@ The same physics at rotor level, for the simulator: :func:`ground_plane`,
 :func:`ceiling_plane` and :func:`ledge` return a :class:`RotorGain` — a
 numba-jitted function ``(rotor_world_positions (n, 3), params) -> (n,)`` plus
 its parameter array — that scales each rotor's thrust by its OWN distance to the
-surface; :func:`rotor_hook` turns one into the simulator's rotor-level arguments.
+surface; :func:`rotor_hook` turns one into the simulator's rotor hook.
 A tilt then produces a moment (:func:`tilt_moment`, :func:`surface_moment`):
 restoring near the ground, destabilising near the ceiling.
 
@@ -39,7 +39,7 @@ from scipy.optimize import brentq
 
 from multirotor_lib.physics.dynamics import GRAVITY
 from multirotor_lib.physics.rotations import rpy_to_R
-from multirotor_lib.protocol import rotor_gain_function
+from multirotor_lib.protocol import RotorHook, rotor_gain_function
 from multirotor_lib.checks import non_negative_number, positive_number, real_array
 from multirotor_lib.compile_notice import announce
 
@@ -340,9 +340,8 @@ class RotorGain(NamedTuple):
 
     ``rotor_gain`` is numba-compiled with the simulator's signature
     (:data:`multirotor_lib.protocol.ROTOR_GAIN_SIGNATURE`) so its loop can call it;
-    pass both fields to the simulator (``simulate(..., **gain.as_kwargs())``, or all the
-    rotor-level arguments with :func:`rotor_hook`) or evaluate them with
-    :func:`rotor_thrust_ratios`. A rotor outside the model's domain gets a NaN ratio:
+    fly it with :func:`rotor_hook` (or ``protocol.RotorHook(positions, allocation, **gain.as_kwargs())``)
+    or evaluate it with :func:`rotor_thrust_ratios`. A rotor outside the model's domain gets a NaN ratio:
     :func:`rotor_thrust_ratios` then raises ValueError with ``domain_error``, and the
     simulator stops the flight, saying when (``SimulationDiverged``, flight kept).
     """
@@ -352,7 +351,7 @@ class RotorGain(NamedTuple):
     domain_error: str
 
     def as_kwargs(self):
-        """``{"rotor_gain": ..., "rotor_gain_params": ...}`` for ``simulate(**...)``."""
+        """``{"rotor_gain": ..., "rotor_gain_params": ...}`` for ``protocol.RotorHook(**...)``."""
         return {"rotor_gain": self.rotor_gain, "rotor_gain_params": self.rotor_gain_params}
 
 
@@ -555,10 +554,10 @@ def level_thrust_ratio(airframe, gain, z):
 
 
 def rotor_hook(airframe, gain, *, kappa):
-    """Keyword arguments of :func:`multirotor_lib.sim.simulation.simulate` for rotor-level actuation near a surface.
+    """The :class:`~multirotor_lib.protocol.RotorHook` of ``airframe`` near a surface, for rotor-level actuation.
 
-    ``simulate(controller, plan, ..., **rotor_hook(frame, ground_plane(rho), kappa=0.02))``:
-    the rotor positions of ``airframe``, its allocation matrix with ``c_T = 1`` and
+    ``simulate(controller, plan, ..., rotor_hook=rotor_hook(frame, ground_plane(rho), kappa=0.02))``:
+    the rotor positions of ``airframe`` [m], its allocation matrix with ``c_T = 1`` and
     ``c_Q = kappa`` [m] (drag torque per newton of thrust, > 0 for yaw authority), and
     the gain's function and parameters.
     """
@@ -569,8 +568,7 @@ def rotor_hook(airframe, gain, *, kappa):
         raise TypeError(f"gain must be a RotorGain (from ground_plane, ceiling_plane or ledge), "
                         f"got {type(gain).__name__}")
     kappa = positive_number(kappa, "kappa (drag torque per thrust)", "m")
-    return {"rotor_positions": np.array(airframe.positions, dtype=float, order="C"),
-            "allocation": allocation_matrix(airframe, 1.0, kappa), **gain.as_kwargs()}
+    return RotorHook(airframe.positions, allocation_matrix(airframe, 1.0, kappa), **gain.as_kwargs())
 
 
 def aerodynamic_wrench(result):

@@ -28,8 +28,8 @@ of the wrong shape or a non-finite command stops the flight with a
 >>> def hover(t, state, reference):           # thrust against gravity, a PD on the height only
 ...     u_T = 1.2 * 9.81 + 5.0 * (state.p[2] - reference.p_d[2]) + 3.0 * state.v[2]
 ...     return [u_T, 0.0, 0.0, 0.0]
->>> result = simulation.simulate(hover, planning.hover((0.0, 0.0, -1.0)), t_final=1.0, mass=1.2,
-...                              inertia=(1.0, 1.0, 2.0), p0=(0.0, 0.0, -0.9))
+>>> result = simulation.simulate(hover, planning.hover((0.0, 0.0, -1.0)), t_final=1.0, p0=(0.0, 0.0, -0.9),
+...                              plant=simulation.Plant(mass=1.2, inertia=(1.0, 1.0, 2.0)))
 >>> result.controller_name, bool(abs(result.e_p[-1, 2]) < 0.25 * abs(result.e_p[0, 2]))
 ('hover', True)
 """

@@ -97,12 +97,13 @@ numpy raises IndexError, reported as a :class:`ControllerError` naming the sampl
 the kernel with ``boundscheck=True`` while debugging.  A rotor gain declares its parameter count the same way,
 ``@rotor_gain_function(params=4)``, or has it read from its source.
 
-Rotor hook (optional, for ``[u_T, tau]`` commands): with ``rotor_positions`` (n, 3) [m, body], an
-``allocation`` matrix (4, n) mapping rotor thrusts to ``[u_T, tau]`` and a jitted
-``rotor_gain(rotor_world_positions (n, 3), params) -> (n,)``, the command is
-allocated to rotor thrusts by pseudo-inverse, each thrust multiplied by its gain at
-the rotor's world position (evaluated at the sample), and the resulting ``[u_T, tau]``
-is applied.
+The flown plant: ``simulate(..., plant=Plant(mass=1.25))`` (:class:`Plant`: mass [kg], inertia
+[kg m^2], gravity [m/s^2]; what it leaves None is the controller's).  Rotor hook (optional, for
+``[u_T, tau]`` commands): ``simulate(..., rotor_hook=protocol.RotorHook(rotor_positions, allocation,
+rotor_gain, rotor_gain_params))`` allocates the command to rotor thrusts by pseudo-inverse,
+multiplies each by its gain at the rotor's world position (evaluated at the sample) and applies
+the resulting ``[u_T, tau]`` (:class:`multirotor_lib.protocol.RotorHook`;
+:func:`multirotor_lib.physics.aero.rotor_hook` makes one near a surface).
 
 >>> from multirotor_lib.physics import planning
 >>> from multirotor_lib.controllers.geometric import GeometricController
@@ -113,6 +114,7 @@ True
 """
 import contextlib
 import sys
+from dataclasses import dataclass
 from types import FunctionType as _PyFunction
 from typing import Any, NamedTuple
 
@@ -124,10 +126,10 @@ from numba.core.registry import CPUDispatcher
 from multirotor_lib.checks import check_flag, finite_number, finite_vector, positive_number, real_array
 from multirotor_lib.physics.dynamics import GRAVITY, inertia_matrix
 from multirotor_lib.protocol import (ACTUATOR_SIGNATURE, KERNEL_SIGNATURE, OUTPUT_BODY_WRENCH, OUTPUT_THRUST_TORQUE,
-                                     ROTOR_GAIN_SIGNATURE, _f8_1d, _f8_2d, _f8_2d_readonly,
-                                     controller_kernel)
-from multirotor_lib.sim.kernel_checks import (_check_compiled, _float_vector, _function_name, _loop_array,
-                                             check_controller, source_index_needs)
+                                     ROTOR_GAIN_SIGNATURE, RotorHook, _f8_1d, _f8_2d, _f8_2d_readonly,
+                                     _frozen_array, controller_kernel)
+from multirotor_lib.sim.kernel_checks import (_check_compiled, _function_name, _loop_array, check_controller,
+                                             source_index_needs)
 from multirotor_lib.sim.plant import (STATE_SIZE, _projected_state, load_state, orthonormalise, rk4_state, rows_of,
                                      store_state)
 from multirotor_lib.sim.result import ControllerError, SimulationDiverged, SimulationResult, _first_samples
@@ -347,11 +349,9 @@ def _initial_state(reference, p0, v0, R0, w0):
     return np.concatenate([p0, finite_vector(v0, "v0"), R0.ravel(), finite_vector(w0, "w0")])
 
 
-#: Slots of a kernel's arguments (see KERNEL_SIGNATURE) whose sizes the controller sets.
-class RotorHook(NamedTuple):
-    """The rotor hook as the loop takes it (module docstring): ``on``, ``positions`` (n, 3) [m, body],
-    ``allocation`` (4, n), its pseudo-inverse ``allocation_pinv`` (n, 4), the compiled ``gain`` and
-    its ``gain_params``."""
+class _LoopRotors(NamedTuple):
+    """The rotor hook as the loop takes it: ``on``, ``positions`` (n, 3) [m, body], ``allocation`` (4, n),
+    its pseudo-inverse ``allocation_pinv`` (n, 4), the compiled ``gain`` and its ``gain_params``."""
     on: bool
     positions: np.ndarray
     allocation: np.ndarray
@@ -360,37 +360,27 @@ class RotorHook(NamedTuple):
     gain_params: np.ndarray
 
 
-def _rotor_hook(rotor_positions, allocation, rotor_gain, rotor_gain_params, x0, jit=True):
-    given = [rotor_positions is not None, allocation is not None, rotor_gain is not None]
-    if not any(given):
-        return RotorHook(False, np.zeros((1, 3)), np.zeros((4, 1)), np.zeros((1, 4)), unit_rotor_gain, np.zeros(1))
-    if not all(given):
-        raise ValueError("the rotor hook needs rotor_positions, allocation and rotor_gain together")
+def _loop_rotors(hook, x0, jit=True):
+    """The loop's copy of ``hook`` (a :class:`RotorHook` or None), checked against the flight: the gain
+    callable by the loop, given the parameters it reads, one gain per rotor at the start ``x0``."""
+    if hook is None:
+        return _LoopRotors(False, np.zeros((1, 3)), np.zeros((4, 1)), np.zeros((1, 4)), unit_rotor_gain, np.zeros(1))
+    if not isinstance(hook, RotorHook):
+        raise TypeError(f"rotor_hook must be a protocol.RotorHook (or aero.rotor_hook(airframe, gain, kappa=...)), "
+                        f"got {type(hook).__name__}")
+    rotor_gain, positions = hook.rotor_gain, _loop_array(hook.rotor_positions)
     _check_compiled(rotor_gain, ROTOR_GAIN_SIGNATURE, "rotor_gain", "@protocol.rotor_gain_function", jit)
-    positions = _loop_array(real_array(rotor_positions, "rotor_positions", unit="m"))
-    if positions.ndim != 2 or positions.shape[1] != 3:
-        raise ValueError(f"rotor_positions must have shape (n, 3) [m, body frame], got {positions.shape}")
-    A = _loop_array(real_array(allocation, "allocation"))
-    if A.shape != (4, positions.shape[0]):
-        raise ValueError(f"allocation must have shape (4, n) = (4, {positions.shape[0]}) mapping rotor "
-                         f"thrusts to [u_T, tau], got {A.shape}")
-    if np.linalg.matrix_rank(A) < 4:
-        raise ValueError("allocation must have rank 4 to realise any [u_T, tau]")
-    gain_params = np.zeros(1) if rotor_gain_params is None else \
-        _float_vector(np.atleast_1d(rotor_gain_params), "rotor_gain_params")
     name = _function_name(rotor_gain)
-    declared = getattr(rotor_gain, "params_size", None)
     code = getattr(getattr(rotor_gain, "py_func", rotor_gain), "__code__", None)
     argument = code.co_varnames[1] if code is not None and code.co_argcount == 2 else "params"
     need = source_index_needs(rotor_gain).get(argument, 0)
-    given_size = 0 if rotor_gain_params is None else gain_params.size
-    if declared is not None and given_size != declared:
-        raise ValueError(f"rotor_gain_params has {given_size} values, but rotor_gain {name} declares {declared}")
+    given_size = 0 if hook.rotor_gain_params is None else hook.rotor_gain_params.size
     if given_size < need:
         raise ValueError(f"rotor_gain_params has {given_size} values, but rotor_gain {name} reads "
                          f"{argument}[{need - 1}] (at least {need} needed; the compiled loop checks no bounds); "
-                         "pass the gain's own parameters, e.g. simulate(..., **aero.ground_plane(rho).as_kwargs())")
-    gain_params = _loop_array(gain_params) if gain_params.size else np.zeros(1)
+                         "pass the gain's own parameters, e.g. RotorHook(positions, allocation, "
+                         "**aero.ground_plane(rho).as_kwargs())")
+    gain_params = _loop_array(hook.rotor_gain_params) if given_size else np.zeros(1)
     # one call before the loop, at the rotors' first world positions: one float per rotor
     world = x0[0:3] + positions @ x0[6:15].reshape(3, 3).T
     try:
@@ -401,7 +391,8 @@ def _rotor_hook(rotor_positions, allocation, rotor_gain, rotor_gain_params, x0, 
     if not isinstance(probe, np.ndarray) or probe.shape != (positions.shape[0],):
         raise ValueError(f"rotor_gain {name} must return one gain per rotor, shape ({positions.shape[0]},), got "
                          f"{getattr(probe, 'shape', type(probe).__name__)}")
-    return RotorHook(True, positions, A, _loop_array(np.linalg.pinv(A)), rotor_gain, gain_params)
+    A = _loop_array(hook.allocation)
+    return _LoopRotors(True, positions, A, _loop_array(np.linalg.pinv(A)), rotor_gain, gain_params)
 
 
 #: Float64 values held per sample at the peak of a flight, besides one log row: the time grid, the
@@ -431,12 +422,56 @@ def _format_bytes(n):
     return f"{n:.0f} B"
 
 
+@dataclass(frozen=True, eq=False)
+class Plant:
+    """The flown rigid body: ``mass`` [kg], ``inertia`` [kg m^2] (3x3 or the 3 principal moments) and
+    ``gravity`` [m/s^2]; a mass or inertia left None is the controller's.  Set them to fly a plant the
+    controller does not know: ``simulate(controller, plan, plant=Plant(mass=1.25))``.
+
+    >>> Plant(mass=1.25).mass, Plant().gravity
+    (1.25, 9.81)
+    """
+    mass: Any = None
+    inertia: Any = None
+    gravity: Any = GRAVITY
+
+    def __post_init__(self):
+        if self.mass is not None:
+            object.__setattr__(self, "mass", positive_number(self.mass, "mass", "kg"))
+        if self.inertia is not None:
+            object.__setattr__(self, "inertia", _frozen_array(inertia_matrix(self.inertia)))
+        object.__setattr__(self, "gravity", finite_number(self.gravity, "gravity", "m/s^2"))
+
+    def flown_with(self, controller):
+        """This plant with ``controller``'s ``mass`` and ``inertia`` where it has None."""
+        mass = positive_number(getattr(controller, "mass", None) if self.mass is None else self.mass, "mass", "kg")
+        inertia = getattr(controller, "inertia", None) if self.inertia is None else self.inertia
+        if inertia is None:
+            raise ValueError("inertia must be given (the controller does not define one) [kg m^2]")
+        return Plant(mass, inertia, self.gravity)
+
+
+#: simulate's keywords of earlier versions, and what replaced each.
+_REPLACED_KEYWORDS = {
+    **{name: f"plant=simulation.Plant({name}=...) (mass [kg], inertia [kg m^2], gravity [m/s^2])"
+       for name in ("mass", "inertia", "gravity")},
+    **{name: "rotor_hook=protocol.RotorHook(rotor_positions, allocation, rotor_gain, rotor_gain_params), or "
+             "rotor_hook=aero.rotor_hook(airframe, gain, kappa=...) near a surface"
+       for name in ("rotor_positions", "allocation", "rotor_gain", "rotor_gain_params")}}
+
+
+def _refuse_keywords(keywords):
+    """The TypeError of a keyword simulate does not take, saying what replaced it if it was one of its own."""
+    name = next(iter(keywords))
+    if name in _REPLACED_KEYWORDS:
+        raise TypeError(f"simulate() no longer takes {name}=: pass {_REPLACED_KEYWORDS[name]}")
+    raise TypeError(f"simulate() got an unexpected keyword argument {name!r}")
+
+
 def simulate(controller, reference, *, t_final=30.0, Ts=1e-3, substeps=1,
-             p0=None, v0=(0.0, 0.0, 0.0), R0=None, w0=(0.0, 0.0, 0.0),
-             mass=None, inertia=None, gravity=GRAVITY, wrench=None,
-             rotor_positions=None, allocation=None, rotor_gain=None, rotor_gain_params=None,
+             p0=None, v0=(0.0, 0.0, 0.0), R0=None, w0=(0.0, 0.0, 0.0), plant=None, wrench=None, rotor_hook=None,
              max_position=1e3, max_speed=1e2, max_rate=1e2, memory_budget=MEMORY_BUDGET, jit=True,
-             params=None, memory=None, compile=None):
+             params=None, memory=None, compile=None, **removed):
     """Fly ``controller`` along ``reference`` from 0 to ``t_final`` with a fixed step.
 
     Four steps, each its own function: the arguments are checked (:func:`_checked_controller`,
@@ -456,10 +491,11 @@ def simulate(controller, reference, *, t_final=30.0, Ts=1e-3, substeps=1,
         RK4 steps of the plant per sample (1 to :data:`MAX_SUBSTEPS`).
     p0, v0, R0, w0 : initial state (default: at the reference's start point, at rest,
         ``R0`` the reference's attitude, or ``Rz(psi_d(0))``).
-    mass, inertia : plant parameters [kg], [kg m^2] (3x3 or principal moments); default
-        the controller's ``mass``/``inertia`` -- set them to fly a mismatched plant.
+    plant : :class:`Plant` (mass [kg], inertia [kg m^2], gravity [m/s^2]); default None, the
+        controller's ``mass``/``inertia`` and standard gravity -- set them to fly a mismatched plant.
     wrench : None, (6,) constant or callable ``t (N,) -> (N, 6)``: ``[f_e (world) N, tau_e (body) N m]``.
-    rotor_positions, allocation, rotor_gain, rotor_gain_params : the rotor hook (module docstring).
+    rotor_hook : None, or a :class:`~multirotor_lib.protocol.RotorHook` (rotor-level actuation of
+        ``[u_T, tau]`` commands; :func:`multirotor_lib.physics.aero.rotor_hook` near a surface).
     max_position, max_speed, max_rate : divergence bounds on |p| [m], |v| [m/s], |w| [rad/s].
     memory_budget : float
         Bytes the flight's arrays may take (default :data:`MEMORY_BUDGET`, 2 GB; about
@@ -484,14 +520,16 @@ def simulate(controller, reference, *, t_final=30.0, Ts=1e-3, substeps=1,
     TypeError, ValueError
         for a bad argument, before anything runs: a controller whose kernel is not compiled or whose
         sizes disagree with it (:func:`check_controller`), rotor-gain parameters the gain would read
-        past, a flight above ``memory_budget``, ``t_final < Ts``.
+        past, a flight above ``memory_budget``, ``t_final < Ts``; a keyword of earlier versions
+        (``mass=``, ``rotor_gain=``, ...) is a TypeError saying what replaced it.
     """
+    if removed:
+        _refuse_keywords(removed)
     settings = _checked_settings(t_final, Ts, substeps, memory_budget, jit, compile, reference)
     controller, checked, interpreted, is_function = _checked_controller(controller, params, memory, settings)
     flight = _Flight(controller, checked, interpreted, is_function, reference, settings,
-                     _checked_plant(controller, mass, inertia, gravity, max_position, max_speed, max_rate),
-                     wrench=wrench, initial=(p0, v0, R0, w0),
-                     rotor=(rotor_positions, allocation, rotor_gain, rotor_gain_params))
+                     _checked_plant(controller, plant, max_position, max_speed, max_rate),
+                     wrench=wrench, initial=(p0, v0, R0, w0), rotor_hook=rotor_hook)
     return flight.end(*flight.run())
 
 
@@ -560,25 +598,25 @@ def _checked_controller(controller, params, memory, settings):
     return controller, checked, interpreted, is_function
 
 
-class _Plant(NamedTuple):
-    """The flown rigid body and the divergence bounds ``[|p|, |v|, |w|]`` [m, m/s, rad/s]."""
+class _LoopPlant(NamedTuple):
+    """The flown rigid body as the loop takes it and the divergence bounds ``[|p|, |v|, |w|]`` [m, m/s, rad/s]."""
     mass: float
     inertia: np.ndarray
     gravity: float
     limits: np.ndarray
 
 
-def _checked_plant(controller, mass, inertia, gravity, max_position, max_speed, max_rate):
-    """Step 1c: the plant's mass and inertia (default the controller's) and the divergence bounds."""
-    mass = positive_number(getattr(controller, "mass", None) if mass is None else mass, "mass", "kg")
-    inertia = getattr(controller, "inertia", None) if inertia is None else inertia
-    if inertia is None:
-        raise ValueError("inertia must be given (the controller does not define one) [kg m^2]")
-    inertia = _loop_array(inertia_matrix(inertia))
-    gravity = finite_number(gravity, "gravity", "m/s^2")
+def _checked_plant(controller, plant, max_position, max_speed, max_rate):
+    """Step 1c: the plant (:class:`Plant`, its None the controller's) and the divergence bounds."""
+    if plant is None:
+        plant = Plant()
+    elif not isinstance(plant, Plant):
+        raise TypeError(f"plant must be a simulation.Plant(mass=..., inertia=..., gravity=...), "
+                        f"got {type(plant).__name__}")
+    plant = plant.flown_with(controller)
     limits = np.array([positive_number(max_position, "max_position", "m"), positive_number(max_speed, "max_speed", "m/s"),
                        positive_number(max_rate, "max_rate", "rad/s")])
-    return _Plant(mass, inertia, gravity, limits)
+    return _LoopPlant(plant.mass, _loop_array(plant.inertia), plant.gravity, limits)
 
 
 class _Flight:
@@ -586,7 +624,7 @@ class _Flight:
     wrench, the initial state, the rotor hook or actuator map, and the output rows the loop fills."""
 
     def __init__(self, controller, checked, interpreted, is_function, reference, settings, plant, *,
-                 wrench, initial, rotor):
+                 wrench, initial, rotor_hook):
         self.controller, self.checked, self.settings, self.plant = controller, checked, settings, plant
         self.interpreted, self.is_function = interpreted, is_function
         n_samples, Ts = settings.n_samples, settings.Ts
@@ -605,7 +643,7 @@ class _Flight:
             raise ValueError("reference.sample(t) must give finite values at every sample")
         self.wrench_table = _wrench_table(wrench, self.t)
         self.x = _initial_state(self.ref, *initial)
-        self.hook = _rotor_hook(*rotor, self.x, settings.jit)
+        self.hook = _loop_rotors(rotor_hook, self.x, settings.jit)
         if self.hook.on and checked.output_kind != OUTPUT_THRUST_TORQUE:
             raise ValueError("the rotor hook (rotor_positions, allocation, rotor_gain) allocates [u_T, tau] commands; "
                              f"this controller commands {', '.join(checked.output_layout.names)}")

@@ -122,7 +122,7 @@ def fly(geometric_controller, t_final):
     template = with_template_delays(geometric_controller)
     c = GeometricController.course_template()
     return _simulation.simulate(template, _planning.course_trajectory(), t_final=t_final, params=course_params(c),
-                                memory=template.initial(), mass=c.mass, inertia=c.inertia)
+                                memory=template.initial(), plant=_simulation.Plant(mass=c.mass, inertia=c.inertia))
 
 
 _REFERENCE_FIELDS = {"p_d": "p", "v_d": "v", "a_d": "a", "j_d": "j", "s_d": "s", "psi_d": "psi",

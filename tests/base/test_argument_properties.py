@@ -20,7 +20,7 @@ from multirotor_lib.physics import airframe, estimator_filters, planning
 from multirotor_lib.controllers.geometric import GeometricController
 from multirotor_lib.controllers.hierarchical import HierarchicalController
 from multirotor_lib.controllers.passivity import PassivityController
-from multirotor_lib.sim.simulation import SimulationDiverged, simulate
+from multirotor_lib.sim.simulation import Plant, SimulationDiverged, simulate
 
 FEW = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 FEWER = settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -205,7 +205,7 @@ def flies_or_names(call, *names):
        mass=st.one_of(FINITE, st.just(1.2)), gravity=st.one_of(FINITE, st.just(9.81)))
 def test_simulate_scalar_arguments_work_or_name_the_argument(t_final, Ts, substeps, mass, gravity):
     result = flies_or_names(lambda: simulate(_CONTROLLER, _HOVER, t_final=t_final, Ts=Ts, substeps=substeps,
-                                             mass=mass, gravity=gravity, memory_budget=_BUDGET),
+                                             plant=Plant(mass=mass, gravity=gravity), memory_budget=_BUDGET),
                             "t_final", "Ts", "substeps", "mass", "gravity", "memory_budget")
     if result is not None:
         assert result.t.size >= 1

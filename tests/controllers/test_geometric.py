@@ -5,7 +5,7 @@ import pytest
 from multirotor_lib.physics import planning, rotations
 from multirotor_lib.controllers.geometric import GeometricController, gain_matrix
 from multirotor_lib.physics.dynamics import GRAVITY
-from multirotor_lib.sim.simulation import SimulationDiverged, simulate
+from multirotor_lib.sim.simulation import Plant, SimulationDiverged, simulate
 
 PLAN = planning.course_trajectory()
 HOVER = planning.hover((0.0, 0.0, -1.0))
@@ -118,7 +118,7 @@ def test_steady_error_under_mass_and_force_mismatch():
     and the torque balance -K_R e_R + tau_e = 0 gives e_R = K_R^-1 tau_e (derived here, verified below)."""
     controller = GeometricController.course_template()
     m_true, f_e, tau_e = 1.25, np.array([0.5, 0.5, 0.0]), np.array([0.0, 0.0, 0.2])   # COURSE.md's flight
-    result = simulate(controller, PLAN, t_final=30.0, mass=m_true, wrench=np.concatenate([f_e, tau_e]))
+    result = simulate(controller, PLAN, t_final=30.0, plant=Plant(mass=m_true), wrench=np.concatenate([f_e, tau_e]))
     expected = np.linalg.solve(K_P, (m_true - controller.mass) * GRAVITY * np.array([0, 0, 1.0]) + f_e)
     np.testing.assert_allclose(expected, [0.01, 0.01, 0.004905])
     np.testing.assert_allclose(result.e_p[-1], expected, atol=1e-9)
@@ -128,7 +128,7 @@ def test_steady_error_under_mass_and_force_mismatch():
 
 def test_ideal_mode_mass_error_only_gives_the_same_offset():
     # a vertical model error keeps the model's acceleration vertical: R_bd does not turn, w_d = 0
-    result = simulate(GeometricController.course_template(mode="ideal"), PLAN, t_final=30.0, mass=1.25)
+    result = simulate(GeometricController.course_template(mode="ideal"), PLAN, t_final=30.0, plant=Plant(mass=1.25))
     np.testing.assert_allclose(result.e_p[-1], [0, 0, 0.05 * GRAVITY / 100], atol=1e-9)
 
 

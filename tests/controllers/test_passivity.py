@@ -24,7 +24,7 @@ from scipy.integrate import solve_ivp
 from multirotor_lib.physics import dynamics, estimation, estimator_filters, planning, rotations
 from multirotor_lib.controllers import hierarchical as h
 from multirotor_lib.controllers.passivity import PassivityController, attitude_torque, passivity_gains
-from multirotor_lib.sim.simulation import simulate
+from multirotor_lib.sim.simulation import Plant, simulate
 
 MASS, INERTIA = 1.2, (1.2416, 1.2416, 2 * 1.2416)        # exercise 5's vehicle (COURSE.md)
 I_B = np.diag(INERTIA)
@@ -151,7 +151,7 @@ def test_in_loop_estimator_recovers_exercise_4_wrench_and_matches_the_offline_ca
     # COURSE.md: f_hat -> [0.5, 0.5, -2.4525] N (= f_e + (m - m_true)(p_ddot - g e3) at rest).
     filt = estimator_filters.butterworth(2, 5.0)
     ctrl = PassivityController.tuned(mass=1.5, inertia=INERTIA, estimator=filt)
-    result = simulate(ctrl, planning.course_trajectory(), t_final=25.0, mass=1.25,
+    result = simulate(ctrl, planning.course_trajectory(), t_final=25.0, plant=Plant(mass=1.25),
                       wrench=(0.5, 0.5, 0.0, 0.0, 0.0, 0.2))
     np.testing.assert_allclose(result.w_hat[-1, :3], [0.5, 0.5, -2.4525], atol=1e-6)
     eta = result.eta
@@ -187,7 +187,7 @@ def test_bad_options_are_named():
 def test_pure_python_twin_gives_the_same_flight():
     # the plain-Python path (simulate(jit=False)) runs the same equations, estimator included
     ctrl = PassivityController.tuned(mass=1.5, inertia=INERTIA, estimator=estimator_filters.butterworth(2, 5.0))
-    options = dict(t_final=0.05, mass=1.25, wrench=(0.5, 0.5, 0.0, 0.0, 0.0, 0.2),
+    options = dict(t_final=0.05, plant=Plant(mass=1.25), wrench=(0.5, 0.5, 0.0, 0.0, 0.0, 0.2),
                    R0=rotations.rpy_to_R([0.2, 0.1, 0.0]))
     fast = simulate(ctrl, planning.course_trajectory(), **options)
     slow = simulate(ctrl, planning.course_trajectory(), jit=False, **options)

@@ -117,7 +117,7 @@ def test_passivity_twin_with_its_estimator_flies_as_its_kernel():
     # exercise 4's conditions: a heavier plant than the model, a constant disturbance, the estimate fed back
     ctrl = PassivityController.tuned(mass=VEHICLE.mass, inertia=VEHICLE.inertia,
                                      estimator=estimator_filters.butterworth(2, 5.0))
-    result = fly(ctrl, 2.0, mass=1.25, wrench=[0.5, 0.5, 0.0, 0.0, 0.0, 0.2])
+    result = fly(ctrl, 2.0, plant=simulation.Plant(mass=1.25), wrench=[0.5, 0.5, 0.0, 0.0, 0.0, 0.2])
     assert np.abs(result.w_hat[-1]).max() > 0.1           # the estimator is at work
     assert_twin_flies_as_kernel(passivity_numpy.passivity_numpy, ctrl, passivity_numpy.passivity_memory(ctrl), result)
 
@@ -168,7 +168,7 @@ def flight_states(result):
 def disturbed_flight():
     """A flight with an external wrench and a plant heavier than the controller believes."""
     ctrl = GeometricController.course_template()
-    return fly(ctrl, 2.0, mass=1.25, wrench=[0.5, 0.5, 0.0, 0.0, 0.0, 0.2])
+    return fly(ctrl, 2.0, plant=simulation.Plant(mass=1.25), wrench=[0.5, 0.5, 0.0, 0.0, 0.0, 0.2])
 
 
 @pytest.mark.parametrize("which", ["template", "disturbed"])

@@ -281,7 +281,7 @@ def test_from_simulation_logs_commanded_or_applied_inputs():
     from multirotor_lib.controllers.geometric import GeometricController
     from multirotor_lib.experiments.flightlog import from_simulation
     result = simulation.simulate(GeometricController.course_template(initial_thrust=1.2 * 9.81),
-                                 planning.hover((0.0, 0.0, -1.0)), t_final=0.5, mass=1.3,
+                                 planning.hover((0.0, 0.0, -1.0)), t_final=0.5, plant=simulation.Plant(mass=1.3),
                                  wrench=[0.1, 0.0, 0.0, 0.0, 0.0, 0.0])
     log = from_simulation(result, mass=1.2, with_truth=True)
     assert log.mass == 1.2 and log.true_mass == 1.3 and np.allclose(log.f_e[:, 0], 0.1)

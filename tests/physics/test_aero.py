@@ -5,6 +5,7 @@ import pytest
 
 from multirotor_lib.physics import aero, airframe
 from multirotor_lib.physics.dynamics import GRAVITY
+from multirotor_lib.protocol import RotorHook
 
 
 # ---------------------------------------------------------------------------------------------
@@ -331,13 +332,16 @@ def test_level_thrust_ratio_of_a_square_is_the_paper_formula_over_heights():
                                rtol=1e-12)
 
 
-def test_rotor_hook_gives_the_simulator_arguments():
+def test_rotor_hook_gives_the_simulator_s_rotor_hook():
     frame = airframe.hexarotor(0.3)
-    hook = aero.rotor_hook(frame, aero.ground_plane(0.1), kappa=0.02)
-    assert set(hook) == {"rotor_positions", "allocation", "rotor_gain", "rotor_gain_params"}
-    assert hook["rotor_positions"].flags.writeable and hook["allocation"].shape == (4, 6)
+    gain = aero.ground_plane(0.1)
+    hook = aero.rotor_hook(frame, gain, kappa=0.02)
+    assert isinstance(hook, RotorHook) and hook.rotor_gain is gain.rotor_gain
+    np.testing.assert_array_equal(hook.rotor_positions, frame.positions)
+    np.testing.assert_array_equal(hook.rotor_gain_params, gain.rotor_gain_params)
+    assert hook.allocation.shape == (4, 6) and not hook.allocation.flags.writeable   # frozen: simulate copies
     # allocation with c_T = 1: equal unit thrusts give u_T = 6 and no moment
-    np.testing.assert_allclose(hook["allocation"] @ np.ones(6), [6.0, 0.0, 0.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(hook.allocation @ np.ones(6), [6.0, 0.0, 0.0, 0.0], atol=1e-12)
     with pytest.raises(ValueError, match="kappa"):
         aero.rotor_hook(frame, aero.ground_plane(0.1), kappa=0.0)
     with pytest.raises(TypeError, match="RotorGain"):
@@ -373,7 +377,7 @@ def test_closed_loop_descent_to_the_ground_is_stable_and_floats_as_predicted(clo
     rho, z_d = 0.12, 0.15
     ground = aero.ground_plane(rho, z_ground=0.0)
     plan = planning.RestToRest((0.0, 0.0, -2.0), (0.0, 0.0, -z_d), 8.0)
-    result = simulation.simulate(controller, plan, t_final=14.0, **aero.rotor_hook(frame, ground, kappa=0.02))
+    result = simulation.simulate(controller, plan, t_final=14.0, rotor_hook=aero.rotor_hook(frame, ground, kappa=0.02))
     assert result.completed, result.reason
     height = -result.p[:, 2]
     assert height.min() > rho / 4, "the vehicle must not reach the ground"
@@ -406,21 +410,21 @@ def test_closed_loop_ceiling_hover_holds_beyond_the_critical_set_point_only(clos
     hook = aero.rotor_hook(frame, ceiling, kappa=0.02)
     z_d = 1.1 * z_d_min
     plan = planning.RestToRest((0.0, 0.0, z_ceiling + 1.0), (0.0, 0.0, z_ceiling + z_d), 5.0)
-    result = simulation.simulate(controller, plan, t_final=10.0, **hook)
+    result = simulation.simulate(controller, plan, t_final=10.0, rotor_hook=hook)
     distance = result.p[-1, 2] - z_ceiling
     expected = aero.hover_equilibrium_distance(z_d, mass=m, k_p_z=k_p_z, thrust_ratio=ratio, surface="ceiling")
     assert z_crit < expected < z_d
     assert distance == pytest.approx(expected, abs=1e-4), "pulled toward the ceiling, to the predicted distance"
     plan = planning.RestToRest((0.0, 0.0, z_ceiling + 1.0), (0.0, 0.0, z_ceiling + 0.95 * z_d_min), 5.0)
     with pytest.raises((ValueError, simulation.SimulationDiverged), match="drawn into the ceiling"):
-        simulation.simulate(controller, plan, t_final=10.0, **hook)
+        simulation.simulate(controller, plan, t_final=10.0, rotor_hook=hook)
 
 
 def test_closed_loop_half_over_a_ledge_pitches_toward_the_open_side(closed_loop):
     simulation, planning, controller, frame = closed_loop
     step = aero.ledge(0.12, z_ledge=0.0, x_edge=0.0)     # ground under x < 0 only: rotors 4, 5, 6
     result = simulation.simulate(controller, planning.hover((0.0, 0.0, -0.2)), t_final=6.0,
-                                 **aero.rotor_hook(frame, step, kappa=0.02))
+                                 rotor_hook=aero.rotor_hook(frame, step, kappa=0.02))
     assert result.completed, result.reason
     static = aero.surface_moment(frame, step, position=result.p[-1], eta=result.eta[-1],
                                  thrust_per_rotor=result.u_T[-1] / 8, kappa=0.02)
@@ -449,7 +453,7 @@ def test_a_flight_into_a_step_stops_saying_when_and_keeps_the_flight(closed_loop
     step = aero.ledge(rho, z_ledge=0.0, x_edge=x_edge, z_far=-0.5)    # ground 0.5 m higher beyond x = 1 m
     plan = planning.RestToRest((0.0, 0.0, -0.3), (2.0, 0.0, -0.3), 4.0)
     with pytest.raises(simulation.SimulationDiverged, match=r"t = \d+\.\d+ s: rotor thrust gain") as stop:
-        simulation.simulate(controller, plan, t_final=6.0, **aero.rotor_hook(frame, step, kappa=0.02))
+        simulation.simulate(controller, plan, t_final=6.0, rotor_hook=aero.rotor_hook(frame, step, kappa=0.02))
     flight = stop.value.result
     assert 0.0 < stop.value.t < 6.0 and flight.t[-1] <= stop.value.t
     front_rotor_x = flight.p[-1, 0] + (flight.R[-1] @ frame.positions.T)[0].max()

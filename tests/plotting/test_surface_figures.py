@@ -19,7 +19,7 @@ def descent():
     ground = aero.ground_plane(0.12, z_ground=0.0)
     plan = planning.RestToRest((0.0, 0.0, -1.0), (0.0, 0.0, -0.15), 2.0)
     return simulation.simulate(GeometricController.lee_2010(mode="ideal"), plan, t_final=3.0,
-                               **aero.rotor_hook(octo, ground, kappa=0.02))
+                               rotor_hook=aero.rotor_hook(octo, ground, kappa=0.02))
 
 
 def test_thrust_gain_draws_percent_gains_on_a_log_axis():

@@ -9,10 +9,11 @@ from multirotor_lib.controllers.geometric import GeometricController
 from multirotor_lib.sim.function_controller import FunctionController, controller_function
 from multirotor_lib.layout import Layout
 from multirotor_lib.protocol import BODY_WRENCH, actuator_map, controller_kernel
-from multirotor_lib.protocol import ActuatorMap
-from multirotor_lib.sim.simulation import CommandReplay, ControllerError, SimulationDiverged, simulate
+from multirotor_lib.protocol import ActuatorMap, RotorHook
+from multirotor_lib.sim.simulation import CommandReplay, ControllerError, Plant, SimulationDiverged, simulate
 
 MASS, INERTIA = 1.2, np.diag([1.2416, 1.2416, 2 * 1.2416])
+PLANT = Plant(mass=MASS, inertia=INERTIA)
 HOVER = planning.hover((0.0, 0.0, -1.0))
 TS = 1e-3
 
@@ -94,8 +95,8 @@ def test_the_rotor_hook_is_refused_for_a_wrench_controller():
     allocation = np.array([[1.0, 1.0, 1.0, 1.0], [0.0, -0.2, 0.0, 0.2], [0.2, 0.0, -0.2, 0.0],
                            [-0.02, 0.02, -0.02, 0.02]])
     with pytest.raises(ValueError, match="rotor hook .* allocates \\[u_T, tau\\]"):
-        simulate(WrenchReplay([np.zeros(6)]), HOVER, t_final=0.01, rotor_positions=positions,
-                 allocation=allocation, rotor_gain=simulation.unit_rotor_gain)
+        simulate(WrenchReplay([np.zeros(6)]), HOVER, t_final=0.01,
+                 rotor_hook=RotorHook(positions, allocation, simulation.unit_rotor_gain))
 
 
 # --------------------------------------------------------------------------- rotor-level commands
@@ -155,7 +156,7 @@ def test_rotor_level_commands_fly_through_the_configuration_dependent_map():
     np.testing.assert_allclose(result.body_wrench, tilting.body_wrench(u_w, alpha, V), rtol=1e-12, atol=1e-12)
     np.testing.assert_array_equal(result.command["alpha"], alpha)
     # and the same flight as the body wrench replayed directly
-    direct = simulate(WrenchReplay(result.body_wrench), HOVER, t_final=0.3, mass=V.mass, inertia=V.I_b)
+    direct = simulate(WrenchReplay(result.body_wrench), HOVER, t_final=0.3, plant=Plant(mass=V.mass, inertia=V.I_b))
     np.testing.assert_array_equal(direct.p, result.p)
     slow = simulate(RotorReplay(np.hstack([u_w, alpha]), tilting_map()), HOVER, t_final=0.05, jit=False)
     np.testing.assert_allclose(slow.body_wrench, result.body_wrench[:51], rtol=0, atol=1e-9)
@@ -188,7 +189,7 @@ def test_a_python_function_flies_the_same_flight_as_the_compiled_replay():
     def replay(t, state, reference):
         return commands[int(round(t / TS))]
 
-    kwargs = dict(t_final=0.5, mass=MASS, inertia=INERTIA, w0=(0.05, 0.0, -0.1))
+    kwargs = dict(t_final=0.5, plant=PLANT, w0=(0.05, 0.0, -0.1))
     compiled = simulate(CommandReplay(commands, mass=MASS, inertia=INERTIA), HOVER, **kwargs)
     python = simulate(replay, HOVER, **kwargs)
     np.testing.assert_array_equal(python.p, compiled.p)
@@ -204,7 +205,7 @@ def _pd_height(t, state, reference):
 
 
 def test_interpreted_and_compiled_function_controllers_agree():
-    kwargs = dict(t_final=2.0, mass=MASS, inertia=INERTIA, p0=(0.0, 0.0, -0.8), w0=(0.1, 0.05, 0.0))
+    kwargs = dict(t_final=2.0, plant=PLANT, p0=(0.0, 0.0, -0.8), w0=(0.1, 0.05, 0.0))
     interpreted = simulate(_pd_height, HOVER, **kwargs)
     compiled = simulate(_pd_height, HOVER, compile=True, **kwargs)
     np.testing.assert_allclose(compiled.p, interpreted.p, rtol=0, atol=1e-12)
@@ -220,7 +221,7 @@ def test_the_five_argument_form_gets_params_and_a_fresh_memory():
 
     memory = np.zeros(1)
     for compile in (False, True):
-        result = simulate(counting, HOVER, t_final=0.1, mass=MASS, inertia=INERTIA, params=np.array([MASS * 9.81]),
+        result = simulate(counting, HOVER, t_final=0.1, plant=PLANT, params=np.array([MASS * 9.81]),
                           memory=memory, compile=compile)
         np.testing.assert_allclose(result.u_T, MASS * 9.81)
         np.testing.assert_allclose(result.p[:, 2], -1.0, atol=1e-12)    # hover thrust: it stays
@@ -248,7 +249,7 @@ def test_an_exception_names_the_function_the_sample_and_the_time():
 
     with pytest.raises(ControllerError, match=r"controller function fragile raised ZeroDivisionError at sample "
                                               r"k = 250 \(t = 0.2500 s\): my bug") as caught:
-        simulate(fragile, HOVER, t_final=1.0, mass=MASS, inertia=INERTIA)
+        simulate(fragile, HOVER, t_final=1.0, plant=PLANT)
     assert isinstance(caught.value.__cause__, ZeroDivisionError)
     assert caught.value.k == 250 and caught.value.result.t.size == 250
 
@@ -260,7 +261,7 @@ def test_an_exception_in_a_compiled_function_is_named_too():
         return (MASS * 9.81, 0.0, 0.0, 0.0)
 
     with pytest.raises(ControllerError, match=r"fragile raised ValueError at sample k = 250 \(t = 0.2500 s\)"):
-        simulate(fragile, HOVER, t_final=1.0, mass=MASS, inertia=INERTIA, compile=True)
+        simulate(fragile, HOVER, t_final=1.0, plant=PLANT, compile=True)
 
 
 def test_an_index_past_the_end_in_a_compiled_function_is_an_error_not_a_crash():
@@ -268,7 +269,7 @@ def test_an_index_past_the_end_in_a_compiled_function_is_an_error_not_a_crash():
         return (state.p[7], 0.0, 0.0, 0.0)
 
     with pytest.raises(ControllerError, match="overreach raised IndexError at sample k = 0"):
-        simulate(overreach, HOVER, t_final=0.1, mass=MASS, inertia=INERTIA, compile=True)
+        simulate(overreach, HOVER, t_final=0.1, plant=PLANT, compile=True)
 
 
 @pytest.mark.parametrize("command, match", [
@@ -283,7 +284,7 @@ def test_a_bad_command_is_a_clear_error(command, match):
         return command
 
     with pytest.raises(ControllerError, match=match):
-        simulate(bad, HOVER, t_final=0.1, mass=MASS, inertia=INERTIA)
+        simulate(bad, HOVER, t_final=0.1, plant=PLANT)
 
 
 def test_bad_commands_of_a_compiled_function():
@@ -294,17 +295,17 @@ def test_bad_commands_of_a_compiled_function():
         return (MASS * 9.81 if t < 0.05 else np.nan, 0.0, 0.0, 0.0)
 
     with pytest.raises(ControllerError, match="short returned a command of the wrong length at sample k = 0"):
-        simulate(short, HOVER, t_final=0.1, mass=MASS, inertia=INERTIA, compile=True)
+        simulate(short, HOVER, t_final=0.1, plant=PLANT, compile=True)
     with pytest.raises(ControllerError, match=r"nan_later returned a non-finite command \[nan, 0.0, 0.0, 0.0\] at "
                                               r"sample k = 50 \(t = 0.0500 s\)"):
-        simulate(nan_later, HOVER, t_final=0.1, mass=MASS, inertia=INERTIA, compile=True)
+        simulate(nan_later, HOVER, t_final=0.1, plant=PLANT, compile=True)
 
 
 def test_function_controller_argument_errors():
     with pytest.raises(TypeError, match=r"must take \(t, state, reference\) or \(t, state, reference, params, memory\)"):
-        simulate(lambda t, state: [0, 0, 0, 0], HOVER, t_final=0.1, mass=MASS, inertia=INERTIA)
+        simulate(lambda t, state: [0, 0, 0, 0], HOVER, t_final=0.1, plant=PLANT)
     with pytest.raises(TypeError, match="params and memory are for the form"):
-        simulate(_pd_height, HOVER, t_final=0.1, mass=MASS, inertia=INERTIA, params=np.ones(2))
+        simulate(_pd_height, HOVER, t_final=0.1, plant=PLANT, params=np.ones(2))
     with pytest.raises(TypeError, match="are for a controller function"):
         simulate(GeometricController.course_template(), HOVER, t_final=0.1, compile=True)
 
@@ -312,4 +313,4 @@ def test_function_controller_argument_errors():
         return 12.0               # a number, not a command: len() of a float does not type
 
     with pytest.raises(TypeError, match="untyped does not compile with numba"):
-        simulate(untyped, HOVER, t_final=0.1, mass=MASS, inertia=INERTIA, compile=True)
+        simulate(untyped, HOVER, t_final=0.1, plant=PLANT, compile=True)

@@ -5,6 +5,7 @@
 wrench in ``voliro.allocate`` were flown or solved as if real. The library's argument checks
 (:func:`multirotor_lib.checks.real_array` and the helpers built on it) now refuse them.
 """
+import dataclasses
 import warnings
 
 import numpy as np
@@ -16,7 +17,8 @@ from multirotor_lib import checks
 from multirotor_lib.sim import simulation
 
 HOVER = planning.hover((0.0, 0.0, -1.0))
-PLANT = {"t_final": 0.05, "mass": 1.2, "inertia": (1.0, 1.0, 2.0)}
+PLANT = {"mass": 1.2, "inertia": (1.0, 1.0, 2.0)}
+FLIGHT = {"t_final": 0.05, "plant": simulation.Plant(**PLANT)}
 Z3 = np.zeros(3)
 V = tilting.TEMPLATE_VEHICLE
 
@@ -43,7 +45,7 @@ def test_a_complex_command_from_a_controller_function_stops_the_flight(compile):
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         with pytest.raises((simulation.ControllerError, TypeError), match="complex_command.*complex"):
-            simulation.simulate(complex_command, HOVER, compile=compile, **PLANT)
+            simulation.simulate(complex_command, HOVER, compile=compile, **FLIGHT)
 
 
 @pytest.mark.parametrize("argument, value", [
@@ -53,8 +55,11 @@ def test_a_complex_command_from_a_controller_function_stops_the_flight(compile):
 ])
 def test_simulate_refuses_complex_initial_state_and_plant(argument, value):
     name = "I_b" if argument == "inertia" else argument
-    options = {**PLANT, argument: value}
-    call = lambda: simulation.simulate(_hover_command, HOVER, **options)  # noqa: E731
+    if argument in ("mass", "inertia", "gravity"):
+        call = lambda: simulation.simulate(_hover_command, HOVER, t_final=0.05,  # noqa: E731
+                                           plant=simulation.Plant(**{**PLANT, argument: value}))
+    else:
+        call = lambda: simulation.simulate(_hover_command, HOVER, **FLIGHT, **{argument: value})  # noqa: E731
     if argument in ("gravity", "mass"):
         with pytest.raises(TypeError, match=name):
             call()
@@ -66,8 +71,8 @@ def test_simulate_refuses_complex_commands_to_replay_and_rotor_hook_arrays():
     _refused(lambda: simulation.CommandReplay(np.zeros((3, 4)) + 1j), "commands")
     frame = airframe.PRESETS["quadrotor_x"](0.25)
     hook = aero.rotor_hook(frame, aero.ground_plane(0.1), kappa=1e-2)
-    _refused(lambda: simulation.simulate(_hover_command, HOVER, **{**hook, "rotor_positions": hook["rotor_positions"] + 1j},
-                                         **PLANT), "rotor_positions")
+    _refused(lambda: simulation.simulate(_hover_command, HOVER, **FLIGHT, rotor_hook=dataclasses.replace(
+        hook, rotor_positions=hook.rotor_positions + 1j)), "rotor_positions")
 
 
 def test_voliro_refuses_a_complex_wrench_and_complex_states():

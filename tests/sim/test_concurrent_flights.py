@@ -14,6 +14,7 @@ from multirotor_lib.physics import planning
 
 COMMANDS = [np.array([11.0 + i, 0.01 * i, -0.01 * i, 0.001 * i]) for i in range(4)]
 FREE = {"max_position": 1e9, "max_speed": 1e9, "max_rate": 1e9}
+PLANT = simulation.Plant(mass=1.2, inertia=(1.0, 1.0, 2.0))
 
 
 def _constant(u):
@@ -25,8 +26,7 @@ def _constant(u):
 
 
 def _fly(u, t_final=2.0):
-    result = simulation.simulate(_constant(u), planning.hover((0.0, 0.0, -1.0)), t_final=t_final, mass=1.2,
-                                 inertia=(1.0, 1.0, 2.0), **FREE)
+    result = simulation.simulate(_constant(u), planning.hover((0.0, 0.0, -1.0)), t_final=t_final, plant=PLANT, **FREE)
     return float(np.abs(result.u_cmd - u).max())
 
 
@@ -46,8 +46,7 @@ def test_a_flight_nested_in_a_controller_does_not_take_over_the_outer_flight():
             inner.append(_fly(COMMANDS[3], t_final=0.05))
         return list(COMMANDS[0])
 
-    result = simulation.simulate(outer, planning.hover((0.0, 0.0, -1.0)), t_final=0.2, mass=1.2,
-                                 inertia=(1.0, 1.0, 2.0), **FREE)
+    result = simulation.simulate(outer, planning.hover((0.0, 0.0, -1.0)), t_final=0.2, plant=PLANT, **FREE)
     assert inner == [0.0] and np.abs(result.u_cmd - COMMANDS[0]).max() == 0.0
 
 
@@ -59,8 +58,7 @@ def test_a_failing_flight_in_one_thread_leaves_the_others_flying():
 
     def fly_failing(_):
         with pytest.raises(simulation.ControllerError, match="student bug"):
-            simulation.simulate(failing, planning.hover((0.0, 0.0, -1.0)), t_final=2.0, mass=1.2,
-                                inertia=(1.0, 1.0, 2.0), **FREE)
+            simulation.simulate(failing, planning.hover((0.0, 0.0, -1.0)), t_final=2.0, plant=PLANT, **FREE)
         return 0.0
 
     with ThreadPoolExecutor(max_workers=3) as pool:

@@ -1,5 +1,6 @@
 """Issue 26, defects 6 and 8: each bad input of the sweep raises an error naming the argument and what
 was expected, and a kernel's run-time indices are documented as unchecked (and the error says so)."""
+import re
 import subprocess
 import sys
 import textwrap
@@ -13,7 +14,8 @@ from multirotor_lib.sim import simulation
 from multirotor_lib.sim.simulation import ControllerError, SimulationDiverged
 
 REFERENCE = planning.hover((0.0, 0.0, -1.0))
-FLIGHT = dict(t_final=0.01, mass=1.2, inertia=(1.0, 1.0, 2.0))
+PLANT = dict(mass=1.2, inertia=(1.0, 1.0, 2.0))
+FLIGHT = dict(t_final=0.01, plant=simulation.Plant(**PLANT))
 
 
 def hover(t, state, reference):
@@ -34,7 +36,7 @@ def test_compiled_function_returning_a_column_is_a_type_error_naming_the_command
             return np.array([[11.0], [0], [0], [0]])
         try:
             simulation.simulate(column, planning.hover((0.0, 0.0, -1.0)), compile=True, t_final=0.01,
-                                mass=1.2, inertia=(1.0, 1.0, 2.0))
+                                plant=simulation.Plant(mass=1.2, inertia=(1.0, 1.0, 2.0)))
         except TypeError as error:
             print("TypeError:", error)
         """
@@ -97,7 +99,26 @@ def test_flags_of_simulate_must_be_bools(name, value):
                                             ((0, 0, 9.81), TypeError)])
 def test_gravity_must_be_a_finite_number(gravity, error):
     with pytest.raises(error, match=r"gravity must be a finite number \[m/s\^2\]"):
-        simulation.simulate(hover, REFERENCE, gravity=gravity, **FLIGHT)
+        simulation.simulate(hover, REFERENCE, t_final=0.01, plant=simulation.Plant(**PLANT, gravity=gravity))
+
+
+_PLANT_TEXT = "plant=simulation.Plant({}=...) (mass [kg], inertia [kg m^2], gravity [m/s^2])"
+_HOOK_TEXT = ("rotor_hook=protocol.RotorHook(rotor_positions, allocation, rotor_gain, rotor_gain_params), or "
+              "rotor_hook=aero.rotor_hook(airframe, gain, kappa=...) near a surface")
+
+
+@pytest.mark.parametrize("keyword, replacement", [
+    *((name, _PLANT_TEXT.format(name)) for name in ("mass", "inertia", "gravity")),
+    *((name, _HOOK_TEXT) for name in ("rotor_positions", "allocation", "rotor_gain", "rotor_gain_params"))])
+def test_a_keyword_simulate_no_longer_takes_says_what_replaced_it(keyword, replacement):
+    # issue 27: the plant's and the rotor hook's keywords became Plant and RotorHook
+    with pytest.raises(TypeError, match=re.escape(f"simulate() no longer takes {keyword}=: pass {replacement}")):
+        simulation.simulate(hover, REFERENCE, **FLIGHT, **{keyword: 1.0})
+
+
+def test_an_unknown_keyword_of_simulate_is_python_s_own_error():
+    with pytest.raises(TypeError, match=re.escape("simulate() got an unexpected keyword argument 'masss'")):
+        simulation.simulate(hover, REFERENCE, **FLIGHT, masss=1.0)
 
 
 def test_text_p0_is_named():

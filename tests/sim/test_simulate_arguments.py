@@ -21,10 +21,10 @@ from multirotor_lib.controllers.geometric import LOG_LAYOUT as GEOMETRIC_LOG, Ge
 from multirotor_lib.controllers.hierarchical import STATUS_MU_Z_LIMIT
 from multirotor_lib.controllers.passivity import PassivityController
 from multirotor_lib.sim.kernel_checks import check_controller
-from multirotor_lib.sim.simulation import MEMORY_BUDGET, flight_bytes, simulate
+from multirotor_lib.sim.simulation import MEMORY_BUDGET, Plant, flight_bytes, simulate
 
 INERTIA = (1.2416, 1.2416, 2 * 1.2416)
-EXERCISE_4 = dict(mass=1.25, wrench=(0.5, 0.5, 0.0, 0.0, 0.0, 0.2))   # COURSE.md: true mass, disturbance
+EXERCISE_4 = dict(plant=Plant(mass=1.25), wrench=(0.5, 0.5, 0.0, 0.0, 0.0, 0.2))   # COURSE.md: true mass, disturbance
 
 
 # --------------------------------------------------------------------------- bad controllers, in a subprocess
@@ -33,7 +33,7 @@ PRELUDE = """
 import numpy as np
 from numba import njit
 from multirotor_lib.physics import aero, planning; from multirotor_lib.sim import simulation
-from multirotor_lib.protocol import controller_kernel, rotor_gain_function
+from multirotor_lib.protocol import RotorHook, controller_kernel, rotor_gain_function
 from multirotor_lib.sim.simulation import simulate
 from multirotor_lib.controllers.geometric import GeometricController, LOG_LAYOUT
 from multirotor_lib.controllers.passivity import PassivityController
@@ -51,8 +51,8 @@ def allocation():
 
 
 def hooked(**gain):
-    return simulate(GeometricController.course_template(), PLAN, t_final=1.0, rotor_positions=QUAD,
-                    allocation=allocation(), **gain)
+    return simulate(GeometricController.course_template(), PLAN, t_final=1.0,
+                    rotor_hook=RotorHook(QUAD, allocation(), **gain))
 
 
 class Undeclared:

@@ -11,8 +11,8 @@ from multirotor_lib.sim import simulation
 from multirotor_lib.sim import plant
 from multirotor_lib.controllers.geometric import GeometricController
 from multirotor_lib import protocol
-from multirotor_lib.protocol import controller_kernel
-from multirotor_lib.sim.simulation import CommandReplay, SimulationDiverged, simulate
+from multirotor_lib.protocol import RotorHook, controller_kernel
+from multirotor_lib.sim.simulation import CommandReplay, Plant, SimulationDiverged, simulate
 
 # exercise 5's vehicle (COURSE.md)
 MASS, INERTIA = 1.2, np.diag([1.2416, 1.2416, 2 * 1.2416])
@@ -189,7 +189,7 @@ def test_time_varying_wrench_is_sampled_on_the_grid():
 
 
 def test_mismatched_plant_parameters_are_used():
-    light = simulate(replay([[MASS * 9.81, 0, 0, 0]]), HOVER, t_final=1.0, mass=1.0)
+    light = simulate(replay([[MASS * 9.81, 0, 0, 0]]), HOVER, t_final=1.0, plant=Plant(mass=1.0))
     np.testing.assert_allclose(light.a[0], [0.0, 0.0, 9.81 - MASS * 9.81 / 1.0])
     np.testing.assert_allclose(light.p[-1, 2], -1.0 + 0.5 * (9.81 - MASS * 9.81) * 1.0, atol=1e-12)
 
@@ -276,8 +276,10 @@ def test_divergence_reports_time_quantity_and_partial_result():
     ({"inertia": -np.eye(3)}, "positive definite"),
 ])
 def test_bad_inputs_are_clear_errors(kwargs, message):
+    options = {"t_final": 1.0, **kwargs}
+    plant = {name: options.pop(name) for name in ("mass", "inertia") if name in options}
     with pytest.raises((ValueError, TypeError), match=message):
-        simulate(GeometricController.course_template(), HOVER, **{"t_final": 1.0, **kwargs})
+        simulate(GeometricController.course_template(), HOVER, plant=Plant(**plant), **options)
 
 
 def test_bad_controller_and_reference_objects():
@@ -296,7 +298,7 @@ def test_jit_and_pure_python_paths_agree():
     wrench = np.array([0.5, 0.5, 0.0, 0.0, 0.0, 0.2])
     for mode in ("template", "ideal"):
         controller = GeometricController.course_template(mode=mode)
-        kwargs = dict(t_final=0.3, wrench=wrench, mass=1.25, w0=(0.01, -0.02, 0.03))
+        kwargs = dict(t_final=0.3, wrench=wrench, plant=Plant(mass=1.25), w0=(0.01, -0.02, 0.03))
         fast, slow = simulate(controller, plan, **kwargs), simulate(controller, plan, jit=False, **kwargs)
         np.testing.assert_allclose(slow.p, fast.p, rtol=0, atol=1e-13)
         np.testing.assert_allclose(slow.R, fast.R, rtol=0, atol=1e-13)
@@ -351,23 +353,22 @@ def _height_gain(rotor_world_positions, params):
 def test_rotor_hook_unit_gain_gives_the_same_flight():
     controller, plan = GeometricController.course_template(), planning.course_trajectory()
     ideal = simulate(controller, plan, t_final=3.0)
-    hooked = simulate(controller, plan, t_final=3.0, rotor_positions=QUAD_POSITIONS,
-                      allocation=quad_allocation(), rotor_gain=simulation.unit_rotor_gain)
+    hooked = simulate(controller, plan, t_final=3.0,
+                      rotor_hook=RotorHook(QUAD_POSITIONS, quad_allocation(), simulation.unit_rotor_gain))
     np.testing.assert_allclose(hooked.p, ideal.p, atol=1e-12)
     np.testing.assert_allclose(hooked.u_applied, hooked.u_cmd, atol=1e-12)
 
 
 def test_rotor_hook_uniform_gain_scales_the_wrench():
-    hooked = simulate(replay(smooth_commands(1001, 1e-3)), HOVER, t_final=1.0, rotor_positions=QUAD_POSITIONS,
-                      allocation=quad_allocation(), rotor_gain=_scaled_gain, rotor_gain_params=[1.1])
+    hooked = simulate(replay(smooth_commands(1001, 1e-3)), HOVER, t_final=1.0,
+                      rotor_hook=RotorHook(QUAD_POSITIONS, quad_allocation(), _scaled_gain, [1.1]))
     np.testing.assert_allclose(hooked.u_applied, 1.1 * hooked.u_cmd, rtol=1e-12, atol=1e-13)
     np.testing.assert_allclose(hooked.a[0, 2], 9.81 - 1.1 * hooked.u_cmd[0, 0] / MASS)
 
 
 def test_rotor_hook_gain_at_world_positions_and_python_path():
     R0 = rotations.rpy_to_R([0.2, 0.0, 0.0])       # rolled: rotors at different heights
-    kwargs = dict(t_final=0.05, R0=R0, rotor_positions=QUAD_POSITIONS, allocation=quad_allocation(),
-                  rotor_gain=_height_gain, rotor_gain_params=[0.3])
+    kwargs = dict(t_final=0.05, R0=R0, rotor_hook=RotorHook(QUAD_POSITIONS, quad_allocation(), _height_gain, [0.3]))
     result = simulate(replay([[10.0, 0, 0, 0]]), HOVER, **kwargs)
     heights = (np.zeros(3) + QUAD_POSITIONS @ R0.T)[:, 2] + (-1.0)
     gains = 1.0 + 0.3 * np.exp(heights)
@@ -380,13 +381,13 @@ def test_rotor_hook_gain_at_world_positions_and_python_path():
 
 def test_rotor_hook_needs_all_parts_and_rank_4():
     with pytest.raises(ValueError, match="needs rotor_positions, allocation and rotor_gain together"):
-        simulate(replay([[10.0, 0, 0, 0]]), HOVER, t_final=0.1, rotor_positions=QUAD_POSITIONS)
+        RotorHook(rotor_positions=QUAD_POSITIONS)
     with pytest.raises(ValueError, match=r"allocation must have shape \(4, n\)"):
-        simulate(replay([[10.0, 0, 0, 0]]), HOVER, t_final=0.1, rotor_positions=QUAD_POSITIONS,
-                 allocation=np.ones((4, 3)), rotor_gain=_scaled_gain)
+        RotorHook(QUAD_POSITIONS, np.ones((4, 3)), _scaled_gain)
     with pytest.raises(ValueError, match="rank 4"):
-        simulate(replay([[10.0, 0, 0, 0]]), HOVER, t_final=0.1, rotor_positions=QUAD_POSITIONS,
-                 allocation=np.ones((4, 4)), rotor_gain=_scaled_gain)
+        RotorHook(QUAD_POSITIONS, np.ones((4, 4)), _scaled_gain)
+    with pytest.raises(TypeError, match="rotor_hook must be a protocol.RotorHook"):
+        simulate(replay([[10.0, 0, 0, 0]]), HOVER, t_final=0.1, rotor_hook={"rotor_positions": QUAD_POSITIONS})
 
 
 # --------------------------------------------------------------------------- report figures
