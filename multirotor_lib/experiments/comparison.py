@@ -195,9 +195,8 @@ def run(flight, kind, *, tuning=None, variant=""):
     if not isinstance(flight, Flight):
         raise TypeError(f"flight must be a comparison.Flight, got {type(flight).__name__}")
     controller = make_controller(kind, mass=flight.controller_mass, inertia=flight.inertia, tuning=tuning)
-    from multirotor_lib.sim.simulation import SimulationDiverged, simulate
+    from multirotor_lib.sim.simulation import Plant, SimulationDiverged, simulate
     R0 = None if flight.initial_rpy is None else rpy_to_R(flight.initial_rpy)
-    from multirotor_lib.sim.simulation import Plant
     plant = Plant(mass=flight.plant_mass,
                   inertia=flight.inertia if flight.plant_inertia is None else flight.plant_inertia)
     start = time.perf_counter()
