@@ -28,9 +28,10 @@ reference and its derivatives come from the plan.
 Singularities stop the run with a status (never a NaN): ``mu_z >= g``; the desired pitch
 or the measured pitch within ``90 deg - max_pitch`` of +-90 deg (``Q`` singular).
 
-The RPY model in numba, the outer-loop inversion, the filter and the status codes live in
-:mod:`~multirotor_lib.controllers.rpy_cascade`, shared with the passivity-based controller (the
-outer-loop inversion ``thrust_and_attitude`` and the status codes are also reachable from this module).
+The RPY model in numba, the parameters' head, the outer-loop inversion, the filter and the status
+codes live in :mod:`~multirotor_lib.controllers.rpy_cascade`, shared with the passivity-based
+controller (the outer-loop inversion ``thrust_and_attitude`` and the status codes are also
+reachable from this module).
 
 >>> from multirotor_lib.course import TEMPLATE_QUADROTOR as vehicle
 >>> ctrl = HierarchicalController.tuned(mass=vehicle.mass, inertia=vehicle.inertia)
@@ -42,26 +43,23 @@ import numpy as np
 from multirotor_lib.checks import check_flag, gain_matrix, positive_number
 from multirotor_lib.physics.dynamics import GRAVITY, inertia_matrix
 from multirotor_lib.layout import Layout
-from multirotor_lib.physics.planning import REFERENCE_LAYOUT
 from multirotor_lib.protocol import THRUST_TORQUE, controller_kernel
 from multirotor_lib.controllers.kernel_math import (add, rows_at, rows_times, rows_transpose_times,
-                                                    store_at, store_rows_at, sub, vec_at)
+                                                    store_at, store_rows_at, sub)
 # the shared RPY pieces (thrust_and_attitude and the status codes are also part of this controller's API)
-from multirotor_lib.controllers.rpy_cascade import (ATTITUDE_LOG_LAYOUT, FILTER_MEMORY_LAYOUT,
+from multirotor_lib.controllers.rpy_cascade import (ATTITUDE_LOG_LAYOUT, FILTER_MEMORY_LAYOUT, RPY_PARAMS_LAYOUT,
                                                     STATUS_DESIRED_PITCH, STATUS_MESSAGES, STATUS_MU_Z_LIMIT,
                                                     STATUS_PITCH_SINGULAR, C_times, R_from_rpy,
-                                                    angle_errors, attitude_reference, filter_and_limits,
-                                                    log_attitude_tracking, measured_rpy, rpy_Q, rpy_Q_dot,
+                                                    angle_errors, attitude_reference, cascade_inputs,
+                                                    filter_and_limits, log_attitude_tracking, rpy_Q, rpy_Q_dot,
                                                     rpy_Q_inv, second_order_gains, thrust_and_attitude)
 from multirotor_lib.compile_notice import announce
 
 announce(__file__)   # numba compiles this module's functions now, or loads them from its cache
 
-#: The kernel's parameters (feedforward 0/1; matrices row-major).  Declared with the kernel: simulate
-#: checks the sizes.
-PARAMS_LAYOUT = Layout(("mass", ()), ("gravity", ()), ("w_f", ()), ("zeta_f", ()), ("max_pitch", ()),
-                       ("feedforward", ()), ("I_b", (3, 3)), ("K_p", (3, 3)), ("K_v", (3, 3)), ("K_e", (3, 3)),
-                       ("K_e_dot", (3, 3)))
+#: The kernel's parameters: the RPY cascades' head (model, filter, limits), then the gains (matrices
+#: row-major).  Declared with the kernel: simulate checks the sizes.
+PARAMS_LAYOUT = RPY_PARAMS_LAYOUT + Layout(("K_p", (3, 3)), ("K_v", (3, 3)), ("K_e", (3, 3)), ("K_e_dot", (3, 3)))
 PARAMS_SIZE = PARAMS_LAYOUT.size
 MEMORY_SIZE = FILTER_MEMORY_LAYOUT.size
 
@@ -70,7 +68,7 @@ MEMORY_SIZE = FILTER_MEMORY_LAYOUT.size
 LOG_LAYOUT = ATTITUDE_LOG_LAYOUT + Layout(("mu", (3,)), ("R_d", (3, 3)), ("u_T_now", ()), ("tau_now", (3,)))
 
 # offsets of the slots, frozen by numba as constants
-_P, _L, _REF, _U = PARAMS_LAYOUT.offsets, LOG_LAYOUT.offsets, REFERENCE_LAYOUT.offsets, THRUST_TORQUE.offsets
+_P, _L, _U = PARAMS_LAYOUT.offsets, LOG_LAYOUT.offsets, THRUST_TORQUE.offsets
 
 
 @controller_kernel(params=PARAMS_LAYOUT, memory=FILTER_MEMORY_LAYOUT, log=LOG_LAYOUT)
@@ -79,25 +77,19 @@ def hierarchical_kernel(k, t, Ts, p, v, R, w, ref_row, u_prev, params, memory, o
 
     Readable twin (numpy): :func:`multirotor_lib.controllers.hierarchical_numpy.hierarchical_numpy`.
     """
-    m, g, w_f, zeta_f = params[_P.mass], params[_P.gravity], params[_P.w_f], params[_P.zeta_f]
-    max_pitch, feedforward = params[_P.max_pitch], params[_P.feedforward] > 0.5
-    I_b = rows_at(params, _P.I_b)                  # matrices by rows, vectors as tuples
-    K_p, K_v = rows_at(params, _P.K_p), rows_at(params, _P.K_v)
-    K_e, K_e_dot = rows_at(params, _P.K_e), rows_at(params, _P.K_e_dot)
-    p_d, v_d, a_d = vec_at(ref_row, _REF.p_d), vec_at(ref_row, _REF.v_d), vec_at(ref_row, _REF.a_d)
-
-    eta, eta_dot, ok = measured_rpy(R, w, max_pitch)
+    ok, e_p, e_p_dot, a_d, eta, eta_dot = cascade_inputs(params, ref_row, p, v, R, w)
     if not ok:
         return STATUS_PITCH_SINGULAR
 
-    # outer loop
-    mu = sub(sub(a_d, rows_times(K_p, sub(p, p_d))), rows_times(K_v, sub(v, v_d)))
-    status, u_T, eta_d, eta_d_dot, eta_d_ddot = attitude_reference(
-        mu, ref_row, m, g, max_pitch, w_f, zeta_f, Ts, memory, feedforward)
+    # outer loop: mu = p_ddot_d - K_p e_p - K_v e_p_dot, then u_T and the desired roll and pitch
+    K_p, K_v = rows_at(params, _P.K_p), rows_at(params, _P.K_v)      # matrices by rows, vectors as tuples
+    mu = sub(sub(a_d, rows_times(K_p, e_p)), rows_times(K_v, e_p_dot))
+    status, u_T, eta_d, eta_d_dot, eta_d_ddot = attitude_reference(mu, ref_row, params, Ts, memory)
     if status != 0:
         return status
 
     # inner loop: feedback linearisation, tau_b = I_b Q nu + Q^-T C eta_dot
+    I_b, K_e, K_e_dot = rows_at(params, _P.I_b), rows_at(params, _P.K_e), rows_at(params, _P.K_e_dot)
     e_eta = angle_errors(eta, eta_d)
     e_eta_dot = sub(eta_dot, eta_d_dot)
     nu = sub(sub(eta_d_ddot, rows_times(K_e_dot, e_eta_dot)), rows_times(K_e, e_eta))

@@ -34,15 +34,13 @@ def hierarchical_numpy(state, reference, gains, memory, *, Ts):
 
     The readable twin of ``hierarchical.hierarchical_kernel``, which the simulator flies.
     """
-    m, g, I_b = gains.mass, gains.gravity, gains.inertia
+    I_b = gains.inertia
     K_p, K_v, K_e, K_e_dot = gains.K_p, gains.K_v, gains.K_e, gains.K_e_dot
     eta, eta_dot = measured_rpy_numpy(state.R, state.w, gains.max_pitch)
 
     # outer loop: virtual acceleration, thrust and desired roll and pitch
     mu = reference.a_d - K_p @ (state.p - reference.p_d) - K_v @ (state.v - reference.v_d)
-    u_T, eta_d, eta_d_dot, eta_d_ddot = attitude_reference_numpy(
-        mu, reference, m, g, gains.max_pitch, gains.filter_frequency, gains.filter_damping, Ts, memory,
-        gains.attitude_feedforward)
+    u_T, eta_d, eta_d_dot, eta_d_ddot = attitude_reference_numpy(mu, reference, gains, Ts, memory)
 
     # inner loop: tau_b = I_b Q nu + Q^-T C eta_dot, so that eta_ddot = nu
     e_eta = wrap_angle_numpy(eta - eta_d)

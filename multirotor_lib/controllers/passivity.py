@@ -62,10 +62,10 @@ from multirotor_lib.controllers.kernel_math import (add, div, dot, rows_at, rows
                                                     rows_transpose_times, scale, store_at,
                                                     store_rows_at, sub, vec_at)
 from multirotor_lib.controllers.rpy_cascade import (ATTITUDE_LOG_LAYOUT, FILTER_MEMORY_LAYOUT, MU_Z_TOL,
-                                                    STATUS_MESSAGES, STATUS_PITCH_SINGULAR, C_times,
-                                                    C_transpose_times, M_times, R_from_rpy,
-                                                    angle_errors, attitude_reference, filter_and_limits,
-                                                    log_attitude_tracking, measured_rpy, rpy_Q,
+                                                    RPY_PARAMS_LAYOUT, STATUS_MESSAGES, STATUS_PITCH_SINGULAR,
+                                                    C_times, C_transpose_times, M_times, R_from_rpy,
+                                                    angle_errors, attitude_reference, cascade_inputs,
+                                                    filter_and_limits, log_attitude_tracking, rpy_Q,
                                                     rpy_Q_dot, rpy_Q_inv, thrust_and_attitude)
 from multirotor_lib.compile_notice import announce
 
@@ -73,12 +73,12 @@ announce(__file__)   # numba compiles this module's functions now, or loads them
 
 CORIOLIS_FORMS = ("skew", "course")
 
-#: The kernel's parameters (course_form and feedforward 0/1, r the estimator's order, 0: none; matrices
-#: row-major), then the estimator gains K_1..K_r.
-PARAMS_HEAD_LAYOUT = Layout(("mass", ()), ("gravity", ()), ("w_f", ()), ("zeta_f", ()), ("max_pitch", ()),
-                            ("sigma_p", ()), ("sigma", ()), ("course_form", ()), ("estimator_order", ()),
-                            ("feedforward", ()), ("I_b", (3, 3)), ("K_p", (3, 3)), ("D_p", (3, 3)),
-                            ("K_0", (3, 3)), ("D_0", (3, 3)))
+#: The kernel's parameters: the RPY cascades' head (model, filter, limits), then the passivity-based
+#: gains (course_form 0/1, r the estimator's order, 0: none; matrices row-major), then the estimator
+#: gains K_1..K_r.
+PARAMS_HEAD_LAYOUT = RPY_PARAMS_LAYOUT + Layout(("sigma_p", ()), ("sigma", ()), ("course_form", ()),
+                                                ("estimator_order", ()), ("K_p", (3, 3)), ("D_p", (3, 3)),
+                                                ("K_0", (3, 3)), ("D_0", (3, 3)))
 #: The kernel's memory: the differentiating filter, the estimator's started flag, q(k-1), L(k-1) and
 #: the largest momentum residual so far, then gamma (r, 6) row-major.
 MEMORY_HEAD_LAYOUT = FILTER_MEMORY_LAYOUT + Layout(("estimator_started", ()), ("q_prev", (6,)),
@@ -173,20 +173,15 @@ def _within_position_limits(mu, psi_d, m, g, max_pitch):
 def passivity_kernel(k, t, Ts, p, v, R, w, ref_row, u_prev, params, memory, out_cmd, out_log):
     """One sample of the passivity-based controller (calling convention of multirotor_lib.sim.simulation).
 
+    In the module docstring's order: the in-loop estimator's update (when its order r > 0), the linear
+    part (``mu_d``, then ``u_T`` and the desired roll and pitch), the angular part (``tau_b``).
     Readable twin (numpy): :func:`multirotor_lib.controllers.passivity_numpy.passivity_numpy`.
     """
-    m, g, w_f, zeta_f = params[_P.mass], params[_P.gravity], params[_P.w_f], params[_P.zeta_f]
-    max_pitch, sigma_p, sigma = params[_P.max_pitch], params[_P.sigma_p], params[_P.sigma]
-    course_form, feedforward = params[_P.course_form] > 0.5, params[_P.feedforward] > 0.5
-    r = int(params[_P.estimator_order])
-    I_b = rows_at(params, _P.I_b)                  # matrices by rows, vectors as tuples
-    K_p, D_p = rows_at(params, _P.K_p), rows_at(params, _P.D_p)
-    K_0, D_0 = rows_at(params, _P.K_0), rows_at(params, _P.D_0)
-    p_d, v_d, a_d = vec_at(ref_row, _REF.p_d), vec_at(ref_row, _REF.v_d), vec_at(ref_row, _REF.a_d)
-
-    eta, eta_dot, ok = measured_rpy(R, w, max_pitch)
+    ok, e_p, e_p_dot, a_d, eta, eta_dot = cascade_inputs(params, ref_row, p, v, R, w)
     if not ok:
         return STATUS_PITCH_SINGULAR
+    m, g, r = params[_P.mass], params[_P.gravity], int(params[_P.estimator_order])
+    I_b = rows_at(params, _P.I_b)                  # matrices by rows, vectors as tuples
 
     # estimator of exercise 4 (course's discrete cascade): gamma(k) from q(k) - q(k-1) and L(k-1),
     # q = [m v ; M eta_dot]
@@ -209,18 +204,20 @@ def passivity_kernel(k, t, Ts, p, v, R, w, ref_row, u_prev, params, memory, out_
                 return STATUS_ESTIMATOR_DIVERGED
 
     # linear part: reference velocity, virtual acceleration, thrust and desired roll/pitch
-    e_p, e_p_dot = sub(p, p_d), sub(v, v_d)
+    sigma_p, K_p, D_p = params[_P.sigma_p], rows_at(params, _P.K_p), rows_at(params, _P.D_p)
     nu_p = add(e_p_dot, scale(sigma_p, e_p))
     mu = sub(sub(sub(a_d, scale(sigma_p, e_p_dot)), div(add(rows_times(D_p, nu_p), rows_times(K_p, e_p)), m)),
              div(f_hat, m))
-    status, u_T, eta_d, eta_d_dot, eta_d_ddot = attitude_reference(
-        mu, ref_row, m, g, max_pitch, w_f, zeta_f, Ts, memory, feedforward)
+    status, u_T, eta_d, eta_d_dot, eta_d_ddot = attitude_reference(mu, ref_row, params, Ts, memory)
     if status != 0:
-        if r > 0 and _within_position_limits(add(mu, div(f_hat, m)), ref_row[_REF.psi_d], m, g, max_pitch):
+        if r > 0 and _within_position_limits(add(mu, div(f_hat, m)), ref_row[_REF.psi_d], m, g,
+                                             params[_P.max_pitch]):
             return STATUS_ESTIMATE_PAST_LIMIT
         return status
 
     # angular part
+    sigma, course_form = params[_P.sigma], params[_P.course_form] > 0.5
+    K_0, D_0 = rows_at(params, _P.K_0), rows_at(params, _P.D_0)
     tau_tilde, e_eta, e_eta_dot, nu_eta = _attitude_torque(Q, Q_dot, w, eta, eta_dot, eta_d, eta_d_dot,
                                                            eta_d_ddot, I_b, K_0, D_0, sigma, course_form)
     tau = rows_transpose_times(rpy_Q_inv(eta), sub(tau_tilde, tau_hat))

@@ -76,9 +76,7 @@ def passivity_numpy(state, reference, gains, memory, *, Ts):
     nu_p = e_p_dot + sigma_p * e_p
     mu = reference.a_d - sigma_p * e_p_dot - (D_p @ nu_p + K_p @ e_p) / m - f_hat / m
     try:
-        u_T, eta_d, eta_d_dot, eta_d_ddot = attitude_reference_numpy(
-            mu, reference, m, g, gains.max_pitch, gains.filter_frequency, gains.filter_damping, Ts, memory,
-            gains.attitude_feedforward, messages)
+        u_T, eta_d, eta_d_dot, eta_d_ddot = attitude_reference_numpy(mu, reference, gains, Ts, memory, messages)
     except ControllerSingularity:
         if gains.estimator is not None and _within_position_limits(mu + f_hat / m, reference.psi_d, m, g,
                                                                    gains.max_pitch):

@@ -4,7 +4,11 @@ from the virtual acceleration, the differentiating filter and the singularity re
 The hierarchical (:mod:`~multirotor_lib.controllers.hierarchical`) and passivity-based
 (:mod:`~multirotor_lib.controllers.passivity`) controllers both close a position loop on a
 virtual acceleration ``mu`` and an attitude loop on ``eta = [phi, theta, psi]``; both import
-this module, neither imports the other.
+this module, neither imports the other.  Their parameters start with the same head
+(:data:`RPY_PARAMS_LAYOUT`: model, filter, limits) and their memory with the filter's
+(:data:`FILTER_MEMORY_LAYOUT`), so a sample of either reads: :func:`cascade_inputs` (``e_p``,
+``e_p_dot``, ``a_d`` and the measured ``eta``, ``eta_dot``), its own ``mu``,
+:func:`attitude_reference` (``u_T``, ``eta_d`` and its derivatives), its own attitude law.
 
 Outer-loop inversion, for ``R_b = Rz(psi_d) Ry(theta_d) Rx(phi_d)`` and ``m mu = m g e3 - u_T R_b e3``::
 
@@ -35,7 +39,7 @@ from multirotor_lib.checks import positive_number
 from multirotor_lib.layout import Layout
 from multirotor_lib.physics.planning import REFERENCE_LAYOUT
 from multirotor_lib.controllers.kernel_math import (add, cross, rows_of_columns, rows_times,
-                                                    rows_transpose_times, store_at, sub)
+                                                    rows_transpose_times, store_at, sub, vec_at)
 from multirotor_lib.compile_notice import announce
 
 announce(__file__)   # numba compiles this module's functions now, or loads them from its cache
@@ -271,16 +275,42 @@ def measured_rpy(R, w, max_pitch):
     return eta, rows_times(rpy_Q_inv(eta), w), True
 
 
+#: The head of every RPY-based kernel's parameters: the controller's model (``mass`` [kg], ``gravity``
+#: [m/s^2], ``I_b`` [kg m^2], row-major), the differentiating filter (``w_f`` [rad/s], ``zeta_f``), the pitch
+#: limit ``max_pitch`` [rad] and the ``feedforward`` switch (0/1).  Each controller's own gains follow it.
+RPY_PARAMS_LAYOUT = Layout(("mass", ()), ("gravity", ()), ("w_f", ()), ("zeta_f", ()), ("max_pitch", ()),
+                           ("feedforward", ()), ("I_b", (3, 3)))
+_RP = RPY_PARAMS_LAYOUT.offsets
+
+
 @njit(cache=True)
-def attitude_reference(mu, ref_row, m, g, max_pitch, w_f, zeta_f, Ts, memory, feedforward):
+def cascade_inputs(params, ref_row, p, v, R, w):
+    """What both RPY cascades start a sample from: ``(ok, e_p, e_p_dot, a_d, eta, eta_dot)``.
+
+    ``e_p = p - p_d`` [m], ``e_p_dot = v - v_d`` [m/s] and ``a_d = p_ddot_d`` [m/s^2] from the
+    reference row; ``eta``, ``eta_dot`` of the measured ``R``, ``w`` (:func:`measured_rpy`, with the
+    ``max_pitch`` of the parameters' head); ``ok`` False at the RPY singularity ``|theta| >= max_pitch``.
+    """
+    eta, eta_dot, ok = measured_rpy(R, w, params[_RP.max_pitch])
+    e_p = sub(p, vec_at(ref_row, _REF.p_d))
+    e_p_dot = sub(v, vec_at(ref_row, _REF.v_d))
+    return ok, e_p, e_p_dot, vec_at(ref_row, _REF.a_d), eta, eta_dot
+
+
+@njit(cache=True)
+def attitude_reference(mu, ref_row, params, Ts, memory):
     """From the virtual acceleration ``mu``: ``(status, u_T, eta_d, eta_d_dot, eta_d_ddot)``.
 
     ``u_T`` and the desired roll/pitch by :func:`thrust_and_attitude`, their rates and
     accelerations by the low-pass differentiating filter (zero when ``feedforward`` is off),
-    yaw and its derivatives from the reference row.  A non-zero status reports the planner
-    limit ``mu_z >= g`` or a desired pitch beyond ``max_pitch``.  Readable twin:
+    yaw and its derivatives from the reference row; the model, the filter and the limits are
+    read from the head of ``params`` (:data:`RPY_PARAMS_LAYOUT`), the filter's state from the head
+    of ``memory`` (:data:`FILTER_MEMORY_LAYOUT`).  A non-zero status reports the planner limit
+    ``mu_z >= g`` or a desired pitch beyond ``max_pitch``.  Readable twin:
     :func:`~multirotor_lib.controllers.rpy_cascade_numpy.attitude_reference_numpy`.
     """
+    m, g, max_pitch = params[_RP.mass], params[_RP.gravity], params[_RP.max_pitch]
+    w_f, zeta_f, feedforward = params[_RP.w_f], params[_RP.zeta_f], params[_RP.feedforward] > 0.5
     zero = (0.0, 0.0, 0.0)
     if mu[2] - g >= -MU_Z_TOL * g:
         return STATUS_MU_Z_LIMIT, 0.0, zero, zero, zero

@@ -96,15 +96,17 @@ def desired_roll_pitch_derivatives_numpy(phi_d, theta_d, w_f, zeta_f, Ts, memory
     return rates, accelerations
 
 
-def attitude_reference_numpy(mu, reference, m, g, max_pitch, w_f, zeta_f, Ts, memory, feedforward,
-                             messages=STATUS_MESSAGES):
+def attitude_reference_numpy(mu, reference, gains, Ts, memory, messages=STATUS_MESSAGES):
     """From the virtual acceleration ``mu``: ``(u_T, eta_d, eta_d_dot, eta_d_ddot)``.
 
     ``u_T``, ``phi_d``, ``theta_d`` by :func:`thrust_and_attitude_numpy`, their rates and accelerations
-    by the differentiating filter (zero without ``feedforward``), yaw from the reference.  Raises
-    :class:`ControllerSingularity` at ``mu_z >= g`` or a desired pitch beyond ``max_pitch``.
-    The twin of ``rpy_cascade.attitude_reference``.
+    by the differentiating filter (zero without ``feedforward``), yaw from the reference.  The model
+    (``m``, ``g``), the filter (``w_f``, ``zeta_f``), ``max_pitch`` and the feedforward switch are the
+    RPY controller ``gains``' own.  Raises :class:`ControllerSingularity` at ``mu_z >= g`` or a desired
+    pitch beyond ``max_pitch``.  The twin of ``rpy_cascade.attitude_reference``.
     """
+    m, g, max_pitch = gains.mass, gains.gravity, gains.max_pitch
+    w_f, zeta_f, feedforward = gains.filter_frequency, gains.filter_damping, gains.attitude_feedforward
     if mu[2] - g >= -MU_Z_TOL * g:
         raise ControllerSingularity(STATUS_MU_Z_LIMIT, messages)
     u_T, phi_d, theta_d = thrust_and_attitude_numpy(mu, reference.psi_d, m, g)
