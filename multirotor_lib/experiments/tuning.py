@@ -5,6 +5,8 @@ rest-to-rest trajectory) with the settings of :data:`DEFAULTS`. :func:`lecture_f
 in one of :data:`SCENARIOS`, where the gains matter (model errors, an external wrench, sensor
 noise, rotor limits, an aggressive trajectory), and :func:`lecture_metrics` measures what a
 gain change does. The panels drawing them live in :mod:`multirotor_lib.panels.tuning_panel`.
+A flight that the simulator flies to its end but that leaves its plan by more than
+:data:`LOST_ERROR` is reported lost, not completed (:func:`lost_status`).
 
 >>> flight, status = template_flight(duration=4.0, t_final=6.0)
 >>> status.startswith("completed")
@@ -57,12 +59,41 @@ def start_state(start_tilt, *, psi_start=_PLAN.psi_start):
     return Rz(psi_start) @ tilt
 
 
+#: A flight farther than this from its plan, ``|e_p| = |p - p_d|`` [m], is lost (:func:`lost_status`):
+#: twice the largest error the sliders' gains give a flight that keeps to its plan (the mass error's
+#: sag ``Δm g / K_p,z`` = 2.9 m at K_p,z = 1 N/m, overshooting to 4.5 m at K_v,z = 0.5 N s/m), three
+#: times the course plan's size (|(1, 1, -3)| = 3.3 m), a lecture room's size. A flight lost to the rotor
+#: limits passes it within seconds and falls hundreds of metres, inside :func:`simulation.simulate`'s
+#: divergence bound (1 km), which is the vehicle's, not the lesson's.
+LOST_ERROR = 10.0
+
+
+def lost_status(flight, bound=LOST_ERROR):
+    """``"lost: ..."`` when ``|e_p|`` passes ``bound`` [m] in ``flight``: when it did, why if a rotor
+    limit acted before then, the largest and the final error; None when the flight kept within it.
+
+    >>> flight, status = lecture_flight("rotor-speed limits", duration=10.0, start_tilt=20.0)
+    >>> flight.completed, status[:44]                  # flown to its end, 875 m below its plan
+    (True, 'lost: |e_p| passed 10 m at t = 3.535 s, with')
+    """
+    error = np.linalg.norm(flight.e_p, axis=1)
+    beyond = np.flatnonzero(error > bound)
+    if beyond.size == 0:
+        return None
+    k, peak = beyond[0], int(np.argmax(error))
+    saturated = getattr(flight, "saturated", None)
+    held = 0.0 if saturated is None else float(np.sum(saturated[:k + 1]) * flight.Ts)
+    why = f", with a rotor at its thrust limit {held:.2f} s of the first {flight.t[k]:.2f} s" if held > 0 else ""
+    return (f"lost: |e_p| passed {bound:g} m at t = {flight.t[k]:.3f} s{why}; largest {error[peak]:.3g} m "
+            f"at t = {flight.t[peak]:.2f} s, {error[-1]:.3g} m at the end ({flight.t[-1]:.1f} s)")
+
+
 def template_flight(*, t_final=None, **settings):
     """Fly the template with ``settings`` (names of :data:`DEFAULTS`); returns ``(result, status text)``.
 
     ``t_final`` defaults to 10 s after the end of the motion (30 s for the course's 20 s).
     A diverging setting is not an error here: the flight up to the divergence is returned
-    and the status says when and why.
+    and the status says when and why; so does a flight lost from its plan (:func:`lost_status`).
     """
     unknown = set(settings) - set(DEFAULTS)
     if unknown:
@@ -77,6 +108,9 @@ def template_flight(*, t_final=None, **settings):
         flight = simulation.simulate(controller, plan, t_final=t_final, R0=start_state(s["start_tilt"]))
     except simulation.SimulationDiverged as error:
         return error.result, f"diverged: {error}"
+    lost = lost_status(flight) if flight.completed else None
+    if lost is not None:
+        return flight, lost
     return flight, (f"{flight.reason}: at {flight.t[-1]:.1f} s |e_p| = {np.abs(flight.e_p[-1]).max():.1e} m, "
                     f"|e_R| = {np.abs(flight.e_R[-1]).max():.1e}; largest |e_p| {np.abs(flight.e_p).max():.1e} m")
 
@@ -161,7 +195,8 @@ SCENARIOS = {
 
 def lecture_flight(scenario="nominal", *, t_final=None, seed=1, **settings):
     """Fly the template in ``scenario`` (a key of :data:`SCENARIOS`) with ``settings`` (names of
-    :data:`DEFAULTS`); returns ``(result, status text)`` like :func:`template_flight`.
+    :data:`DEFAULTS`); returns ``(result, status text)`` like :func:`template_flight`: "completed",
+    the controller's reason for stopping, "diverged: ..." or "lost: ..." (:func:`lost_status`).
 
     >>> flight, status = lecture_flight("mass error", duration=4.0, t_final=8.0)
     >>> round(float(flight.e_p[-1, 2]), 3)          # 0.3 kg * 9.81 m/s^2 / K_p,z = 100 N/m, downwards
@@ -188,7 +223,7 @@ def lecture_flight(scenario="nominal", *, t_final=None, seed=1, **settings):
         return error.result, f"diverged: {error}"
     if not flight.completed:
         return flight, flight.reason
-    return flight, "completed"
+    return flight, lost_status(flight) or "completed"
 
 
 def attitude_error_deg(flight):

@@ -100,6 +100,35 @@ def test_rotor_limits_hold_every_rotor_thrust_and_are_reported():
     assert tuning.lecture_metrics(flight, duration=10.0)["time saturated [s]"] > 1.0
 
 
+def test_a_flight_lost_to_the_rotor_limits_is_reported_lost_not_completed():
+    """Issue 28: from a 20 deg start the yaw-last mixer at 0.5-4 N per rotor cannot hold the vehicle; it
+    falls about 875 m in 20 s, inside simulate's divergence bound (|p| < 1 km), and was "completed"."""
+    flight, status = tuning.lecture_flight("rotor-speed limits", duration=10.0, start_tilt=20.0)
+    error = np.linalg.norm(flight.e_p, axis=1)
+    assert flight.completed and np.abs(flight.p).max() < 1e3 and error[-1] > 800.0
+    passed = flight.t[np.argmax(error > tuning.LOST_ERROR)]
+    assert status.startswith(f"lost: |e_p| passed 10 m at t = {passed:.3f} s, with a rotor at its thrust limit")
+    assert f"{error[-1]:.3g} m at the end (20.0 s)" in status
+
+
+def test_a_template_flight_lost_at_the_sliders_softest_gains_says_so():
+    # the softest position gains and K_R,xy from a 58 deg start: 26 m off the plan, 7.8 m at the end
+    soft = dict(K_p_xy=1.0, K_p_z=1.0, K_v_xy=0.5, K_v_z=0.5, K_R_xy=1.0, K_R_z=238.0, K_w_xy=21.5, K_w_z=93.0,
+                start_tilt=58.0)
+    flight, status = tuning.template_flight(**soft)
+    assert flight.completed and status.startswith("lost: |e_p| passed 10 m at t = ")
+    assert "thrust limit" not in status, "no rotor limits in the template"
+    assert tuning.lecture_flight("nominal", **soft)[1] == status
+
+
+def test_flights_that_keep_to_their_plan_stay_completed():
+    # the largest error the sliders' gains give on their own: the mass error's sag at K_p,z = 1 N/m,
+    # Delta m g / K_p,z = 2.9 m, overshooting to 4.5 m at K_v,z = 0.5 N s/m: well within the bound
+    flight, status = tuning.lecture_flight("mass error", K_p_z=1.0, K_v_z=0.5, start_tilt=20.0)
+    assert status == "completed" and 4.0 < np.linalg.norm(flight.e_p, axis=1).max() < tuning.LOST_ERROR / 2
+    assert tuning.template_flight(K_p_z=1.0, K_v_z=0.5)[1].startswith("completed: ")
+
+
 def test_measurement_noise_is_repeatable_and_reaches_the_torque():
     first, _ = tuning.lecture_flight("measurement noise", duration=4.0, t_final=6.0)
     again, _ = tuning.lecture_flight("measurement noise", duration=4.0, t_final=6.0)
@@ -161,6 +190,19 @@ def test_reset_pin_and_ghost(instructor):
     assert panel.ghost_metrics == before, "ghost: previous shows the setting before the last move"
     panel.ghost_mode.value = "off"
     assert len(panel.ghost_lines["e_p"].get_xdata()) == 0 and "ghost" not in panel.table.value
+
+
+def test_both_views_tell_the_class_a_lost_flight_is_lost(instructor):
+    seed_gains = {name: value for name, value in tuning.DEFAULTS.items() if name.startswith("K_")}
+    instructor.update(scenario="rotor-speed limits", start_tilt=20.0, **seed_gains)
+    title = tuning.SCENARIOS["rotor-speed limits"].title
+    assert instructor.status.value.startswith(f"<b>{title}: lost: |e_p| passed 10 m at t = ")
+    instructor.update(scenario="nominal")
+    assert instructor.status.value == "<b>nominal: completed</b>"
+    panel = tuning_panel.TuningPanel()
+    panel.update(K_p_xy=1.0, K_p_z=1.0, K_v_xy=0.5, K_v_z=0.5, K_R_xy=1.0, K_R_z=238.0, K_w_xy=21.5, K_w_z=93.0,
+                 start_tilt=58.0)
+    assert panel.status.value.startswith("<b>lost: |e_p| passed 10 m at t = ")
 
 
 def test_instructor_slider_release_redraws_over_the_saved_background(instructor):
