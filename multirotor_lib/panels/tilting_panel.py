@@ -23,7 +23,8 @@ from multirotor_lib.controllers import voliro_kernel
 from multirotor_lib.experiments import tilting_flight
 from multirotor_lib.physics.rotations import Rx, Ry, Rz, attitude_error_angle
 from multirotor_lib.plotting.tilting_plots import ROTOR_COLORS, envelope, rpy_degrees
-from multirotor_lib.panels.widgets import LivePanel, point_budget, slider
+from multirotor_lib.panels.flight_panel import AXIS_COLORS, FlightPanel, log_axis
+from multirotor_lib.panels.widgets import slider
 
 #: Slider defaults: the template's final attitude [deg], no tilt limit below 90 deg, the library's gains.
 DEFAULTS = {"roll_f": 45.0, "pitch_f": 45.0, "yaw_f": 180.0, "alpha_max": 90.0,
@@ -89,16 +90,7 @@ def _finite_range(*arrays):
     return (float(values.min()), float(values.max())) if values.size else (0.0, 1.0)
 
 
-def _log_axis(ax, low, high):
-    """A log axis with fixed decades (every second one labelled) and plain labels, quick to draw."""
-    ax.set_yscale("log")
-    ax.set_ylim(low, high)
-    ax.yaxis.set_major_locator(ticker.FixedLocator(10.0 ** np.arange(np.log10(low), np.log10(high) + 0.5, 2)))
-    ax.yaxis.set_major_formatter(ticker.FuncFormatter(lambda value, _: f"{value:.0e}"))
-    ax.yaxis.set_minor_locator(ticker.NullLocator())
-
-
-class TiltingPanel(LivePanel):
+class TiltingPanel(FlightPanel):
     """Sliders for the final attitude, the tilt limit and the gains; a status line and a 3 x 2 figure
     (position, attitude; tilts, rotor speeds; |e_p| and |e_R| on log axes, where the gains show).
 
@@ -109,8 +101,6 @@ class TiltingPanel(LivePanel):
     setting_kind = "tilting settings"
 
     def __init__(self, *, figsize=(10.5, 7.0), dpi=80, max_points=1500):
-        self.max_points = point_budget(max_points)
-        self.flight = None
         d = DEFAULTS
         super().__init__({
             "roll_f": slider(d["roll_f"], -80, 80, 1, "final roll φ_f", "deg"),
@@ -121,14 +111,11 @@ class TiltingPanel(LivePanel):
             "K_v": slider(d["K_v"], 0.5, 40, 0.5, "K_v", "1/s"),
             "K_R": slider(d["K_R"], 1, 400, 1, "K_R", "1/s²"),
             "K_w": slider(d["K_w"], 0.5, 60, 0.5, "K_ω", "1/s"),
-        }, figsize=figsize, dpi=dpi, columns=(("roll_f", "pitch_f", "yaw_f", "alpha_max"), ("K_p", "K_v", "K_R", "K_w")))
+        }, max_points=max_points, figsize=figsize, dpi=dpi,
+            columns=(("roll_f", "pitch_f", "yaw_f", "alpha_max"), ("K_p", "K_v", "K_R", "K_w")))
 
     def _build_figure(self):
-        live = self.live
-        axes = live.figure.subplots(3, 2, sharex=True)
-        self.axes = axes
-        colors = ("tab:red", "tab:green", "tab:blue")
-        self.lines = {}
+        live, axes, colors = self.live, self._time_axes(3), AXIS_COLORS
         for i, name in enumerate(("x / roll", "y / pitch", "z / yaw")):
             self.lines["p_d", i] = live.plot(axes[0, 0], [], [], color=colors[i], lw=5, alpha=0.25)
             self.lines["p", i] = live.plot(axes[0, 0], [], [], color=colors[i], lw=1.2, label=name)
@@ -153,19 +140,15 @@ class TiltingPanel(LivePanel):
         # a drag of φ_f, θ_f or ψ_f redraws only the lines, never the whole figure
         axes[0, 1].set_ylim(*ATTITUDE_RANGE)
         axes[0, 1].yaxis.set_major_locator(ticker.MultipleLocator(90.0))
-        _log_axis(axes[2, 0], *ERROR_RANGES["e_p"])
-        _log_axis(axes[2, 1], *ERROR_RANGES["e_R"])
+        log_axis(axes[2, 0], *ERROR_RANGES["e_p"], every=2)
+        log_axis(axes[2, 1], *ERROR_RANGES["e_R"], every=2)
         for ax in axes.flat:
             ax.grid(alpha=0.3)
         live.figure.legend(loc="outside upper center", ncol=7, frameon=False)
 
-    def redraw(self, settings):
-        """Fly with ``settings`` (names of :data:`DEFAULTS`), draw; returns the flight."""
-        flight, status = tilted_flight(**settings)
-        self.flight = flight
-        self._draw(flight, settings)
-        self.status.value = f"<b>{status}</b>"
-        return flight
+    def fly(self, settings):
+        """:func:`tilted_flight` with ``settings`` (names of :data:`DEFAULTS`): ``(flight, status)``."""
+        return tilted_flight(**settings)
 
     def _draw(self, flight, settings):
         t, step = flight.t, max(1, len(flight.t) // self.max_points)

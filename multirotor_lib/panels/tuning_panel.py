@@ -13,12 +13,12 @@ True
 """
 import ipywidgets
 import numpy as np
-from matplotlib import ticker
 
 from multirotor_lib.experiments.tuning import (DEFAULTS, PANEL_START, SCENARIOS, STARTUP,
                                                attitude_error_deg, lecture_flight, lecture_metrics,
                                                template_flight)
-from multirotor_lib.panels.widgets import LivePanel, point_budget, set_controls, slider
+from multirotor_lib.panels.flight_panel import AXIS_COLORS, FlightPanel, log_axis
+from multirotor_lib.panels.widgets import set_controls, slider
 
 #: Line styles of the x, y, z curves: y dashed, since on the course's flight x and y both go 0 -> 1 m
 #: together and a solid y line would hide x under it.
@@ -91,7 +91,7 @@ def off_scale(t, values, low, high, names, unit=""):
     return f"off scale ({many}): {names[i]} = {values[k, i]:.4g} {unit} at t = {t[k]:.3f} s"
 
 
-class TuningPanel(LivePanel):
+class TuningPanel(FlightPanel):
     """Sliders, a status line and a 2x2 figure (position, |e_p|, |e_R|, inputs) of the template flight.
 
     ``panel.widget`` is what the notebook displays; ``panel.update(**settings)`` re-simulates,
@@ -102,18 +102,13 @@ class TuningPanel(LivePanel):
     setting_kind = "tuning settings"
 
     def __init__(self, *, max_points=800, dpi=80, figsize=(10.5, 5.2)):
-        self.max_points = point_budget(max_points)
         self.sliders = sliders()
-        self.flight = None
         names = list(self.sliders)
-        super().__init__(self.sliders, figsize=figsize, dpi=dpi, columns=(names[:6], names[6:]))
+        super().__init__(self.sliders, max_points=max_points, figsize=figsize, dpi=dpi,
+                         columns=(names[:6], names[6:]))
 
     def _build_figure(self):
-        live = self.live
-        axes = live.figure.subplots(2, 2, sharex=True)
-        self.axes = axes
-        colors = ("tab:red", "tab:green", "tab:blue")
-        self.lines = {}
+        live, axes, colors = self.live, self._time_axes(2), AXIS_COLORS
         for i, axis in enumerate("xyz"):
             c = colors[i]
             # the reference as a wide pale band under the flight: it stays visible where they coincide
@@ -134,28 +129,19 @@ class TuningPanel(LivePanel):
         axes[1, 0].set(ylabel="|e_R| [-]", xlabel="t [s]")
         axes[1, 1].set(ylabel="τ [N m]", xlabel="t [s]")
         self.thrust_axis.set_ylabel("u_T [N] (black)")
-        for ax, (low, high) in ((axes[0, 1], (1e-14, 10.0)), (axes[1, 0], (1e-16, 10.0))):
-            # log axes with fixed decades and plain labels (mathtext tick labels are slow to draw)
-            ax.set_yscale("log")
-            ax.set_ylim(low, high)
-            ax.yaxis.set_major_locator(ticker.FixedLocator(10.0 ** np.arange(np.log10(low), 1.5, 4)))
-            ax.yaxis.set_major_formatter(ticker.FuncFormatter(lambda value, _: f"{value:.0e}"))
-            ax.yaxis.set_minor_locator(ticker.NullLocator())
+        log_axis(axes[0, 1], 1e-14, 10.0, every=4)
+        log_axis(axes[1, 0], 1e-16, 10.0, every=4)
         for ax in axes.flat:
             ax.grid(alpha=0.3)
         # one legend for the figure, above the axes: the colours mean the same axis in every panel
         self.pale = axes[0, 0].plot([], [], color="0.5", lw=6, alpha=0.25, label="reference p_d (pale band)")[0]
         live.figure.legend(loc="outside upper center", ncol=5, frameon=False)
 
-    def redraw(self, settings):
-        """Fly the template with ``settings`` (names of :data:`DEFAULTS`), draw it; returns the flight."""
-        flight, status = template_flight(**settings)
-        self.flight = flight
-        self._draw(flight)
-        self.status.value = f"<b>{status}</b>"
-        return flight
+    def fly(self, settings):
+        """:func:`template_flight` with ``settings`` (names of :data:`DEFAULTS`): ``(flight, status)``."""
+        return template_flight(**settings)
 
-    def _draw(self, flight):
+    def _draw(self, flight, settings=None):
         t, step = flight.t, max(1, len(flight.t) // self.max_points)
         for i in range(3):
             self.lines["p", i].set_data(t[::step], flight.p[::step, i])
@@ -225,15 +211,6 @@ _PROJECTOR_CSS = """<style>
 LABEL_WIDTH = "135px"
 
 
-def _log_axis(ax, low, high, *, every=1, labelsize=None):
-    """A log axis with fixed decades and plain labels (mathtext tick labels are slow to draw)."""
-    ax.set_yscale("log")
-    ax.set_ylim(low, high)
-    ax.yaxis.set_major_locator(ticker.FixedLocator(10.0 ** np.arange(np.log10(low), np.log10(high) + 0.5, every)))
-    ax.yaxis.set_major_formatter(ticker.FuncFormatter(lambda value, _: f"{value:g}"))
-    ax.yaxis.set_minor_locator(ticker.NullLocator())
-
-
 #: The instructor view's log axes: (bottom, top, decades per tick) of |e_p| [m], the attitude error
 #: [deg] and |τ| [N m]; the top grows when a flight goes beyond it.
 LOG_RANGES = {"e_p": (1e-7, 10.0, 2), "att": (1e-6, 100.0, 2), "tau": (1e-3, 1e4, 1)}
@@ -257,7 +234,7 @@ class InstructorPanel(TuningPanel):
     """
 
     def __init__(self, *, scenario="nominal", max_points=900, dpi=80, figsize=(11.0, 5.6), font=15):
-        self.max_points, self.font = point_budget(max_points), font
+        self.font = font
         self.sliders = sliders()
         for control in self.sliders.values():
             # "auto": as wide as the column less the widget's margins (100% overflowed it by 4 px)
@@ -281,11 +258,10 @@ class InstructorPanel(TuningPanel):
                                                        ("the pinned flight", "pinned")], value="previous",
                                               description="ghost", style={"description_width": LABEL_WIDTH},
                                               layout=ipywidgets.Layout(width="auto"))
-        self.flight = self.metrics = None
-        self.ghost = self.pinned = self._previous = None
+        self.metrics = self.ghost = self.pinned = self._previous = None
         self._describe(scenario)
-        LivePanel.__init__(self, {"scenario": self.scenario, **self.sliders}, figsize=figsize, dpi=dpi,
-                           texts=("status", "table"))
+        FlightPanel.__init__(self, {"scenario": self.scenario, **self.sliders}, max_points=max_points,
+                             figsize=figsize, dpi=dpi, texts=("status", "table"))
 
     def _connect(self):
         super()._connect()
@@ -312,12 +288,9 @@ class InstructorPanel(TuningPanel):
 
     # -- figure ------------------------------------------------------------------------------------
     def _build_figure(self):
-        live, size = self.live, self.font
-        axes = live.figure.subplots(2, 2, sharex=True)
-        self.axes = axes
-        colors = ("tab:red", "tab:green", "tab:blue")
+        live, size, axes, colors = self.live, self.font, self._time_axes(2), AXIS_COLORS
         ghost = {"color": "0.55", "lw": 2.0, "alpha": 0.45}
-        self.lines, self.ghost_lines = {}, {}
+        self.ghost_lines = {}
         ax_p, ax_e, ax_R, ax_u = axes[0, 0], axes[0, 1], axes[1, 0], axes[1, 1]
         for i, axis in enumerate("xyz"):
             self.ghost_lines["p", i] = live.plot(ax_p, [], [], **ghost)
@@ -347,7 +320,7 @@ class InstructorPanel(TuningPanel):
             ax.set_xlabel("t [s]", fontsize=size)
         for ax, key in ((ax_e, "e_p"), (ax_R, "att"), (self.torque_axis, "tau")):
             low, high, every = LOG_RANGES[key]
-            _log_axis(ax, low, high, every=every)
+            log_axis(ax, low, high, every=every, label="{:g}")
         ax_p.set_title("position (wide pale: reference; grey: ghost)", fontsize=size - 1, loc="left")
         ax_e.set_title("position error", fontsize=size - 1, loc="left")
         ax_R.set_title("attitude error", fontsize=size - 1, loc="left")
@@ -371,7 +344,7 @@ class InstructorPanel(TuningPanel):
                 "t_env": t_env, "e_p": e_p[:, 0] + 1e-12, "att": att[:, 0] + 1e-12, "tau": tau[:, 0] + 1e-12,
                 "saturated": saturated, "t_end": t[-1]}
 
-    def _draw(self, flight):
+    def _draw(self, flight, settings=None):
         data = self._series(flight)
         t, t_env = data["t"], data["t_env"]
         for i in range(3):
@@ -409,7 +382,7 @@ class InstructorPanel(TuningPanel):
                 high = 10.0 ** np.ceil(np.log10(top * 1.05))
             if ax.get_ylim()[1] != high:
                 self.live.fit_limits(ax, "y", low, high, exact=True)
-                _log_axis(ax, low, high, every=every)
+                log_axis(ax, low, high, every=every, label="{:g}")
 
     def _set_ghost_lines(self):
         g = self.ghost if self.ghost_mode.value != "off" else None
@@ -421,17 +394,21 @@ class InstructorPanel(TuningPanel):
         self.ghost_lines["u_T"].set_data(*((g["t"], g["u_T"]) if g else empty))
 
     # -- behaviour ---------------------------------------------------------------------------------
-    def redraw(self, settings):
-        """Fly ``settings["scenario"]`` with the sliders' gains and trajectory; returns the flight."""
+    def fly(self, settings):
+        """Fly ``settings["scenario"]`` with the sliders' gains and trajectory and measure it (the last
+        flight becomes the previous one, the ghost is chosen); ``(flight, status)``, the status headed
+        by the scenario's title."""
         scenario = settings.pop("scenario")
         if self.flight is not None:
             self._previous = (self.drawn, self.metrics)
         flight, status = lecture_flight(scenario, **settings)
-        self.flight = flight
         self.metrics = lecture_metrics(flight, duration=settings["duration"])
         self._choose_ghost()
-        self._draw(flight)
-        self.status.value = f"<b>{SCENARIOS[scenario].title}: {status}</b>"
+        return flight, f"{SCENARIOS[scenario].title}: {status}"
+
+    def redraw(self, settings):
+        """Fly and draw (:meth:`fly`), then the metrics' table; returns the flight."""
+        flight = super().redraw(settings)
         self._write_table()
         return flight
 
