@@ -13,6 +13,8 @@ axes with fixed decades (:func:`log_axis`).
 >>> [f"{tick:.0e}" for tick in ax.get_yticks()]
 ['1e-10', '1e-08', '1e-06', '1e-04', '1e-02', '1e+00']
 """
+import html
+
 import numpy as np
 from matplotlib import ticker
 
@@ -63,5 +65,5 @@ class FlightPanel(LivePanel):
         flight, status = self.fly(settings)
         self.flight = flight
         self._draw(flight, settings)
-        self.status.value = f"<b>{status}</b>"
+        self.status.value = f"<b>{html.escape(status)}</b>"   # "|p| < 1000 m" is text, not a tag
         return flight
