@@ -11,7 +11,8 @@ time of ``panel.update`` split into
 * ``draw``: the figure (``LiveFigure.show``: a quick blit, or a full draw when the axes moved),
 * ``png``: encoding the picture,
 
-and how many of the moves needed a full draw. Then the moves of :data:`RELEASES`: a drag released far
+and how many of the moves needed a full draw (in brackets: how many times a draw solved the constrained
+layout again, which ``LiveFigure`` does only when the labels outgrow the room it left). Then the moves of :data:`RELEASES`: a drag released far
 from where it began, and a first move on a panel just built. The browser adds the widget round trip and the image
 decode on top (about 100 ms measured by tests/project/test_browser.py's latency log); the goal is
 <= 150 ms from the key press to the redrawn plot, so the kernel's part should stay under ~50 ms.
@@ -75,8 +76,8 @@ RELEASES = [
     ("instructor", "duration", (25.0, 10.0, 40.0, 30.5, 15.0), True),
 ]
 
-#: Menus timed as well (the next option, then back): notebook 01's airframe and 02's controller and
-#: scenario switches (issue 28: 272-303 ms in the browser).
+#: Menus timed as well (the next option, then back; then every option in turn, twice round): notebook
+#: 01's airframe and 02's controller and scenario switches (issue 28: 272-303 ms in the browser).
 MENUS = {"01 airframe": ("name", "labelling"), "02 comparison": ("number", "kind")}
 #: Drags timed as well: a release this far from the start (issue 28: 03's distance drag, 343 ms).
 DRAGS = {"03 surface": {"height": 0.2}, "01 airframe": {"tilt_deg": 10.0}}
@@ -138,10 +139,11 @@ class Timer:
         self._save, self._timed_save = save, timed_save
 
     def move(self, name, value):
-        """(total, compute, draw, png, full draws) of one ``update(name=value)`` [s]."""
+        """(total, compute, draw, png, full draws, layout solves) of one ``update(name=value)`` [s]."""
         import PIL.Image
         self.parts.update(draw=0.0, png=0.0)
         self._full = 0
+        solves = getattr(self.panel.live, "layout_solves", 0)
         PIL.Image.Image.save = self._timed_save
         try:
             start = time.perf_counter()
@@ -150,7 +152,7 @@ class Timer:
         finally:
             PIL.Image.Image.save = self._save
         draw, png = self.parts["draw"], self.parts["png"]
-        return total, total - draw, draw - png, png, self._full
+        return total, total - draw, draw - png, png, self._full, getattr(self.panel.live, "layout_solves", 0) - solves
 
 
 def main(argv=None):
@@ -161,7 +163,7 @@ def main(argv=None):
     print(f"machine: {machine()}")
     print(f"median of {args.repeat} moves per control, milliseconds in the kernel "
           f"(the browser adds ~100 ms)\n")
-    print(f"{'panel':16s} {'control':22s} {'total':>7s} {'compute':>8s} {'draw':>6s} {'png':>5s}  full draws")
+    print(f"{'panel':16s} {'control':22s} {'total':>7s} {'compute':>8s} {'draw':>6s} {'png':>5s}  full draws (layout solved)")
     worst = []
     for name, make in panels():
         if args.panel not in name:
@@ -183,10 +185,24 @@ def main(argv=None):
             rows = [timer.move(control_name, other if k % 2 == 0 else home) for k in range(args.repeat)]
             panel.update(**{control_name: home})
             total, compute, draw, png = (1e3 * statistics.median(r[i] for r in rows) for i in range(4))
-            fulls = sum(r[4] for r in rows)
+            fulls, solves = sum(r[4] for r in rows), sum(r[5] for r in rows)
             worst.append((total, name, label))
             print(f"{name:16s} {label:22s} {total:7.0f} {compute:8.0f} {draw:6.0f} {png:5.0f}  "
-                  f"{fulls}/{len(rows)}")
+                  f"{fulls}/{len(rows)} ({solves})")
+        for control_name in MENUS.get(name, ()):
+            # every option in turn, twice round: the first lap may solve the layout again where labels grow
+            control = panel.controls[control_name]
+            home = control.value
+            options = [option[1] if isinstance(option, tuple) else option for option in control.options]
+            tour = options[options.index(home) + 1:] + options[:options.index(home) + 1]
+            for lap in (1, 2):
+                rows = [timer.move(control_name, option) for option in tour]
+                total, compute, draw, png = (1e3 * statistics.median(r[i] for r in rows) for i in range(4))
+                label = f"{control_name} tour, lap {lap}"
+                worst.append((total, name, label))
+                print(f"{name:16s} {label:22s} {total:7.0f} {compute:8.0f} {draw:6.0f} {png:5.0f}  "
+                      f"{sum(r[4] for r in rows)}/{len(rows)} ({sum(r[5] for r in rows)})  "
+                      f"(slowest {1e3 * max(r[0] for r in rows):.0f} ms)")
         print(f"{'':16s} (panel built in {1e3 * built:.0f} ms)")
     factories = dict(panels())
     for name, control_name, values, fresh in RELEASES:
@@ -204,7 +220,7 @@ def main(argv=None):
         label = f"{control_name} {'first move' if fresh else 'drag'}"
         worst.append((total, name, label))
         print(f"{name:16s} {label:22s} {total:7.0f} {compute:8.0f} {draw:6.0f} {png:5.0f}  "
-              f"{sum(r[4] for r in rows)}/{len(rows)}  (slowest {slowest:.0f} ms; to {', '.join(f'{v:g}' for v in values)})")
+              f"{sum(r[4] for r in rows)}/{len(rows)} ({sum(r[5] for r in rows)})  (slowest {slowest:.0f} ms; to {', '.join(f'{v:g}' for v in values)})")
     worst.sort(reverse=True)
     print("\nslowest controls: " + ", ".join(f"{p} {c} {t:.0f} ms" for t, p, c in worst[:5]))
 

@@ -17,8 +17,13 @@ import numbers
 import ipywidgets as widgets
 import numpy as np
 import PIL.Image
+from matplotlib.artist import Artist
+from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.legend import Legend
+from matplotlib.text import Text
+from matplotlib.transforms import Bbox
 
 _STYLE = {"description_width": "initial"}
 #: JPEG quality of a live figure's picture (with full-resolution colour, no chroma subsampling).
@@ -108,7 +113,8 @@ class LiveFigure:
     static); after setting new data, widen or narrow the axes
     with :meth:`fit_limits` and call :meth:`show`. When no limits moved, the saved background
     (axes, ticks, labels, legends: the slow part of a redraw) is pasted and only the live lines are
-    drawn over it; otherwise the whole figure is drawn once more. ``live.picture`` is the picture
+    drawn over it; otherwise the whole figure is drawn once more, with the axes where the constrained
+    layout put them as long as the labels still fit (:meth:`_draw_background`). ``live.picture`` is the picture
     shown: a JPEG (encoded in a few milliseconds, where a PNG of the same figure takes 15-30 ms on a
     2-core laptop) at a quality that keeps thin lines and small text clean (:data:`PICTURE_QUALITY`).
     :meth:`fit_time_axis` keeps a time axis through most changes of a flight's length.
@@ -126,7 +132,10 @@ class LiveFigure:
         self._background = None
         self._legends = []
         self._limits_moved = False
-        self._y_limits_moved = False
+        self._solved = None     # (geometry, axes -> room [px]) of the last solved layout
+        self._margins = {}      # axes -> the widest (left, bottom, right, top) [px] its decorations reached
+        #: Full draws that solved the constrained layout, and those that kept the solved one.
+        self.layout_solves = self.layout_solves_skipped = 0
 
     def plot(self, ax, *args, **kwargs):
         """``ax.plot(...)`` for a line whose data will change; returns the line."""
@@ -159,28 +168,26 @@ class LiveFigure:
         if not keep:
             (ax.set_xlim if which == "x" else ax.set_ylim)(*want)
             self._limits_moved = True
-            self._y_limits_moved |= which != "x"
 
-    def show(self, *, full=False):
-        """Render (quickly when nothing but the live lines changed) and put the PNG in ``self.image``."""
+    def show(self, *, full=False, relayout=False):
+        """Render (quickly when nothing but the live lines changed) and put the picture in ``self.image``.
+
+        ``full`` draws the whole figure again (a panel that rebuilt its axes' content); ``relayout``
+        also solves the constrained layout again, which a full draw does only when it must (see
+        :meth:`_draw_background`).
+        """
         canvas = self.canvas
-        if full or self._limits_moved or self._background is None:
+        if full or relayout or self._limits_moved or self._background is None:
             for artist in self.live_artists:
                 artist.set_visible(False)
-            # the layout is solved again only on a full draw where y limits moved (they may bring
-            # wider tick labels or an offset text; new x limits leave the margins as they are)
-            relayout = full or self._y_limits_moved or self._background is None
-            self.figure.set_layout_engine("constrained" if relayout else "none")
-            canvas.draw()
-            self.figure.set_layout_engine("none")
+            self._draw_background(relayout=relayout)
             self._background = canvas.copy_from_bbox(self.figure.bbox)
             # legends do not change either: their pixels are pasted back over the new lines
             self._legends = [canvas.copy_from_bbox(legend.get_window_extent())
-                             for legend in (*(ax.get_legend() for ax in self.figure.axes), *self.figure.legends)
-                             if legend is not None]
+                             for legend in self._all_legends()]
             for artist in self.live_artists:
                 artist.set_visible(True)
-            self._limits_moved = self._y_limits_moved = False
+            self._limits_moved = False
         canvas.restore_region(self._background)
         for artist in self.live_artists:
             artist.axes.draw_artist(artist)
@@ -192,6 +199,133 @@ class LiveFigure:
         self.picture = buffer.getvalue()
         self.image.value = self.picture
         return self.picture
+
+    #: How far [px] an axes' decorations may reach past where they reached when the layout was solved.
+    LAYOUT_TOLERANCE = 1.0
+
+    def _all_legends(self):
+        return [legend for legend in (*(ax.get_legend() for ax in self.figure.axes), *self.figure.legends)
+                if legend is not None]
+
+    def _geometry(self):
+        """What a solved layout is valid for: the figure's size and resolution and its axes."""
+        return (tuple(self.figure.get_size_inches()), self.figure.dpi, tuple(map(id, self.figure.axes)))
+
+    def _draw_background(self, *, relayout=False):
+        """Draw the whole figure, solving the constrained layout only when the solved one may not do.
+
+        The constrained layout is solved once per figure geometry (size, resolution, axes), and the
+        room it left each axes is remembered: the axes with its decorations (tick labels, axis
+        labels, offset texts, titles, legends, texts: :meth:`_decorations`). A later full draw (new
+        limits, a rebuilt axes) keeps the axes where they are and checks what it drew: while each
+        axes' decorations lie inside its room (give or take :data:`LAYOUT_TOLERANCE`), nothing can
+        be cut at the figure's edge or run into a neighbour, since the layout kept the rooms apart.
+        Otherwise (wider tick labels, a new offset text) the layout is solved again, making room for
+        the widest decorations each axes has had on each side since the first solve (an invisible
+        :class:`_Room` artist stands for them), and the figure drawn once more: after a few menu
+        switches every setting fits and no switch solves again. Solving is about 60 % of a
+        whole-figure draw. Narrower labels keep the wider margins: the picture then has some more
+        white space than a panel built at those settings.
+        """
+        canvas, figure = self.canvas, self.figure
+        for ax in figure.axes:
+            for axis in ax._axis_map.values():
+                _record_tick_labels(axis)
+        geometry = self._geometry()
+        if relayout or self._solved is None or self._solved[0] != geometry:
+            self._margins = {}
+        else:
+            figure.set_layout_engine("none")
+            canvas.draw()
+            boxes, rooms = self._decorations(), self._solved[1]
+            if all(key in rooms and _inside(box, rooms[key], self.LAYOUT_TOLERANCE) for key, box in boxes.items()):
+                self.layout_solves_skipped += 1
+                return
+            self._widen_margins(boxes)
+        # one solve seldom settles an axes of fixed aspect (01's top view: its title and x label were
+        # cut in the first picture): solve again, with room for what the last solve drew, until it fits
+        for _ in range(self.LAYOUT_SOLVES):
+            keepers = [_Room(ax, margins) for ax, margins in self._margins.items()]
+            figure.set_layout_engine("constrained")
+            try:
+                canvas.draw()
+            finally:
+                figure.set_layout_engine("none")
+                for keeper in keepers:
+                    keeper.remove()
+            self.layout_solves += 1
+            boxes = self._decorations()
+            self._widen_margins(boxes)
+            rooms = {key: self._room(key, box) for key, box in boxes.items()}
+            if _apart(rooms, self.figure.bbox, 0.0):
+                break
+        self._solved = (geometry, rooms)
+
+    #: At most this many solves of the constrained layout in one draw.
+    LAYOUT_SOLVES = 3
+
+    def _room(self, key, box):
+        """The room the layout leaves ``key`` (an axes: its frame widened by its margins; a figure's
+        legend or title: its box)."""
+        if key not in self._margins:
+            return box
+        frame = key.get_window_extent(self.canvas.get_renderer())
+        left, bottom, right, top = self._margins[key]
+        return Bbox([[frame.x0 - left, frame.y0 - bottom], [frame.x1 + right, frame.y1 + top]])
+
+    def _widen_margins(self, boxes):
+        """Widen each axes' remembered margins (left, bottom, right, top) [px] to ``boxes``' reach."""
+        renderer = self.canvas.get_renderer()
+        for ax, box in boxes.items():
+            if not isinstance(ax, Axes):
+                continue
+            frame = ax.get_window_extent(renderer)
+            reach = (frame.x0 - box.x0, frame.y0 - box.y0, box.x1 - frame.x1, box.y1 - frame.y1)
+            old = self._margins.get(ax, (0.0, 0.0, 0.0, 0.0))
+            self._margins[ax] = tuple(max(0.0, a, b) for a, b in zip(old, reach))
+
+    def _decorations(self):
+        """Each visible axes' box in pixels: the axes with what the layout makes room for around it,
+        as in the last draw (its tick labels as drawn, recorded by :func:`_record_tick_labels`)."""
+        renderer = self.canvas.get_renderer()
+        boxes = {}
+        for ax in self.figure.axes:
+            if not ax.get_visible():
+                continue
+            parts = [ax.get_window_extent(renderer)]
+            if ax.axison:
+                for axis in ax._axis_map.values():
+                    if not axis.get_visible():
+                        continue
+                    drawn = getattr(axis, "_live_tick_boxes", None)
+                    if drawn is None:       # not recorded (another matplotlib): ask the axis
+                        box = axis.get_tightbbox(renderer, for_layout_only=True)
+                        parts += [box] if box is not None else []
+                        continue
+                    parts += [*drawn[0], *drawn[1]]
+                    if axis.offsetText.get_visible() and axis.offsetText.get_text():
+                        parts.append(axis.offsetText.get_window_extent(renderer))
+                    if axis.label.get_visible() and axis.label.get_text():
+                        # as constrained layout does: a label's length is not its to make room for
+                        parts.append(_collapsed(axis.label.get_window_extent(renderer),
+                                                "x" if axis.axis_name == "x" else "y"))
+            for title in (ax.title, ax._left_title, ax._right_title):
+                if title.get_visible() and title.get_text():
+                    parts.append(_collapsed(title.get_window_extent(renderer), "x"))
+            titles = (ax.title, ax._left_title, ax._right_title)
+            for child in ax.get_children():     # texts placed by the panel, the legend
+                if not isinstance(child, (Text, Legend)) or any(child is title for title in titles):
+                    continue
+                if child.get_visible() and child.get_in_layout() and not (isinstance(child, Text)
+                                                                          and not child.get_text()):
+                    parts.append(child.get_window_extent(renderer))
+            parts = [b for b in parts if np.isfinite(b.bounds).all() and (b.width > 0 or b.height > 0)]
+            boxes[ax] = Bbox.union(parts)
+        figure = self.figure
+        for artist in (*figure.legends, *(getattr(figure, name, None) for name in ("_suptitle", "_supxlabel", "_supylabel"))):
+            if artist is not None and artist.get_visible() and not (isinstance(artist, Text) and not artist.get_text()):
+                boxes[artist] = artist.get_window_extent(renderer)
+        return boxes
 
     @property
     def png(self):
@@ -212,6 +346,79 @@ class LiveFigure:
         decade = 10.0 ** np.floor(np.log10(t_end))
         top = next(m * decade for m in (1, 1.5, 2, 2.5, 3, 4, 5, 6, 8, 10) if m * decade >= t_end * (1 - 1e-12))
         self.fit_limits(ax, "x", 0.0, top, exact=True)
+
+
+def _record_tick_labels(axis):
+    """Make ``axis`` keep the boxes of the tick labels it draws (``axis._live_tick_boxes``): the draw
+    measures them anyway, and measuring them again after it costs as much as half a draw."""
+    original = getattr(type(axis), "_get_ticklabel_bboxes", None)
+    if original is None:            # another matplotlib: LiveFigure asks the axis instead
+        return
+    if "_get_ticklabel_bboxes" not in vars(axis):
+        def recording(ticks, renderer=None):
+            boxes = original(axis, ticks, renderer)
+            axis._live_tick_boxes = boxes
+            return boxes
+        axis._get_ticklabel_bboxes = recording
+    axis._live_tick_boxes = ([], [])     # an axis not drawn this time has none
+
+
+class _Room(Artist):
+    """An artist that draws nothing and stands for ``margins`` [px] (left, bottom, right, top) around
+    its axes: the constrained layout leaves that much room, as for the widest labels seen there."""
+
+    def __init__(self, ax, margins):
+        super().__init__()
+        self.margins = margins
+        ax.add_artist(self)
+        self.set_clip_on(False)      # not clipped to the axes, so the layout counts it
+
+    def get_window_extent(self, renderer=None):
+        box = self.axes.bbox
+        left, bottom, right, top = self.margins
+        return Bbox([[box.x0 - left, box.y0 - bottom], [box.x1 + right, box.y1 + top]])
+
+    def get_tightbbox(self, renderer=None):
+        return self.get_window_extent(renderer)
+
+    def draw(self, renderer):
+        pass
+
+
+def _collapsed(box, along):
+    """``box`` one pixel wide (``along="x"``) or high (``"y"``) about its middle."""
+    x0, y0, x1, y1 = box.extents
+    if along == "x":
+        x0 = x1 = 0.5 * (x0 + x1)
+        return Bbox([[x0 - 0.5, y0], [x1 + 0.5, y1]])
+    y0 = y1 = 0.5 * (y0 + y1)
+    return Bbox([[x0, y0 - 0.5], [x1, y1 + 0.5]])
+
+
+def _inside(box, room, tolerance):
+    """True when ``box`` lies inside ``room`` widened by ``tolerance`` [px] each side."""
+    return (box.x0 >= room.x0 - tolerance and box.y0 >= room.y0 - tolerance
+            and box.x1 <= room.x1 + tolerance and box.y1 <= room.y1 + tolerance)
+
+
+def _apart(rooms, frame, tolerance):
+    """True when every room lies in ``frame`` (the figure) and no two rooms of axes that do not
+    share their frame (a twin, an inset) overlap, give or take ``tolerance`` [px]."""
+    if not all(_inside(room, frame, tolerance) for room in rooms.values()):
+        return False
+    axes = [(ax, room) for ax, room in rooms.items() if isinstance(ax, Axes)]
+    for k, (a, room_a) in enumerate(axes):
+        for b, room_b in axes[k + 1:]:
+            if _overlap(a.bbox, b.bbox) > 0:
+                continue
+            if _overlap(room_a, room_b) > tolerance:
+                return False
+    return True
+
+
+def _overlap(a, b):
+    """How far [px] boxes ``a`` and ``b`` overlap (the smaller of the two directions; <= 0: apart)."""
+    return min(min(a.x1, b.x1) - max(a.x0, b.x0), min(a.y1, b.y1) - max(a.y0, b.y0))
 
 
 def _same(a, b):
