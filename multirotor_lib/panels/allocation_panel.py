@@ -26,7 +26,7 @@ from multirotor_lib.panels.widgets import LivePanel, dropdown, slider
 
 
 class AirframePanel(LivePanel):
-    """Airframe, labelling and tilt controls; the matrix (LaTeX), the analysis line, the top view and
+    """Airframe, labelling and tilt controls; the matrix (:func:`matrix_html`), the analysis line, the top view and
     rotors 1 and 2 seen along their arms (:class:`~multirotor_lib.plotting.drawing.ArmViews`, tilt also exaggerated).
 
     ``panel.update(name=..., labelling=..., tilt_deg=...)`` returns the
@@ -37,7 +37,7 @@ class AirframePanel(LivePanel):
                  figsize=(7.4, 5.2), dpi=80):
         self.arm_length = positive_number(arm_length, "arm_length", "m")
         self.kappa = positive_number(kappa, "kappa", "m")
-        self.matrix = ipywidgets.HTMLMath()
+        self.matrix = ipywidgets.HTML()
         super().__init__({
             "name": dropdown(list(airframes.PRESETS), name, "airframe"),
             "labelling": dropdown(["clockwise", "counterclockwise"], labelling, "labelling"),
@@ -74,10 +74,45 @@ class AirframePanel(LivePanel):
         self.tilts = self.arm_views.draw(frame)
         live.show(full=full)
         self._shape = shape
-        # the texts after the picture: the browser shows the new top view before it typesets the matrix
-        self.matrix.value = r"$$A = " + allocation.matrix_latex(allocation.allocation_matrix(frame, 1.0, self.kappa)) + "$$"
+        # the texts after the picture, the browser shows the new top view first
+        self.matrix.value = matrix_html(allocation.allocation_matrix(frame, 1.0, self.kappa))
         self.status.value = f"<code>{result} | smallest singular value {result.singular_values[-1]:.3g}</code>"
         return result
+
+
+def matrix_html(matrix, *, name="A", digits=3):
+    """``name = [matrix]`` as an HTML table, entries to ``digits`` significant figures.
+
+    Not typeset math: each tilt step changes the entries, and the browser typesetting the matrix
+    again with MathJax held up the new picture's paint by about 20 ms a move (notebook 01, issue 28);
+    a table is laid out in well under a millisecond. Entries below 1e-12 of the largest show as 0,
+    as in :func:`~multirotor_lib.physics.allocation.matrix_latex`; NaN and inf show as such.
+
+    >>> print(matrix_html([[1.0, -0.5]]))  # doctest: +ELLIPSIS
+    <div ...><i>A</i>&nbsp;=&nbsp;...<td ...>1</td><td ...>−0.5</td>...
+    """
+    M = np.asarray(matrix, dtype=float)
+    if M.ndim != 2:
+        raise ValueError(f"matrix must be 2-D, got shape {M.shape}")
+    finite = np.isfinite(M)
+    largest = np.abs(M[finite]).max() if finite.any() else 0.0
+
+    def entry(x):
+        if np.isnan(x):
+            return "NaN"
+        if np.isinf(x):
+            return "∞" if x > 0 else "−∞"
+        if abs(x) <= 1e-12 * max(largest, 1e-300):
+            return "0"
+        return f"{x:.{digits}g}".replace("-", "−")
+
+    cell = "<td style='padding:1px 0.55em;text-align:right'>"
+    rows = "".join("<tr>" + "".join(f"{cell}{entry(x)}</td>" for x in row) + "</tr>" for row in M)
+    bracket = "border:1.5px solid currentColor;width:5px;align-self:stretch;"
+    return ("<div style='display:flex;align-items:center;font-variant-numeric:tabular-nums;margin:4px 0'>"
+            f"<i>{name}</i>&nbsp;=&nbsp;<span style='{bracket}border-right:none'></span>"
+            f"<table style='border-collapse:collapse;margin:0'>{rows}</table>"
+            f"<span style='{bracket}border-left:none'></span></div>")
 
 
 class RotorSpeedPanel(LivePanel):

@@ -1,4 +1,6 @@
 """The exercise 1 explorers (multirotor_lib.panels.allocation_panel): the allocation module's answers, drawn."""
+import re
+
 import numpy as np
 import pytest
 
@@ -13,7 +15,8 @@ def test_airframe_panel_analyses_what_it_draws():
     frame = airframe.preset("hexarotor", 0.3, labelling="counterclockwise", tilt=np.radians(15.0))
     assert result.rank == allocation.analyse(frame, 1.0, 0.02).rank == 6
     assert panel.airframe.n_rotors == 6 and panel.png != planar
-    assert "A =" in panel.matrix.value and "rank" in panel.status.value
+    assert "<i>A</i>&nbsp;=" in panel.matrix.value and "rank" in panel.status.value
+    assert panel.matrix.value.count("<tr>") == 4 and panel.matrix.value.count("<td") == 4 * 6, "4 x 6, one cell each"
     with pytest.raises(ValueError, match="kappa"):
         allocation_panel.AirframePanel(arm_length=0.3, kappa=-1.0)
 
@@ -88,3 +91,14 @@ def test_rotor_speed_legend_covers_no_bar(command):
     for number, bar in enumerate(panel.bars, start=1):
         assert not legend.overlaps(bar.get_window_extent()), f"the legend covers rotor {number}'s bar"
     assert legend.y0 >= panel.axes.get_window_extent().y1 - 1, "above the axes, not inside"
+
+
+def test_matrix_html_shows_the_entries_rounded_and_no_math_to_typeset():
+    """The panel's matrix is an HTML table (a tilt step no longer has the browser run MathJax again,
+    issue 28): entries to 3 significant figures with a real minus sign, round-off as 0, NaN and inf kept."""
+    text = allocation_panel.matrix_html([[1.23456, -0.5, 1e-20], [np.nan, np.inf, -np.inf]])
+    cells = re.findall(r"<td[^>]*>([^<]*)</td>", text)
+    assert cells == ["1.23", "\u22120.5", "0", "NaN", "\u221e", "\u2212\u221e"]
+    assert "$" not in text and "\\" not in text
+    with pytest.raises(ValueError, match="2-D"):
+        allocation_panel.matrix_html([1.0, 2.0])
