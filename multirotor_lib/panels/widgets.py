@@ -241,7 +241,7 @@ class LiveFigure:
             if all(key in rooms and _inside(box, rooms[key], self.LAYOUT_TOLERANCE) for key, box in boxes.items()):
                 self.layout_solves_skipped += 1
                 return
-            self._widen_margins(boxes)
+            self._widen_margins(boxes, spare=self.LAYOUT_SPARE)
         # one solve seldom settles an axes of fixed aspect (01's top view: its title and x label were
         # cut in the first picture): solve again, with room for what the last solve drew, until it fits
         for _ in range(self.LAYOUT_SOLVES):
@@ -261,6 +261,10 @@ class LiveFigure:
                 break
         self._solved = (geometry, rooms)
 
+    #: Room [pt] added on a side whose labels outgrew it (about a digit of 10 pt text), so that the
+    #: next slightly wider label fits without solving again.
+    LAYOUT_SPARE = 6.0
+
     #: At most this many solves of the constrained layout in one draw.
     LAYOUT_SOLVES = 3
 
@@ -273,16 +277,19 @@ class LiveFigure:
         left, bottom, right, top = self._margins[key]
         return Bbox([[frame.x0 - left, frame.y0 - bottom], [frame.x1 + right, frame.y1 + top]])
 
-    def _widen_margins(self, boxes):
-        """Widen each axes' remembered margins (left, bottom, right, top) [px] to ``boxes``' reach."""
+    def _widen_margins(self, boxes, *, spare=0.0):
+        """Widen each axes' remembered margins (left, bottom, right, top) [px] to ``boxes``' reach;
+        a side that outgrew its margin gets ``spare`` [pt] more (room for a digit more next time)."""
         renderer = self.canvas.get_renderer()
+        spare = spare * self.figure.dpi / 72.0
         for ax, box in boxes.items():
             if not isinstance(ax, Axes):
                 continue
             frame = ax.get_window_extent(renderer)
             reach = (frame.x0 - box.x0, frame.y0 - box.y0, box.x1 - frame.x1, box.y1 - frame.y1)
             old = self._margins.get(ax, (0.0, 0.0, 0.0, 0.0))
-            self._margins[ax] = tuple(max(0.0, a, b) for a, b in zip(old, reach))
+            self._margins[ax] = tuple(max(0.0, a, b + spare if b > a + self.LAYOUT_TOLERANCE else b)
+                                      for a, b in zip(old, reach))
 
     def _decorations(self):
         """Each visible axes' box in pixels: the axes with what the layout makes room for around it,
