@@ -111,6 +111,7 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--notebook", default="01", help="the notebook's number (default 01)")
     parser.add_argument("--moves", type=int, default=7, help="moves of each control (default 7)")
+    parser.add_argument("--menus", type=int, default=2, help="menus of the panel to switch (default 2)")
     parser.add_argument("--pythonpath", default="", help="PYTHONPATH of the kernel (e.g. another clone's "
                                                          "root, to time its panels)")
     args = parser.parse_args(argv)
@@ -150,16 +151,17 @@ def main(argv=None):
                         key = "ArrowRight" if k % 2 == 0 else "ArrowLeft"
                         rows.append(_measure(nb_page, number, lambda: handle.press(key)))
                     _report(f"slider {group['labels'][0]}", rows)
-                    menu = nb_page.page.locator(f'[data-e2e-group="{number}"] .widget-dropdown select').first
-                    if menu.count():
-                        options = menu.locator("option").all_inner_texts()
+                    menus = nb_page.page.locator(f'[data-e2e-group="{number}"] .widget-dropdown')
+                    for m in range(min(args.menus, menus.count())):
+                        label = menus.nth(m).locator("label").inner_text().strip()
+                        menu = menus.nth(m).locator("select")
                         home = menu.input_value()
                         values = menu.locator("option").evaluate_all("(os) => os.map(o => o.value)")
                         rows = []
                         for k in range(args.moves):
                             value = values[(values.index(home) + k + 1) % len(values)]
                             rows.append(_measure(nb_page, number, lambda: menu.select_option(value)))
-                        _report(f"menu ({len(options)} options, in turn)", rows)
+                        _report(f"menu {label} ({len(values)}, in turn)", rows)
                 app.close()
         finally:
             server.shutdown()
