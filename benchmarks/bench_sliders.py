@@ -12,7 +12,8 @@ time of ``panel.update`` split into
 * ``png``: encoding the picture,
 
 and how many of the moves needed a full draw (in brackets: how many times a draw solved the constrained
-layout again, which ``LiveFigure`` does only when the labels outgrow the room it left). Then the moves of :data:`RELEASES`: a drag released far
+layout again, which ``LiveFigure`` does only when the labels outgrow the room it left; then how many
+drew only the axes whose limits moved). Then the moves of :data:`RELEASES`: a drag released far
 from where it began, and a first move on a panel just built. The browser adds the widget round trip and the image
 decode on top (about 100 ms measured by tests/project/test_browser.py's latency log); the goal is
 <= 150 ms from the key press to the redrawn plot, so the kernel's part should stay under ~50 ms.
@@ -139,11 +140,12 @@ class Timer:
         self._save, self._timed_save = save, timed_save
 
     def move(self, name, value):
-        """(total, compute, draw, png, full draws, layout solves) of one ``update(name=value)`` [s]."""
+        """(total, compute, draw, png, full draws, layout solves, axes-only draws) of one ``update(name=value)`` [s]."""
         import PIL.Image
         self.parts.update(draw=0.0, png=0.0)
         self._full = 0
         solves = getattr(self.panel.live, "layout_solves", 0)
+        alone = getattr(self.panel.live, "axes_redraws", 0)
         PIL.Image.Image.save = self._timed_save
         try:
             start = time.perf_counter()
@@ -152,7 +154,8 @@ class Timer:
         finally:
             PIL.Image.Image.save = self._save
         draw, png = self.parts["draw"], self.parts["png"]
-        return total, total - draw, draw - png, png, self._full, getattr(self.panel.live, "layout_solves", 0) - solves
+        return (total, total - draw, draw - png, png, self._full, getattr(self.panel.live, "layout_solves", 0) - solves,
+                getattr(self.panel.live, "axes_redraws", 0) - alone)
 
 
 def main(argv=None):
@@ -163,7 +166,7 @@ def main(argv=None):
     print(f"machine: {machine()}")
     print(f"median of {args.repeat} moves per control, milliseconds in the kernel "
           f"(the browser adds ~100 ms)\n")
-    print(f"{'panel':16s} {'control':22s} {'total':>7s} {'compute':>8s} {'draw':>6s} {'png':>5s}  full draws (layout solved)")
+    print(f"{'panel':16s} {'control':22s} {'total':>7s} {'compute':>8s} {'draw':>6s} {'png':>5s}  full draws (layout solved; axes only)")
     worst = []
     for name, make in panels():
         if args.panel not in name:
@@ -188,7 +191,7 @@ def main(argv=None):
             fulls, solves = sum(r[4] for r in rows), sum(r[5] for r in rows)
             worst.append((total, name, label))
             print(f"{name:16s} {label:22s} {total:7.0f} {compute:8.0f} {draw:6.0f} {png:5.0f}  "
-                  f"{fulls}/{len(rows)} ({solves})")
+                  f"{fulls}/{len(rows)} ({solves}; {sum(r[6] for r in rows)})")
         for control_name in MENUS.get(name, ()):
             # every option in turn, twice round: the first lap may solve the layout again where labels grow
             control = panel.controls[control_name]
@@ -201,7 +204,7 @@ def main(argv=None):
                 label = f"{control_name} tour, lap {lap}"
                 worst.append((total, name, label))
                 print(f"{name:16s} {label:22s} {total:7.0f} {compute:8.0f} {draw:6.0f} {png:5.0f}  "
-                      f"{sum(r[4] for r in rows)}/{len(rows)} ({sum(r[5] for r in rows)})  "
+                      f"{sum(r[4] for r in rows)}/{len(rows)} ({sum(r[5] for r in rows)}; {sum(r[6] for r in rows)})  "
                       f"(slowest {1e3 * max(r[0] for r in rows):.0f} ms)")
         print(f"{'':16s} (panel built in {1e3 * built:.0f} ms)")
     factories = dict(panels())
@@ -220,7 +223,7 @@ def main(argv=None):
         label = f"{control_name} {'first move' if fresh else 'drag'}"
         worst.append((total, name, label))
         print(f"{name:16s} {label:22s} {total:7.0f} {compute:8.0f} {draw:6.0f} {png:5.0f}  "
-              f"{sum(r[4] for r in rows)}/{len(rows)} ({sum(r[5] for r in rows)})  (slowest {slowest:.0f} ms; to {', '.join(f'{v:g}' for v in values)})")
+              f"{sum(r[4] for r in rows)}/{len(rows)} ({sum(r[5] for r in rows)}; {sum(r[6] for r in rows)})  (slowest {slowest:.0f} ms; to {', '.join(f'{v:g}' for v in values)})")
     worst.sort(reverse=True)
     print("\nslowest controls: " + ", ".join(f"{p} {c} {t:.0f} ms" for t, p, c in worst[:5]))
 

@@ -57,22 +57,22 @@ class AirframePanel(LivePanel):
         result = allocation.analyse(frame, 1.0, self.kappa)
         # the airframe's artists are the live ones: a new tilt keeps the axes (same preset, same
         # limits, labels, legend and title) and redraws only them over the saved background; a new
-        # preset or labelling draws the whole figure again
+        # preset or labelling clears the top view and draws it again (the arm views keep their axes)
         shape = (s["name"], s["labelling"])
         live = self.live
-        if shape == getattr(self, "_shape", None):
+        full = shape != getattr(self, "_shape", None)
+        if not full:
             for artist in self._top_artists:
                 artist.remove()
-            full = False
         else:
             self.axes.clear()
-            full = True
+            live.mark_changed(self.axes)     # only the top view is drawn again, the arm views kept
         before = set(self.axes.get_children())
         drawing.draw_airframe(frame, ax=self.axes, legend=full)
         self._top_artists = [a for a in self.axes.get_children() if a not in before and not isinstance(a, Legend)]
         live.live_artists = [*self._top_artists, *self.arm_views.artists]
         self.tilts = self.arm_views.draw(frame)
-        live.show(full=full)
+        live.show()
         self._shape = shape
         # the texts after the picture, the browser shows the new top view first
         self.matrix.value = matrix_html(allocation.allocation_matrix(frame, 1.0, self.kappa))

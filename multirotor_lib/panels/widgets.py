@@ -20,6 +20,7 @@ import PIL.Image
 from matplotlib.artist import Artist
 from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.colors import to_rgba
 from matplotlib.figure import Figure
 from matplotlib.legend import Legend
 from matplotlib.text import Text
@@ -132,10 +133,12 @@ class LiveFigure:
         self._background = None
         self._legends = []
         self._limits_moved = False
+        self._moved_axes = set()     # the axes whose limits fit_limits moved since the last show
         self._solved = None     # (geometry, axes -> room [px]) of the last solved layout
         self._margins = {}      # axes -> the widest (left, bottom, right, top) [px] its decorations reached
-        #: Full draws that solved the constrained layout, and those that kept the solved one.
-        self.layout_solves = self.layout_solves_skipped = 0
+        #: Full draws that solved the constrained layout, and those that kept the solved one; draws
+        #: of only the axes whose limits moved (:meth:`_redraw_moved_axes`).
+        self.layout_solves = self.layout_solves_skipped = self.axes_redraws = 0
 
     def plot(self, ax, *args, **kwargs):
         """``ax.plot(...)`` for a line whose data will change; returns the line."""
@@ -168,6 +171,14 @@ class LiveFigure:
         if not keep:
             (ax.set_xlim if which == "x" else ax.set_ylim)(*want)
             self._limits_moved = True
+            shared = ax.get_shared_x_axes() if which == "x" else ax.get_shared_y_axes()
+            self._moved_axes.update(shared.get_siblings(ax))
+
+    def mark_changed(self, *axes):
+        """Say that ``axes`` changed beyond their live artists (cleared and drawn anew, new limits set
+        by hand): :meth:`show` draws them again (only them, while the layout fits)."""
+        self._moved_axes.update(axes)
+        self._limits_moved = True
 
     def show(self, *, full=False, relayout=False):
         """Render (quickly when nothing but the live lines changed) and put the picture in ``self.image``.
@@ -180,7 +191,8 @@ class LiveFigure:
         if full or relayout or self._limits_moved or self._background is None:
             for artist in self.live_artists:
                 artist.set_visible(False)
-            self._draw_background(relayout=relayout)
+            if full or relayout or self._background is None or not self._redraw_moved_axes():
+                self._draw_background(relayout=relayout)
             self._background = canvas.copy_from_bbox(self.figure.bbox)
             # legends do not change either: their pixels are pasted back over the new lines
             self._legends = [canvas.copy_from_bbox(legend.get_window_extent())
@@ -188,6 +200,7 @@ class LiveFigure:
             for artist in self.live_artists:
                 artist.set_visible(True)
             self._limits_moved = False
+            self._moved_axes = set()
         canvas.restore_region(self._background)
         for artist in self.live_artists:
             artist.axes.draw_artist(artist)
@@ -277,6 +290,44 @@ class LiveFigure:
         left, bottom, right, top = self._margins[key]
         return Bbox([[frame.x0 - left, frame.y0 - bottom], [frame.x1 + right, frame.y1 + top]])
 
+    def _redraw_moved_axes(self):
+        """Draw again only the axes whose limits :meth:`fit_limits` moved, over the saved background;
+        False (nothing done that counts) when the figure must be drawn whole.
+
+        With the layout kept, each axes keeps its room, and no other axes draws there: the room is
+        cleared to the figure's colour and the axes drawn into it. 02's controller menu moves two or
+        three of its four axes, most often. Not for twins or insets (axes sharing pixels), nor when
+        the new labels outgrow the room (then the layout is solved again in a whole draw).
+        """
+        solved, moved = self._solved, list(self._moved_axes)
+        if not moved or solved is None or solved[0] != self._geometry() or len(moved) == len(self.figure.axes):
+            return False
+        rooms = solved[1]
+        others = self.figure.axes
+        if any(ax not in rooms or any(other is not ax and _overlap(ax.bbox, other.bbox) > 0 for other in others)
+               for ax in moved):
+            return False
+        canvas = self.canvas
+        canvas.restore_region(self._background)
+        pixels = np.asarray(canvas.buffer_rgba())
+        height, width = pixels.shape[:2]
+        face = np.round(255 * np.array(to_rgba(self.figure.get_facecolor()))).astype(np.uint8)
+        for ax in moved:
+            room = rooms[ax]
+            x0, x1 = max(0, math.floor(room.x0)), min(width, math.ceil(room.x1))
+            r0, r1 = max(0, height - math.ceil(room.y1)), min(height, height - math.floor(room.y0))
+            pixels[r0:r1, x0:x1] = face
+        renderer = canvas.get_renderer()
+        for ax in sorted(moved, key=lambda a: a.get_zorder()):
+            for axis in ax._axis_map.values():
+                _record_tick_labels(axis)
+            ax.draw(renderer)
+        boxes = self._decorations(moved)
+        if not all(_inside(boxes[ax], rooms[ax], self.LAYOUT_TOLERANCE) for ax in moved if ax in boxes):
+            return False
+        self.axes_redraws += 1
+        return True
+
     def _widen_margins(self, boxes, *, spare=0.0):
         """Widen each axes' remembered margins (left, bottom, right, top) [px] to ``boxes``' reach;
         a side that outgrew its margin gets ``spare`` [pt] more (room for a digit more next time)."""
@@ -291,12 +342,13 @@ class LiveFigure:
             self._margins[ax] = tuple(max(0.0, a, b + spare if b > a + self.LAYOUT_TOLERANCE else b)
                                       for a, b in zip(old, reach))
 
-    def _decorations(self):
-        """Each visible axes' box in pixels: the axes with what the layout makes room for around it,
-        as in the last draw (its tick labels as drawn, recorded by :func:`_record_tick_labels`)."""
+    def _decorations(self, axes=None):
+        """Each visible axes' box in pixels (of ``axes``, default all, and the figure's legends and
+        titles): the axes with what the layout makes room for around it, as in the last draw (its
+        tick labels as drawn, recorded by :func:`_record_tick_labels`)."""
         renderer = self.canvas.get_renderer()
         boxes = {}
-        for ax in self.figure.axes:
+        for ax in (self.figure.axes if axes is None else axes):
             if not ax.get_visible():
                 continue
             parts = [ax.get_window_extent(renderer)]
@@ -329,7 +381,7 @@ class LiveFigure:
             parts = [b for b in parts if np.isfinite(b.bounds).all() and (b.width > 0 or b.height > 0)]
             boxes[ax] = Bbox.union(parts)
         figure = self.figure
-        for artist in (*figure.legends, *(getattr(figure, name, None) for name in ("_suptitle", "_supxlabel", "_supylabel"))):
+        for artist in () if axes is not None else (*figure.legends, *(getattr(figure, name, None) for name in ("_suptitle", "_supxlabel", "_supylabel"))):
             if artist is not None and artist.get_visible() and not (isinstance(artist, Text) and not artist.get_text()):
                 boxes[artist] = artist.get_window_extent(renderer)
         return boxes

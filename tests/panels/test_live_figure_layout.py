@@ -8,7 +8,8 @@ A kept layout must never show stale content or cut labels:
   lines blitted over it) equals, within a few pixels, a panel built from scratch at the same
   settings and drawn with the same axes positions;
 * every axes' labels lie inside the figure and clear of the other axes, at every option;
-* labels that outgrow their room solve the layout again; narrower ones keep it.
+* labels that outgrow their room solve the layout again; narrower ones keep it;
+* when only some axes' limits moved, only those are drawn again: the picture is still the whole figure's.
 """
 import numpy as np
 import pytest
@@ -69,7 +70,7 @@ def _assert_labels_clear(live, what):
 def _tour(panel, menu, options, make, fixed, *, check_pixels):
     """Every option of ``menu`` in turn, twice round; each picture checked."""
     live = panel.live
-    skipped = live.layout_solves_skipped
+    fast = live.layout_solves_skipped + live.axes_redraws
     for lap in (1, 2):
         for option in options:
             panel.update(**{menu: option})
@@ -77,7 +78,8 @@ def _tour(panel, menu, options, make, fixed, *, check_pixels):
             _assert_labels_clear(live, what)
             if check_pixels and lap == 2:
                 _assert_same_picture(_pixels(live), _from_scratch(make, {**fixed, menu: option}, live), what)
-    assert live.layout_solves_skipped > skipped, f"{menu}: no switch kept the layout (the fast path never ran)"
+    assert live.layout_solves_skipped + live.axes_redraws > fast, (
+        f"{menu}: no switch kept the layout (the fast path never ran)")
     return live
 
 
@@ -99,9 +101,13 @@ def test_scenario_menu_keeps_the_layout_and_shows_the_new_flight(comparison):
 
 
 def test_controller_menu_shows_the_new_run(comparison):
+    """02's controller menu moves some of the four axes' limits: only those are drawn again, each in
+    its room; the picture must still be the whole figure's."""
     comparison.update(number=2, kind="geometric")
+    redraws = comparison.live.axes_redraws
     _tour(comparison, "kind", ["hierarchical", "passivity", "geometric"], comparison_panel.ComparisonPanel,
           {"number": 2}, check_pixels=True)
+    assert comparison.live.axes_redraws > redraws, "some switch should have drawn only the axes that moved"
 
 
 def test_airframe_menu_keeps_the_layout_and_draws_the_new_airframe():
@@ -156,6 +162,30 @@ def test_kept_layout_draws_what_a_full_draw_draws():
     shown = _pixels(live)
     live.canvas.draw()        # everything visible, in z-order, at the kept positions
     _assert_same_picture(shown, _pixels(live), "new y limits")
+
+
+def test_only_the_axes_that_moved_are_drawn_again():
+    live = LiveFigure(figsize=(6.0, 3.0))
+    left, right = live.figure.subplots(1, 2)
+    lines = [live.plot(ax, [0.0, 1.0], [0.0, 1.0]) for ax in (left, right)]
+    for ax, name in ((left, "left [m]"), (right, "right [m]")):
+        ax.set_ylabel(name)
+    live.show()
+    lines[1].set_ydata([0.0, 5.0])
+    live.fit_limits(right, "y", 0.0, 5.0)
+    redraws = live.axes_redraws
+    live.show()
+    assert live.axes_redraws == redraws + 1 and right.get_ylim()[1] > 5.0
+    shown = _pixels(live)
+    live.canvas.draw()
+    _assert_same_picture(shown, _pixels(live), "the right axes drawn alone")
+    assert np.array_equal(shown[:, :200], _pixels(live)[:, :200]), "the left axes' pixels are the whole draw's"
+    lines[1].set_ydata([-1e6, 1e6])              # "−1000000": wider than the room, the layout is solved
+    live.fit_limits(right, "y", -1e6, 1e6)
+    solves = live.layout_solves
+    live.show()
+    assert live.layout_solves > solves
+    _assert_labels_clear(live, "wide labels on the right axes")
 
 
 def test_relayout_and_a_new_size_solve_again():
