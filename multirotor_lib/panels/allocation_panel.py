@@ -57,15 +57,14 @@ class AirframePanel(LivePanel):
         result = allocation.analyse(frame, 1.0, self.kappa)
         # the airframe's artists are the live ones: a new tilt keeps the axes (same preset, same
         # limits, labels, legend and title) and redraws only them over the saved background; a new
-        # preset or labelling clears the top view and draws it again (the arm views keep their axes)
+        # preset or labelling draws the top view again (new limits, title, legend; the arm views kept)
         shape = (s["name"], s["labelling"])
         live = self.live
         full = shape != getattr(self, "_shape", None)
-        if not full:
-            for artist in self._top_artists:
-                artist.remove()
-        else:
-            self.axes.clear()
+        # the airframe's artists go, the axes stay: clearing them made their ticks anew (15-20 ms)
+        for artist in self._top_artists:
+            artist.remove()
+        if full:
             live.mark_changed(self.axes)     # only the top view is drawn again, the arm views kept
         before = set(self.axes.get_children())
         drawing.draw_airframe(frame, ax=self.axes, legend=full)
