@@ -171,14 +171,14 @@ def test_every_module_that_compiles_announces_it_and_no_other():
             f"{path.name}: {'announces but compiles nothing' if announces else 'compiles without announce(__file__)'}"
 
 
-def test_importing_the_library_adds_no_import_hook_and_physics_no_simulator(tmp_path):
-    """``import multirotor_lib`` adds no import hook, and a physics module does not load the simulator."""
+def test_importing_the_library_adds_no_import_hook(tmp_path):
+    """``import multirotor_lib`` adds no import hook (that physics loads no part of the simulator is
+    tests/project/test_architecture.py's ``test_physics_never_loads_the_simulator``)."""
     import subprocess
     import sys
     probe = ("import sys; before = list(sys.meta_path); import multirotor_lib; "
              "from multirotor_lib.physics import aero, rotations; "
-             "assert sys.meta_path == before, sys.meta_path; "
-             "assert 'multirotor_lib.sim.simulation' not in sys.modules, 'physics loaded the simulator'")
+             "assert sys.meta_path == before, sys.meta_path")
     done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
 
