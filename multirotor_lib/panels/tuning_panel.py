@@ -11,6 +11,8 @@ is the same panel laid out for a projector, with the lecture's scenarios
 >>> panel.update(K_p_z=300.0).completed
 True
 """
+import math
+
 import ipywidgets
 import numpy as np
 
@@ -30,6 +32,25 @@ AXIS_LINESTYLES = ("-", (0, (4.0, 2.5)), "-")
 START = {**DEFAULTS, **PANEL_START}
 #: What choosing a scenario moves back to its start (then to the scenario's own ``trajectory``).
 SCENARIO_SETTINGS = ("x_end", "y_end", "z_end", "duration", "start_tilt")
+
+
+#: The panels fly the motion and about this long [s] after it (as long as
+#: :func:`~multirotor_lib.experiments.tuning.template_flight` does by default) ...
+HOLD = 10.0
+#: ... so that the flight ends on a multiple of this [s]: the time axis then stays put through ten
+#: 0.5 s steps of T, and such a step redraws the lines only, not the whole figure (~45 ms, not ~140 ms).
+SPAN_STEP = 5.0
+
+
+def flight_span(duration):
+    """How long [s] the panels fly a motion of ``duration`` [s]: ``duration`` + :data:`HOLD` to the
+    nearest multiple of :data:`SPAN_STEP` (halves up), so the hold lasts 7.5 to 12.5 s and the course's
+    20 s motion, in the middle of its step, is flown for 30 s, as the course does.
+
+    >>> flight_span(20.0), flight_span(22.0), flight_span(22.5), flight_span(2.0)
+    (30.0, 30.0, 35.0, 10.0)
+    """
+    return SPAN_STEP * math.floor((duration + HOLD) / SPAN_STEP + 0.5)
 
 
 def sliders():
@@ -138,8 +159,9 @@ class TuningPanel(FlightPanel):
         live.figure.legend(loc="outside upper center", ncol=5, frameon=False)
 
     def fly(self, settings):
-        """:func:`template_flight` with ``settings`` (names of :data:`DEFAULTS`): ``(flight, status)``."""
-        return template_flight(**settings)
+        """:func:`template_flight` with ``settings`` (names of :data:`DEFAULTS`), flown for
+        :func:`flight_span`: ``(flight, status)``."""
+        return template_flight(t_final=flight_span(settings["duration"]), **settings)
 
     def _draw(self, flight, settings=None):
         t, step = flight.t, max(1, len(flight.t) // self.max_points)
@@ -401,7 +423,7 @@ class InstructorPanel(TuningPanel):
         scenario = settings.pop("scenario")
         if self.flight is not None:
             self._previous = (self.drawn, self.metrics)
-        flight, status = lecture_flight(scenario, **settings)
+        flight, status = lecture_flight(scenario, t_final=flight_span(settings["duration"]), **settings)
         self.metrics = lecture_metrics(flight, duration=settings["duration"])
         self._choose_ghost()
         return flight, f"{SCENARIOS[scenario].title}: {status}"

@@ -72,17 +72,18 @@ def test_update_from_code_raises_naming_the_value_and_leaves_the_panel_working(p
 
 
 @pytest.mark.parametrize("make", [PANELS["TuningPanel"], PANELS["InstructorPanel"]], ids=["tuning", "instructor"])
-def test_a_duration_off_the_millisecond_grid_is_shown_and_does_not_stick(make):
+def test_a_duration_off_the_millisecond_grid_is_flown_for_whole_samples(make):
+    """T set from code off the 1 ms grid (10.0003 s): the motion takes that long, and the flight
+    still lasts a whole number of samples (the panels fly to a multiple of 5 s, 20 s here)."""
     panel = make()
     duration = panel.controls["duration"]
-    good = duration.value
     duration.value = 10.0003
-    assert "duration = 10.0003 refused" in panel.status.value and "whole number of samples" in panel.status.value
-    assert duration.value == good
+    assert "refused" not in panel.status.value and duration.value == 10.0003
+    assert panel.flight.completed and panel.flight.t[-1] == pytest.approx(20.0)
     panel.controls["K_p_xy"].value = 80.0
     assert "refused" not in panel.status.value and panel.flight.completed
     duration.value = 12.0
-    assert panel.flight.t[-1] > 12.0
+    assert panel.flight.t[-1] == pytest.approx(20.0)
 
 
 def test_a_bad_first_value_still_raises_from_the_constructor():
