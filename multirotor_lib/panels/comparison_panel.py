@@ -71,6 +71,9 @@ class ComparisonPanel(LivePanel):
                                              "attitude feedforward"),
         }, figsize=figsize, dpi=dpi, texts=("note", "status", "table"),
             columns=(("number", "kind", "attitude_feedforward"), ("omega_p", "omega_a", "sigma_ratio", "filter_frequency")))
+        # four of the seven scenarios' labels outgrow the start's room: their first visit would
+        # solve the layout again (up to ~270 ms); made now, while the panel is built (~0.5 s)
+        self.make_room_for("number")
 
     def _build_figure(self):
         self.axes = self.live.figure.subplots(2, 2, sharex=True).ravel()

@@ -601,6 +601,19 @@ class LivePanel:
         self.status.value = (f"<b style='color:#b00020'>{html.escape(what)} refused: "
                              f"{html.escape(str(error))}{back}.</b>")
 
+    def make_room_for(self, name):
+        """Draw the panel once at each option of the menu ``name``, then at its value again, so that
+        the figure's layout has room for the labels of every option (:meth:`LiveFigure._draw_background`):
+        a student's first visit of an option then does not solve the layout again. Costs one update
+        per option, while the panel is built."""
+        control = self.controls[name]
+        start = control.value
+        for option in control.options:
+            value = option[1] if isinstance(option, tuple) else option
+            if not _same(value, start):
+                self.update(**{name: value})
+        return self.update(**{name: start})
+
     def redraw(self, settings):
         raise NotImplementedError
 

@@ -102,6 +102,18 @@ def test_scenario_menu_keeps_the_layout_and_shows_the_new_flight(comparison):
     assert live.layout_solves == solves, "every scenario has been shown: its labels fit the room already made"
 
 
+def test_a_panel_just_built_visits_every_scenario_without_solving_the_layout():
+    """The panel made room for every scenario's labels while it was built (``make_room_for``):
+    a student's first round of the scenario menu solves the layout nowhere (it solved it on 3 of
+    the 7 first visits, ~100-270 ms each, before)."""
+    panel = comparison_panel.ComparisonPanel(number=3, kind="geometric")
+    solves = panel.live.layout_solves
+    for number in scenarios.SCENARIO_TITLES:
+        panel.update(number=number)
+        _assert_labels_clear(panel.live, f"scenario {number}, first visit")
+    assert panel.live.layout_solves == solves, "a first visit of a scenario solved the layout again"
+
+
 def test_controller_menu_shows_the_new_run(comparison):
     """02's controller menu moves some of the four axes' limits: only those are drawn again, each in
     its room; the picture must still be the whole figure's."""
