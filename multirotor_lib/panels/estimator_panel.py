@@ -21,7 +21,7 @@ import numpy as np
 from matplotlib import ticker
 
 from multirotor_lib.physics import estimation, estimator_discretization, estimator_filters, metrics
-from multirotor_lib.plotting.tilting_plots import envelope
+from multirotor_lib.plotting.flight import envelope
 from multirotor_lib.panels.widgets import LivePanel, choice_slider, dropdown, log_slider, point_budget
 
 #: The gain families of the course, by the names the panel's menu shows.

@@ -22,7 +22,8 @@ from multirotor_lib.physics import attitude_planning, voliro
 from multirotor_lib.controllers import voliro_kernel
 from multirotor_lib.experiments import tilting_flight
 from multirotor_lib.physics.rotations import Rx, Ry, Rz, attitude_error_angle
-from multirotor_lib.plotting.tilting_plots import ROTOR_COLORS, envelope, rpy_degrees
+from multirotor_lib.plotting.flight import envelope
+from multirotor_lib.plotting.tilting_plots import ROTOR_COLORS, rpy_degrees
 from multirotor_lib.panels.flight_panel import AXIS_COLORS, FlightPanel, log_axis
 from multirotor_lib.panels.widgets import slider
 

@@ -19,6 +19,7 @@ import numpy as np
 from multirotor_lib.experiments.tuning import (DEFAULTS, PANEL_START, SCENARIOS, STARTUP,
                                                attitude_error_deg, lecture_flight, lecture_metrics,
                                                template_flight)
+from multirotor_lib.plotting.flight import envelope
 from multirotor_lib.panels.flight_panel import AXIS_COLORS, FlightPanel, log_axis
 from multirotor_lib.panels.widgets import set_controls, slider
 
@@ -71,20 +72,6 @@ def sliders():
         "duration": slider(d["duration"], 2.0, 40.0, 0.5, "T (motion)", "s"),
         "start_tilt": slider(d["start_tilt"], 0.0, 60.0, 1.0, "start tilt ϑ₀", "deg"),
     }
-
-
-def _envelope(t, values, max_points):
-    """Thin ``values`` (N, k) to about ``max_points`` samples, keeping each window's largest |value|.
-
-    Errors spanning many decades stay honest on a log axis: peaks are never thinned away.
-    """
-    n = len(t)
-    step = max(1, int(np.ceil(n / max_points)))
-    if step == 1:
-        return t, values
-    usable = (n // step) * step
-    windows = np.abs(values[:usable]).reshape(n // step, step, -1)
-    return t[:usable:step], windows.max(axis=1)
 
 
 def bulk_range(values, width=5):
@@ -169,8 +156,8 @@ class TuningPanel(FlightPanel):
             self.lines["p", i].set_data(t[::step], flight.p[::step, i])
             self.lines["p_d", i].set_data(t[::step], flight.p_d[::step, i])
             self.lines["tau", i].set_data(t[::step], flight.tau[::step, i])
-        t_env, e_p = _envelope(t, flight.e_p, self.max_points)
-        _, e_R = _envelope(t, flight.e_R, self.max_points)
+        t_env, e_p = envelope(t, flight.e_p, self.max_points)
+        _, e_R = envelope(t, flight.e_R, self.max_points)
         for i in range(3):
             self.lines["e_p", i].set_data(t_env, e_p[:, i] + 1e-18)
             self.lines["e_R", i].set_data(t_env, e_R[:, i] + 1e-18)
@@ -357,10 +344,10 @@ class InstructorPanel(TuningPanel):
     def _series(self, flight):
         """What is drawn of a flight: thinned, in the figure's units."""
         t, step = flight.t, max(1, len(flight.t) // self.max_points)
-        t_env, e_p = _envelope(t, np.linalg.norm(flight.e_p, axis=1)[:, None], self.max_points)
-        _, att = _envelope(t, attitude_error_deg(flight)[:, None], self.max_points)
-        _, tau = _envelope(t, np.linalg.norm(flight.tau, axis=1)[:, None], self.max_points)
-        saturated = np.where(_envelope(t, flight.saturated[:, None], self.max_points)[1][:, 0] > 0.5,
+        t_env, e_p = envelope(t, np.linalg.norm(flight.e_p, axis=1)[:, None], self.max_points)
+        _, att = envelope(t, attitude_error_deg(flight)[:, None], self.max_points)
+        _, tau = envelope(t, np.linalg.norm(flight.tau, axis=1)[:, None], self.max_points)
+        saturated = np.where(envelope(t, flight.saturated[:, None], self.max_points)[1][:, 0] > 0.5,
                              1.0 - 0.3 * SATURATION_BAND, np.nan)
         return {"t": t[::step], "p": flight.p[::step], "p_d": flight.p_d[::step], "u_T": flight.u_T[::step],
                 "t_env": t_env, "e_p": e_p[:, 0] + 1e-12, "att": att[:, 0] + 1e-12, "tau": tau[:, 0] + 1e-12,

@@ -22,6 +22,30 @@ COLORS = ("tab:red", "tab:green", "tab:blue")
 ROTATIONS = ("roll φ", "pitch θ", "yaw ψ")
 
 
+def envelope(t, values, max_points):
+    """``|values|`` (N, k) thinned to about ``max_points`` windows, each window's LARGEST magnitude
+    (at the window's first time; the last, shorter window kept): on a log axis no peak is thinned away.
+
+    >>> t = np.arange(7.0)
+    >>> envelope(t, np.array([[1.0], [-5.0], [2.0], [0.0], [3.0], [1.0], [-9.0]]), 3)
+    (array([0., 3., 6.]), array([[5.],
+           [3.],
+           [9.]]))
+    """
+    values = np.abs(np.asarray(values))
+    n = len(t)
+    step = max(1, int(np.ceil(n / max_points)))
+    if step == 1:
+        return np.asarray(t), values
+    usable = (n // step) * step
+    windows = values[:usable].reshape(n // step, step, -1).max(axis=1)
+    t_out = np.asarray(t)[:usable:step]
+    if usable < n:
+        windows = np.vstack([windows, values[usable:].max(axis=0)])
+        t_out = np.append(t_out, t[usable])
+    return t_out, windows
+
+
 def time_grid(rows, cols, *, title, figsize=None, sharex=True):
     """A ``rows`` x ``cols`` grid of time plots sharing t [s]: titled, gridded, t labelled on the
     bottom row; ``(fig, axes)`` with ``axes`` always 2-D."""

@@ -11,7 +11,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from multirotor_lib.plotting.flight import time_grid
+from multirotor_lib.plotting.flight import envelope, time_grid
 from multirotor_lib.physics.tilting import rotor_axes
 
 AXES = ("x", "y", "z")
@@ -46,23 +46,6 @@ def _stride(flight, max_points=MAX_POINTS):
     return index if n == 0 or index[-1] == n - 1 else np.append(index, n - 1)
 
 
-def envelope(t, values, max_points=MAX_POINTS):
-    """``|values|`` (N, k) thinned to about ``max_points`` windows, each window's LARGEST magnitude
-    (at the window's first time): on a log axis no peak is thinned away."""
-    values = np.abs(np.asarray(values))
-    n = len(t)
-    step = max(1, int(np.ceil(n / max_points)))
-    if step == 1:
-        return np.asarray(t), values
-    usable = (n // step) * step
-    windows = values[:usable].reshape(n // step, step, -1).max(axis=1)
-    t_out = np.asarray(t)[:usable:step]
-    if usable < n:
-        windows = np.vstack([windows, values[usable:].max(axis=0)])
-        t_out = np.append(t_out, t[usable])
-    return t_out, windows
-
-
 def _grid(rows, cols, title, figsize=None):
     """:func:`.flight.time_grid` at this module's panel size."""
     return time_grid(rows, cols, title=title, figsize=figsize or (4.3 * cols, 2.7 * rows))
@@ -91,7 +74,7 @@ def plot_pose_errors(flight):
     each plotted point is the largest magnitude of its window of samples, :func:`envelope`)."""
     fig, axes = _grid(2, 2, f"Errors ({flight.label})")
     for ax, name, unit in zip(axes.flat, ("e_p", "e_v", "e_R", "e_w"), ("m", "m/s", "-", "rad/s")):
-        t, values = envelope(flight.t, getattr(flight, name))
+        t, values = envelope(flight.t, getattr(flight, name), MAX_POINTS)
         for i in range(3):
             ax.semilogy(t, values[:, i] + 1e-18, color=COLORS[i], label=f"{name},{AXES[i]}")
         ax.set_ylabel(f"|{name}| [{unit}]")

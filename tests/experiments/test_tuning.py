@@ -40,14 +40,6 @@ def test_unknown_setting_names_what_is_expected():
         tuning.template_flight(Kp=3.0)
 
 
-def test_envelope_keeps_every_window_peak():
-    t = np.arange(10_000) * 1e-3
-    values = np.zeros((10_000, 1))
-    values[4321, 0] = -7.0          # a one-sample spike must survive the thinning
-    t_thin, thin = tuning_panel._envelope(t, values, 100)
-    assert len(t_thin) == 100 and thin.max() == 7.0
-
-
 def test_panel_redraws_on_a_slider_release_and_follows_the_sliders():
     panel = tuning_panel.TuningPanel()
     before = panel.png
