@@ -379,13 +379,52 @@ def _wide_cells(nb_page, stem):
     return wide
 
 
+#: Per markdown cell: each typeset equation wider than the cell (it scrolls in its own box, and
+#: JupyterLab's overlay scroll bar hides that it does: the right of the equation looks cut).
+_WIDE_EQUATIONS = """() => {
+    const found = [];
+    document.querySelectorAll('.jp-Notebook .jp-Cell').forEach((cell, index) => {
+        const text = cell.querySelector('.jp-RenderedMarkdown');
+        if (!text) return;
+        const right = text.getBoundingClientRect().right;
+        const problems = [];
+        for (const m of text.querySelectorAll('mjx-container')) {
+            const drawn = (m.firstElementChild || m).getBoundingClientRect();
+            if (drawn.right > right + 1 || m.scrollWidth > m.clientWidth + 1)
+                problems.push(`an equation ${Math.round(drawn.width)} px wide in ${Math.round(text.clientWidth)} px`);
+        }
+        if (problems.length)
+            found.push({index, problems, text: text.innerText.slice(0, 80).replace(/\\s+/g, ' ')});
+    });
+    return found;
+}"""
+
+
+def _wide_equations(nb_page, stem):
+    """The open notebook's markdown cells with an equation wider than the cell at 1440x900 (each
+    screenshot to ``artifacts/browser/width/``)."""
+    page = nb_page.page
+    page.set_viewport_size(WIDTH_VIEWPORT)
+    try:
+        page.evaluate("() => document.fonts.ready")
+        page.wait_for_timeout(1000)                         # the page reflows to the new width
+        wide = page.evaluate(_WIDE_EQUATIONS)
+        (SHOTS / "width").mkdir(parents=True, exist_ok=True)
+        cells = page.locator(".jp-Notebook .jp-Cell")
+        for entry in wide:
+            cells.nth(entry["index"]).screenshot(path=str(SHOTS / "width" / f"{stem}-math{entry['index']:02d}.png"))
+    finally:
+        page.set_viewport_size(VIEWPORT)
+    return wide
+
+
 def _report(wide):
     return "\n".join(f"  cell {w['index']} ({w['text']!r}): " + "; ".join(w["problems"][:3]) for w in wide)
 
 
 def test_the_width_check_sees_a_wide_output(lab, lab_app):
     """The check flags a wide table, a box that cuts its content and a table scrolling in its own box;
-    it lets wide text scroll in its own box."""
+    it lets wide text scroll in its own box. The equation check flags a long equation, not a short one."""
     meta = {"kernelspec": {"name": "python3", "display_name": "Python 3 (ipykernel)", "language": "python"}}
     cell = nbformat.v4.new_code_cell
     row = "<tr>" + "".join(f"<td style='white-space:nowrap'>column {k} 12345.678</td>" for k in range(30)) + "</tr>"
@@ -395,6 +434,8 @@ def test_the_width_check_sees_a_wide_output(lab, lab_app):
         cell("display(HTML(\"<div style='overflow:hidden;width:200px'><div style='width:600px'>cut</div></div>\"))"),
         cell(f"display(HTML(\"<div style='overflow-x:auto;max-width:100%'><table>{row}</table></div>\"))"),
         cell("display(HTML(\"<div style='overflow-x:auto;max-width:100%'><pre>\" + 'x' * 600 + \"</pre></div>\"))"),
+        nbformat.v4.new_markdown_cell("A long one: $$" + " + ".join(f"\\gamma_{{{k}}}(k+1)" for k in range(40)) + "$$"),
+        nbformat.v4.new_markdown_cell("A short one: $$ a + b = c $$ and $x^2$ inline."),
     ])
     folder = lab.root_dir / "harness"
     folder.mkdir(exist_ok=True)
@@ -402,8 +443,10 @@ def test_the_width_check_sees_a_wide_output(lab, lab_app):
     with lab_app.notebook("harness/width_check.ipynb") as nb_page:
         nb_page.run_all(timeout=120)
         wide = _wide_cells(nb_page, "harness")
+        equations = _wide_equations(nb_page, "harness")
     assert [w["index"] for w in wide] == [0, 1, 2], f"expected cells 0, 1 and 2 flagged, not 3:\n{_report(wide)}"
     assert [p.startswith("a table") for p in wide[2]["problems"]] == [True], "cell 2: a table scrolling in its box"
+    assert [w["index"] for w in equations] == [4], f"expected the long equation (cell 4) flagged:\n{_report(equations)}"
 
 
 @pytest.mark.parametrize("notebook", NOTEBOOKS, ids=[n.stem for n in NOTEBOOKS])
@@ -415,6 +458,8 @@ def test_notebook_in_jupyterlab(notebook, lab, lab_app, latency_log, capsys):
         if notebook.name[:2] in WIDTH_CHECKED:
             wide = _wide_cells(nb_page, notebook.stem)
             assert not wide, f"{notebook.name} at 1440x900, outputs wider than their cells:\n{_report(wide)}"
+        wide = _wide_equations(nb_page, notebook.stem)
+        assert not wide, f"{notebook.name} at 1440x900, equations wider than their cells:\n{_report(wide)}"
         if notebook.name == ESTIMATOR_NOTEBOOK:
             shown = "\n".join(nb_page.page.locator(".jp-OutputArea-output").all_inner_texts())
             assert "synthetic flight" in shown, (f"{notebook.name} without a workspace must analyse the synthetic "
