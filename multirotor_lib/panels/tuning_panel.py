@@ -54,6 +54,12 @@ def flight_span(duration):
     return SPAN_STEP * math.floor((duration + HOLD) / SPAN_STEP + 0.5)
 
 
+def _trajectory_of(scenario):
+    """The trajectory settings (:data:`SCENARIO_SETTINGS`) a scenario flies: the start's, with the
+    scenario's own ``trajectory`` over them."""
+    return {**{name: START[name] for name in SCENARIO_SETTINGS}, **dict(SCENARIOS[scenario].trajectory)}
+
+
 def sliders():
     """The panel's sliders (course notation, SI units), at :data:`START`; ranges keep gains > 0."""
     d = START
@@ -269,6 +275,8 @@ class InstructorPanel(TuningPanel):
                                               layout=ipywidgets.Layout(width="auto"))
         self.metrics = self.ghost = self.pinned = self._previous = None
         self._describe(scenario)
+        for name, value in _trajectory_of(scenario).items():    # not yet connected: nothing flies
+            self.sliders[name].value = value
         FlightPanel.__init__(self, {"scenario": self.scenario, **self.sliders}, max_points=max_points,
                              figsize=figsize, dpi=dpi, texts=("status", "table"))
 
@@ -461,11 +469,8 @@ class InstructorPanel(TuningPanel):
         """A new scenario: say what it does, move the trajectory sliders to its own, fly once."""
         if self._reverting:
             return
-        sc = SCENARIOS[change["new"]]
         self._describe(change["new"])
-        trajectory = {name: START[name] for name in SCENARIO_SETTINGS}
-        trajectory.update(dict(sc.trajectory))
-        set_controls(self.sliders, trajectory, self._on_change, what=self.setting_kind)
+        set_controls(self.sliders, _trajectory_of(change["new"]), self._on_change, what=self.setting_kind)
         try:
             self.update()
         except Exception:       # shown in the status line (LivePanel._recompute)
@@ -481,8 +486,6 @@ class InstructorPanel(TuningPanel):
             finally:
                 self.scenario.observe(self._on_scenario, names="value")
             self._describe(scenario)
-            trajectory = {name: START[name] for name in SCENARIO_SETTINGS}
-            trajectory.update(dict(SCENARIOS[scenario].trajectory))
-            settings = {**trajectory, **settings}
+            settings = {**_trajectory_of(scenario), **settings}
         set_controls(self.sliders, settings, self._on_change, what=self.setting_kind)
         return self._recompute()

@@ -58,3 +58,16 @@ def test_instructor_view_shows_no_source_paths():
     assert "NO_ESTIMATOR" not in shown and ".py" not in shown and "controllers/" not in shown, \
         "the projected page is for students in the room, not a pointer into the source tree"
     assert any("not available here" in t for t in texts), "the estimator note itself still shows"
+
+
+@pytest.mark.parametrize("scenario", ["inertia error", "aggressive trajectory"])
+def test_an_instructor_view_built_at_a_scenario_flies_its_trajectory(scenario):
+    """``InstructorPanel(scenario=...)`` flies that scenario's own trajectory, as choosing it in the
+    menu does (it kept the start's 20 s motion while the menu named the scenario)."""
+    built = tuning_panel.InstructorPanel(scenario=scenario)
+    own = dict(tuning_panel.SCENARIOS[scenario].trajectory)
+    assert {name: built.sliders[name].value for name in own} == own
+    switched = tuning_panel.InstructorPanel()
+    flight = switched.update(scenario=scenario)
+    assert built.settings() == switched.settings()
+    assert np.array_equal(built.flight.p, flight.p)
