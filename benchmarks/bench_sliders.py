@@ -78,8 +78,9 @@ RELEASES = [
 ]
 
 #: Menus timed as well (the next option, then back; then every option in turn, twice round): notebook
-#: 01's airframe and 02's controller and scenario switches (issue 28: 272-303 ms in the browser).
-MENUS = {"01 airframe": ("name", "labelling"), "02 comparison": ("number", "kind")}
+#: 01's airframe and 02's controller and scenario switches (issue 28: 272-303 ms in the browser), and the
+#: instructor view's scenario menu.
+MENUS = {"01 airframe": ("name", "labelling"), "02 comparison": ("number", "kind"), "instructor": ("scenario",)}
 #: Drags timed as well: a release this far from the start (issue 28: 03's distance drag, 343 ms).
 DRAGS = {"03 surface": {"height": 0.2}, "01 airframe": {"tilt_deg": 10.0}}
 

@@ -296,17 +296,24 @@ class LiveFigure:
 
         With the layout kept, each axes keeps its room, and no other axes draws there: the room is
         cleared to the figure's colour and the axes drawn into it. 02's controller menu moves two or
-        three of its four axes, most often. Not for twins or insets (axes sharing pixels), nor when
-        the new labels outgrow the room (then the layout is solved again in a whole draw).
+        three of its four axes, most often. Axes sharing pixels with a moved one (a twin, an inset)
+        are drawn again with it, in the figure's order (the instructor view's u_T axis and its twin
+        |τ|). Not when the new labels outgrow the room (then the layout is solved again in a whole
+        draw), nor when every axes would be drawn.
         """
-        solved, moved = self._solved, list(self._moved_axes)
-        if not moved or solved is None or solved[0] != self._geometry() or len(moved) == len(self.figure.axes):
+        solved = self._solved
+        if not self._moved_axes or solved is None or solved[0] != self._geometry():
             return False
-        rooms = solved[1]
-        others = self.figure.axes
-        if any(ax not in rooms or any(other is not ax and _overlap(ax.bbox, other.bbox) > 0 for other in others)
-               for ax in moved):
+        rooms, everything = solved[1], self.figure.axes
+        group, grew = set(self._moved_axes), True
+        while grew:             # with every axes that shares pixels with one in the group
+            more = {other for other in everything for ax in group
+                    if other not in group and _overlap(ax.bbox, other.bbox) > 0}
+            group |= more
+            grew = bool(more)
+        if len(group) == len(everything) or any(ax not in rooms for ax in group):
             return False
+        moved = sorted(group, key=lambda a: (a.get_zorder(), everything.index(a)))   # as the figure draws
         canvas = self.canvas
         canvas.restore_region(self._background)
         pixels = np.asarray(canvas.buffer_rgba())
@@ -318,7 +325,7 @@ class LiveFigure:
             r0, r1 = max(0, height - math.ceil(room.y1)), min(height, height - math.floor(room.y0))
             pixels[r0:r1, x0:x1] = face
         renderer = canvas.get_renderer()
-        for ax in sorted(moved, key=lambda a: a.get_zorder()):
+        for ax in moved:
             for axis in ax._axis_map.values():
                 _record_tick_labels(axis)
             ax.draw(renderer)

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from multirotor_lib.experiments import scenarios
-from multirotor_lib.panels import allocation_panel, comparison_panel
+from multirotor_lib.panels import allocation_panel, comparison_panel, tuning_panel
 from multirotor_lib.panels.widgets import LiveFigure, _overlap
 from multirotor_lib.physics import airframe
 
@@ -122,6 +122,17 @@ def test_controller_menu_shows_the_new_run(comparison):
     _tour(comparison, "kind", ["hierarchical", "passivity", "geometric"], comparison_panel.ComparisonPanel,
           {"number": 2}, check_pixels=True)
     assert comparison.live.axes_redraws > redraws, "some switch should have drawn only the axes that moved"
+
+
+def test_instructor_scenarios_redraw_an_axes_with_its_twin():
+    """The instructor view's scenario menu: where only the u_T axis moved, it is drawn again with its
+    twin (|τ|, same frame) and nothing else; every picture still the whole figure's."""
+    make = lambda **s: tuning_panel.InstructorPanel(**s)  # noqa: E731
+    panel = make()
+    panel.ghost_mode.value = "off"          # a panel built at a scenario has no previous flight to show
+    redraws = panel.live.axes_redraws
+    _tour(panel, "scenario", list(tuning_panel.SCENARIOS), make, {}, check_pixels=True)
+    assert panel.live.axes_redraws > redraws, "no scenario switch drew only the moved axes and their twins"
 
 
 def test_airframe_menu_keeps_the_layout_and_draws_the_new_airframe():
