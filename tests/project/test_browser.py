@@ -361,22 +361,28 @@ _TOO_WIDE = """() => {
 
 
 
-def _wide_cells(nb_page, stem):
-    """The open notebook's cells whose outputs do not fit at 1440x900 (each screenshot to
-    ``artifacts/browser/width/``), measured after Run All with the fonts and equations in place."""
+def _at_laptop_width(nb_page, stem, script, shot):
+    """The offending cells ``script`` finds in the open notebook at 1440x900, each screenshot to
+    ``artifacts/browser/width/{stem}-{shot}NN.png``; measured with the fonts in place and the page
+    reflowed (and outputs settled: MathJax typesets after the run)."""
     page = nb_page.page
     page.set_viewport_size(WIDTH_VIEWPORT)
     try:
         page.evaluate("() => document.fonts.ready")
-        nb_page.wait_for_stable_outputs(quiet=1.5)          # MathJax typesets after the run; the page reflows
-        wide = [entry for entry in page.evaluate(_TOO_WIDE) if entry["problems"]]
+        nb_page.wait_for_stable_outputs(quiet=1.5)
+        wide = [entry for entry in page.evaluate(script) if entry["problems"]]
         (SHOTS / "width").mkdir(parents=True, exist_ok=True)
         cells = page.locator(".jp-Notebook .jp-Cell")
         for entry in wide:
-            cells.nth(entry["index"]).screenshot(path=str(SHOTS / "width" / f"{stem}-cell{entry['index']:02d}.png"))
+            cells.nth(entry["index"]).screenshot(path=str(SHOTS / "width" / f"{stem}-{shot}{entry['index']:02d}.png"))
     finally:
         page.set_viewport_size(VIEWPORT)
     return wide
+
+
+def _wide_cells(nb_page, stem):
+    """The open notebook's cells whose outputs do not fit at 1440x900."""
+    return _at_laptop_width(nb_page, stem, _TOO_WIDE, "cell")
 
 
 #: Per markdown cell: each typeset equation wider than the cell (it scrolls in its own box, and
@@ -401,21 +407,8 @@ _WIDE_EQUATIONS = """() => {
 
 
 def _wide_equations(nb_page, stem):
-    """The open notebook's markdown cells with an equation wider than the cell at 1440x900 (each
-    screenshot to ``artifacts/browser/width/``)."""
-    page = nb_page.page
-    page.set_viewport_size(WIDTH_VIEWPORT)
-    try:
-        page.evaluate("() => document.fonts.ready")
-        page.wait_for_timeout(1000)                         # the page reflows to the new width
-        wide = page.evaluate(_WIDE_EQUATIONS)
-        (SHOTS / "width").mkdir(parents=True, exist_ok=True)
-        cells = page.locator(".jp-Notebook .jp-Cell")
-        for entry in wide:
-            cells.nth(entry["index"]).screenshot(path=str(SHOTS / "width" / f"{stem}-math{entry['index']:02d}.png"))
-    finally:
-        page.set_viewport_size(VIEWPORT)
-    return wide
+    """The open notebook's markdown cells with an equation wider than the cell at 1440x900."""
+    return _at_laptop_width(nb_page, stem, _WIDE_EQUATIONS, "math")
 
 
 def _report(wide):
