@@ -58,7 +58,7 @@ LATENCY_NOTEBOOK = "05_geometric_control.ipynb"
 #: Run here on the synthetic flight (no workspace): its prose and asserts must hold without the course's files.
 ESTIMATOR_NOTEBOOK = "04_wrench_estimator.ipynb"
 LATENCY_MOVES = 5
-LATENCY_GOAL_MS = 250.0
+LATENCY_GOAL_MS = 150.0    # the project's goal, slider release to redrawn plot (printed, never asserted)
 
 
 # --------------------------------------------------------------------------- fixtures
