@@ -612,13 +612,17 @@ class LivePanel:
         """Draw the panel once at each option of the menu ``name``, then at its value again, so that
         the figure's layout has room for the labels of every option (:meth:`LiveFigure._draw_background`):
         a student's first visit of an option then does not solve the layout again. Costs one update
-        per option, while the panel is built."""
+        per option, while the panel is built. An option that cannot be drawn is passed over here (its
+        visit will say why, in the status line); the menu's own value must draw."""
         control = self.controls[name]
         start = control.value
         for option in control.options:
             value = option[1] if isinstance(option, tuple) else option
             if not _same(value, start):
-                self.update(**{name: value})
+                try:
+                    self.update(**{name: value})
+                except Exception:
+                    pass
         return self.update(**{name: start})
 
     def redraw(self, settings):

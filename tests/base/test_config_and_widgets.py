@@ -2,6 +2,7 @@
 import importlib
 import io
 
+import ipywidgets
 import numpy as np
 import PIL.Image
 import pytest
@@ -188,3 +189,25 @@ def test_choice_slider_offers_only_its_stops():
     assert s.value == 3 and not s.continuous_update and [label for label, _ in s.options] == ["1", "2", "3", "10"]
     with pytest.raises(ValueError, match="'order r'.*not one of the options"):
         widgets.choice_slider(4, (1, 2, 3, 10), "order r")
+
+
+class _MenuPanel(widgets.LivePanel):
+    """A panel with one menu whose option "bad" cannot be drawn; records what it drew."""
+
+    def __init__(self, value="a"):
+        self.drawn = []
+        super().__init__({"menu": ipywidgets.Dropdown(options=["a", "bad", "c"], value=value)}, figsize=(2.0, 1.5))
+
+    def redraw(self, settings):
+        if settings["menu"] == "bad":
+            raise ValueError("menu 'bad' has nothing to draw")
+        self.drawn.append(settings["menu"])
+        self.status.value = f"drew {settings['menu']}"      # as the notebooks' panels say what they drew
+        return settings["menu"]
+
+
+def test_make_room_for_draws_every_option_passes_over_a_bad_one_and_ends_at_the_start():
+    panel = _MenuPanel(value="c")
+    assert panel.make_room_for("menu") == "c"
+    assert panel.drawn == ["c", "a", "c"] and panel.controls["menu"].value == "c"
+    assert "refused" not in panel.status.value
