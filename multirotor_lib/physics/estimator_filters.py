@@ -257,10 +257,18 @@ def binomial(r, c0=1.0):
     >>> binomial(3, 2.0).den
     array([ 1.,  6., 12.,  8.])
     """
-    from scipy.special import comb
+    from scipy.special import comb, gammaln
     r, c0 = check_order(r), positive_number(c0, "c0", "rad/s")
-    with np.errstate(over="ignore"):  # an overflowing c_j stays inf: only the course cascade needs it
-        den = comb(r, np.arange(r + 1)) * c0 ** np.arange(r + 1)
+    k = np.arange(r + 1)
+    binomials = comb(r, k)
+    with np.errstate(over="ignore", under="ignore", invalid="ignore"):    # np.where drops inf x 0
+        powers = c0 ** k
+        exact = np.isfinite(binomials) & (powers >= np.finfo(float).tiny)
+        # where C(r, k) overflows or c0^k underflows (r in the hundreds), the product in logarithms:
+        # C(2000, 1000) 0.5^1000 is about 1e299, not inf, and nothing is inf x 0 = NaN; a c_j that
+        # itself overflows stays inf (only the course cascade needs it), one that underflows is 0
+        logs = gammaln(r + 1) - gammaln(k + 1) - gammaln(r - k + 1) + k * np.log(c0)
+        den = np.where(exact, binomials * powers, np.exp(logs))
     return EstimatorFilter("binomial", r, np.full(r, -c0, dtype=complex), den, c0)
 
 

@@ -103,6 +103,21 @@ def test_cut_off_must_be_positive():
         estimator_filters.binomial(2, -1.0)
 
 
+@pytest.mark.parametrize("r, c0", [(2000, 0.5), (2000, 1e-30), (1500, 3.0), (7, 2.0)])
+def test_binomial_coefficients_at_high_order_are_exact_not_nan(r, c0):
+    """c_j = C(r, j) c0^j against exact integer arithmetic: where C(r, j) overflows or c0^j
+    underflows the library's product was inf or inf x 0 = NaN (C(2000, 1000) 0.5^1000 ~ 1e299)."""
+    import math
+    from fractions import Fraction
+    den = estimator_filters.binomial(r, c0).den
+    assert not np.isnan(den).any(), f"{np.isnan(den).sum()} NaN coefficients"
+    c0 = Fraction(c0)
+    for j in sorted({0, 1, r // 3, r // 2, r - 1, r}):
+        exact = math.comb(r, j) * c0 ** j
+        expected = float(exact) if exact < Fraction(np.finfo(float).max) else np.inf
+        assert den[j] == pytest.approx(expected, rel=1e-9, abs=1e-300), f"c_{j}"
+
+
 @pytest.mark.parametrize("make", [lambda r: estimator_filters.butterworth(r, 1.3), lambda r: estimator_filters.binomial(r, 0.8)])
 @pytest.mark.parametrize("r", [1, 2, 3, 6, 10])
 def test_sections_step_response_is_scipys(make, r):
