@@ -23,6 +23,7 @@ import dataclasses
 import numpy as np
 
 from multirotor_lib.experiments import comparison, scenarios
+from multirotor_lib.plotting.flight import stride
 from multirotor_lib.panels.widgets import LivePanel, dropdown, log_slider, slider
 
 #: What the panel plots, one axis each.
@@ -111,7 +112,7 @@ class ComparisonPanel(LivePanel):
     def _draw(self, flight, flown):
         result = flown.result
         t = result.t
-        step = max(1, len(t) // self.max_points)
+        k = stride(len(t), self.max_points)
         self.live.fit_limits(self.axes[0], "x", 0.0, flight.t_final, exact=True)
         for ax, line, stop, quantity in zip(self.axes, self.lines, self.stops, PANEL_QUANTITIES):
             if len(t) == 0:
@@ -119,7 +120,7 @@ class ComparisonPanel(LivePanel):
                 stop.set_data([], [])
                 continue
             y = scenarios.QUANTITIES[quantity](result)
-            line.set_data(t[::step], y[::step])
+            line.set_data(t[k], y[k])
             stopped = flown.metrics.outcome != "completed"
             stop.set_data([t[-1]] if stopped else [], [y[-1]] if stopped else [])
             finite = y[np.isfinite(y)]

@@ -22,7 +22,7 @@ from multirotor_lib.physics import attitude_planning, voliro
 from multirotor_lib.controllers import voliro_kernel
 from multirotor_lib.experiments import tilting_flight
 from multirotor_lib.physics.rotations import Rx, Ry, Rz, attitude_error_angle
-from multirotor_lib.plotting.flight import envelope
+from multirotor_lib.plotting.flight import envelope, stride
 from multirotor_lib.plotting.tilting_plots import ROTOR_COLORS, rpy_degrees
 from multirotor_lib.panels.flight_panel import AXIS_COLORS, FlightPanel, log_axis
 from multirotor_lib.panels.widgets import slider
@@ -152,15 +152,15 @@ class TiltingPanel(FlightPanel):
         return tilted_flight(**settings)
 
     def _draw(self, flight, settings):
-        t, step = flight.t, max(1, len(flight.t) // self.max_points)
-        rpy, rpy_d = rpy_degrees(flight.R[::step]), rpy_degrees(flight.R_d[::step])
-        speeds, tilts = np.sqrt(flight.u_w[::step]), np.degrees(flight.alpha[::step])
+        t, k = flight.t, stride(len(flight.t), self.max_points)
+        rpy, rpy_d = rpy_degrees(flight.R[k]), rpy_degrees(flight.R_d[k])
+        speeds, tilts = np.sqrt(flight.u_w[k]), np.degrees(flight.alpha[k])
         rpy_d[:, 2] += 360.0 * np.round((rpy[0, 2] - rpy_d[0, 2]) / 360.0)
         for i in range(3):
-            self.lines["p", i].set_data(t[::step], flight.p[::step, i])
-            self.lines["p_d", i].set_data(t[::step], flight.p_d[::step, i])
-            self.lines["rpy", i].set_data(t[::step], rpy[:, i])
-            self.lines["rpy_d", i].set_data(t[::step], rpy_d[:, i])
+            self.lines["p", i].set_data(t[k], flight.p[k, i])
+            self.lines["p_d", i].set_data(t[k], flight.p_d[k, i])
+            self.lines["rpy", i].set_data(t[k], rpy[:, i])
+            self.lines["rpy_d", i].set_data(t[k], rpy_d[:, i])
         # errors: each window's largest |value|, so no peak is thinned away on the log axes
         t_env, e_p = envelope(t, flight.e_p, self.max_points)
         _, e_R = envelope(t, flight.e_R, self.max_points)
@@ -168,15 +168,15 @@ class TiltingPanel(FlightPanel):
             self.lines["e_p", i].set_data(t_env, e_p[:, i] + 1e-18)
             self.lines["e_R", i].set_data(t_env, e_R[:, i] + 1e-18)
         for i in range(4):
-            self.lines["alpha", i].set_data(t[::step], tilts[:, i])
-            self.lines["w", i].set_data(t[::step], speeds[:, i])
+            self.lines["alpha", i].set_data(t[k], tilts[:, i])
+            self.lines["w", i].set_data(t[k], speeds[:, i])
         limit = settings["alpha_max"]
         self.lines["limit+"].set_data([0.0, 30.0], [limit, limit])
         self.lines["limit-"].set_data([0.0, 30.0], [-limit, -limit])
         for line in self.lines["stop"]:
             line.set_data([], [])
         self.live.fit_limits(self.axes[0, 0], "x", 0.0, 30.0, exact=True)
-        self.live.fit_limits(self.axes[0, 0], "y", *_finite_range(flight.p[::step], flight.p_d[::step]), min_span=1.0)
+        self.live.fit_limits(self.axes[0, 0], "y", *_finite_range(flight.p[k], flight.p_d[k]), min_span=1.0)
         # the speeds' axis: a wide margin, so most moves keep it (a new axis costs a full redraw)
         self.live.fit_limits(self.axes[1, 1], "y", *_finite_range(speeds), margin=0.25, min_span=1.0)
         low, high = ATTITUDE_RANGE

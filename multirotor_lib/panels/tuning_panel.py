@@ -19,7 +19,7 @@ import numpy as np
 from multirotor_lib.experiments.tuning import (DEFAULTS, PANEL_START, SCENARIOS, STARTUP,
                                                attitude_error_deg, lecture_flight, lecture_metrics,
                                                template_flight)
-from multirotor_lib.plotting.flight import envelope
+from multirotor_lib.plotting.flight import envelope, stride
 from multirotor_lib.panels.flight_panel import AXIS_COLORS, FlightPanel, log_axis
 from multirotor_lib.panels.widgets import set_controls, slider
 
@@ -157,17 +157,17 @@ class TuningPanel(FlightPanel):
         return template_flight(t_final=flight_span(settings["duration"]), **settings)
 
     def _draw(self, flight, settings=None):
-        t, step = flight.t, max(1, len(flight.t) // self.max_points)
+        t, k = flight.t, stride(len(flight.t), self.max_points)
         for i in range(3):
-            self.lines["p", i].set_data(t[::step], flight.p[::step, i])
-            self.lines["p_d", i].set_data(t[::step], flight.p_d[::step, i])
-            self.lines["tau", i].set_data(t[::step], flight.tau[::step, i])
+            self.lines["p", i].set_data(t[k], flight.p[k, i])
+            self.lines["p_d", i].set_data(t[k], flight.p_d[k, i])
+            self.lines["tau", i].set_data(t[k], flight.tau[k, i])
         t_env, e_p = envelope(t, flight.e_p, self.max_points)
         _, e_R = envelope(t, flight.e_R, self.max_points)
         for i in range(3):
             self.lines["e_p", i].set_data(t_env, e_p[:, i] + 1e-18)
             self.lines["e_R", i].set_data(t_env, e_R[:, i] + 1e-18)
-        self.lines["u_T"].set_data(t[::step], flight.u_T[::step])
+        self.lines["u_T"].set_data(t[k], flight.u_T[k])
         # every subplot spans exactly this flight, so a new T leaves no empty tail on the time axes
         self.live.fit_limits(self.axes[0, 0], "x", 0.0, t[-1], exact=True)
         for ax, data in ((self.axes[0, 0], (flight.p, flight.p_d)), (self.thrust_axis, (flight.u_T,))):
@@ -351,13 +351,13 @@ class InstructorPanel(TuningPanel):
 
     def _series(self, flight):
         """What is drawn of a flight: thinned, in the figure's units."""
-        t, step = flight.t, max(1, len(flight.t) // self.max_points)
+        t, k = flight.t, stride(len(flight.t), self.max_points)
         t_env, e_p = envelope(t, np.linalg.norm(flight.e_p, axis=1)[:, None], self.max_points)
         _, att = envelope(t, attitude_error_deg(flight)[:, None], self.max_points)
         _, tau = envelope(t, np.linalg.norm(flight.tau, axis=1)[:, None], self.max_points)
         saturated = np.where(envelope(t, flight.saturated[:, None], self.max_points)[1][:, 0] > 0.5,
                              1.0 - 0.3 * SATURATION_BAND, np.nan)
-        return {"t": t[::step], "p": flight.p[::step], "p_d": flight.p_d[::step], "u_T": flight.u_T[::step],
+        return {"t": t[k], "p": flight.p[k], "p_d": flight.p_d[k], "u_T": flight.u_T[k],
                 "t_env": t_env, "e_p": e_p[:, 0] + 1e-12, "att": att[:, 0] + 1e-12, "tau": tau[:, 0] + 1e-12,
                 "saturated": saturated, "t_end": t[-1]}
 

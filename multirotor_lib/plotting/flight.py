@@ -22,6 +22,19 @@ COLORS = ("tab:red", "tab:green", "tab:blue")
 ROTATIONS = ("roll φ", "pitch θ", "yaw ψ")
 
 
+def stride(n, max_points):
+    """Indices of every k-th of ``n`` samples, k the smallest that leaves at most about ``max_points``,
+    and the last sample kept, so that a thinned line ends where the flight does.
+
+    >>> stride(10, 4)
+    array([0, 3, 6, 9])
+    >>> stride(11, 4)
+    array([ 0,  3,  6,  9, 10])
+    """
+    index = np.arange(0, n, max(1, int(np.ceil(n / max_points))))
+    return index if n == 0 or index[-1] == n - 1 else np.append(index, n - 1)
+
+
 def envelope(t, values, max_points):
     """``|values|`` (N, k) thinned to about ``max_points`` windows, each window's LARGEST magnitude
     (at the window's first time; the last, shorter window kept): on a log axis no peak is thinned away.

@@ -11,7 +11,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from multirotor_lib.plotting.flight import envelope, time_grid
+from multirotor_lib.plotting.flight import envelope, stride, time_grid
 from multirotor_lib.physics.tilting import rotor_axes
 
 AXES = ("x", "y", "z")
@@ -39,13 +39,6 @@ def rpy_degrees(R):
 MAX_POINTS = 1500
 
 
-def _stride(flight, max_points=MAX_POINTS):
-    """Every k-th sample, so that a line has at most about ``max_points`` points (the last one kept)."""
-    n = len(flight.t)
-    index = np.arange(0, n, max(1, int(np.ceil(n / max_points))))
-    return index if n == 0 or index[-1] == n - 1 else np.append(index, n - 1)
-
-
 def _grid(rows, cols, title, figsize=None):
     """:func:`.flight.time_grid` at this module's panel size."""
     return time_grid(rows, cols, title=title, figsize=figsize or (4.3 * cols, 2.7 * rows))
@@ -54,7 +47,7 @@ def _grid(rows, cols, title, figsize=None):
 def plot_pose(flight):
     """Position and roll-pitch-yaw against the reference (dashed)."""
     fig, axes = _grid(2, 3, f"Pose ({flight.label}; dashed: reference)")
-    k = _stride(flight)
+    k = stride(len(flight.t), MAX_POINTS)
     t, p, p_d = flight.t[k], flight.p[k], flight.p_d[k]
     rpy, rpy_d = rpy_degrees(flight.R[k]), rpy_degrees(flight.R_d[k])
     # put the two yaw curves on the same branch (a 360 deg offset is the same attitude)
@@ -86,7 +79,7 @@ def plot_pose_errors(flight):
 def plot_rotors(flight):
     """Applied rotor speeds ``sqrt(u_w)`` [rad/s] and tilts ``alpha`` [deg] (after the one-step delays)."""
     fig, axes = _grid(1, 2, f"Rotor commands ({flight.label})", figsize=(11, 3.2))
-    k = _stride(flight)
+    k = stride(len(flight.t), MAX_POINTS)
     for i in range(flight.u_w.shape[1]):
         axes[0, 0].plot(flight.t[k], np.sqrt(flight.u_w[k, i]), color=ROTOR_COLORS[i], label=f"rotor {i + 1}")
         axes[0, 1].plot(flight.t[k], np.degrees(flight.alpha[k, i]), color=ROTOR_COLORS[i], label=f"rotor {i + 1}")
@@ -124,7 +117,7 @@ def vehicle_lines(p, R, alpha, u_w, vehicle, *, size=1.0, disc_points=24):
 
 
 def _axes_3d(ax, flight):
-    k = _stride(flight)
+    k = stride(len(flight.t), MAX_POINTS)
     path, ref = enu(flight.p[k]), enu(flight.p_d[k])
     ax.plot(*ref.T, color="k", ls="--", lw=1, label="reference")
     ax.plot(*path.T, color="tab:blue", lw=1.2, label="flight")
