@@ -84,29 +84,22 @@ def matrix_html(matrix, *, name="A", digits=3):
 
     Not typeset math: each tilt step changes the entries, and the browser typesetting the matrix
     again with MathJax held up the new picture's paint by about 20 ms a move (notebook 01, issue 28);
-    a table is laid out in well under a millisecond. Entries below 1e-12 of the largest show as 0,
-    as in :func:`~multirotor_lib.physics.allocation.matrix_latex`; NaN and inf show as such.
+    a table is laid out in well under a millisecond. The entries are
+    :func:`~multirotor_lib.physics.allocation.rounded_matrix`'s, as in its ``matrix_latex``.
 
     >>> print(matrix_html([[1.0, -0.5]]))  # doctest: +ELLIPSIS
     <div ...><i>A</i>&nbsp;=&nbsp;...<td ...>1</td><td ...>−0.5</td>...
     """
-    M = np.asarray(matrix, dtype=float)
-    if M.ndim != 2:
-        raise ValueError(f"matrix must be 2-D, got shape {M.shape}")
-    finite = np.isfinite(M)
-    largest = np.abs(M[finite]).max() if finite.any() else 0.0
-
     def entry(x):
         if np.isnan(x):
             return "NaN"
         if np.isinf(x):
             return "∞" if x > 0 else "−∞"
-        if abs(x) <= 1e-12 * max(largest, 1e-300):
-            return "0"
-        return f"{x:.{digits}g}".replace("-", "−")
+        return f"{x:.{digits}g}".replace("-", "−") if x != 0 else "0"
 
     cell = "<td style='padding:1px 0.55em;text-align:right'>"
-    rows = "".join("<tr>" + "".join(f"{cell}{entry(x)}</td>" for x in row) + "</tr>" for row in M)
+    rows = "".join("<tr>" + "".join(f"{cell}{entry(x)}</td>" for x in row) + "</tr>"
+                   for row in allocation.rounded_matrix(matrix, digits=digits))
     bracket = "border:1.5px solid currentColor;width:5px;align-self:stretch;"
     return ("<div style='display:flex;align-items:center;font-variant-numeric:tabular-nums;margin:4px 0'>"
             f"<i>{name}</i>&nbsp;=&nbsp;<span style='{bracket}border-right:none'></span>"

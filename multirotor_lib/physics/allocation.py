@@ -292,13 +292,14 @@ def rotor_speeds_for(command, airframe, c_T, c_Q, *, w_max=None, w_min=0.0, meth
                               violations=tuple(violations), message=message)
 
 
-def matrix_latex(matrix, *, digits=3):
-    r"""LaTeX of a numeric matrix rounded to ``digits`` significant figures (for notebook display).
+def rounded_matrix(matrix, *, digits=3):
+    """``matrix`` (2-D, real) for display: each entry to ``digits`` significant figures, and those
+    below 1e-12 of the largest finite entry exactly 0 (round-off of a zero); NaN and inf kept, never
+    zeroed, and never zeroing the others.
 
-    NaN and infinite entries are shown as such (``\text{NaN}``, ``\infty``), never as zeros.
-
-    >>> print(matrix_latex([[1.0, 0.0], [0.123456, -2.0]]))
-    \left[\begin{matrix}1.0 & 0\\0.123 & -2.0\end{matrix}\right]
+    >>> rounded_matrix([[1.23456, 1e-20], [np.inf, -2.0]])
+    array([[ 1.23,  0.  ],
+           [  inf, -2.  ]])
     """
     M = real_array(matrix, "matrix")
     if M.ndim != 2:
@@ -307,15 +308,26 @@ def matrix_latex(matrix, *, digits=3):
         raise ValueError(f"digits must be a positive whole number of significant figures, got {digits!r}")
     finite = np.isfinite(M)
     largest = np.abs(M[finite]).max() if finite.any() else 0.0   # NaN and inf must not zero the others
+    rounded = np.array([[float(f"{x:.{digits}g}") for x in row] for row in M]).reshape(M.shape)
+    rounded[finite & (np.abs(M) <= 1e-12 * max(largest, 1e-300))] = 0.0
+    return rounded
 
+
+def matrix_latex(matrix, *, digits=3):
+    r"""LaTeX of a numeric matrix rounded to ``digits`` significant figures (:func:`rounded_matrix`;
+    for notebook display). NaN and infinite entries are shown as such (``\text{NaN}``, ``\infty``).
+
+    >>> print(matrix_latex([[1.0, 0.0], [0.123456, -2.0]]))
+    \left[\begin{matrix}1.0 & 0\\0.123 & -2.0\end{matrix}\right]
+    """
     def entry(x):
         if np.isnan(x):
             return sp.nan
         if np.isinf(x):
             return sp.oo if x > 0 else -sp.oo
-        return sp.Float(float(f"{x:.{digits}g}"), digits) if abs(x) > 1e-12 * max(largest, 1e-300) else sp.Integer(0)
+        return sp.Float(x, digits) if x != 0 else sp.Integer(0)
 
-    return sp.latex(sp.Matrix([[entry(x) for x in row] for row in M]))
+    return sp.latex(sp.Matrix([[entry(x) for x in row] for row in rounded_matrix(matrix, digits=digits)]))
 
 
 # ---------------------------------------------------------------------------------------------
