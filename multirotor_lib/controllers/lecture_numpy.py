@@ -18,7 +18,7 @@ import numpy as np
 
 from multirotor_lib.controllers.geometric_numpy import geometric_memory, geometric_numpy
 from multirotor_lib.controllers.lecture import _HEAD, LECTURE_PARAMS_LAYOUT, quad_x_allocation
-from multirotor_lib.physics.rotations import hat
+from multirotor_lib.physics.attitude_planning import rotation_about
 
 __all__ = ["lecture_memory", "lecture_numpy", "noisy_state", "yaw_last_mixer", "quad_x_allocation"]
 
@@ -44,10 +44,7 @@ def noisy_state(state, sigma, rng):
         w[i] += sigma_w * rng.standard_normal()
     a = sigma_R * rng.standard_normal(3)
     angle = np.linalg.norm(a)
-    E = np.eye(3)
-    if angle > 0.0:   # exp(S(a)) by Rodrigues' formula
-        S = hat(a)
-        E = np.eye(3) + np.sin(angle) / angle * S + (1.0 - np.cos(angle)) / angle**2 * S @ S
+    E = rotation_about(a / angle, angle) if angle > 0.0 else np.eye(3)     # exp(S(a))
     return type(state)(p=p, v=v, R=np.asarray(state.R, dtype=float) @ E, w=w)
 
 
