@@ -132,7 +132,6 @@ class LiveFigure:
         self.live_artists = []
         self._background = None
         self._legends = []
-        self._limits_moved = False
         self._moved_axes = set()     # the axes whose limits fit_limits moved since the last show
         self._solved = None     # (geometry, axes -> room [px]) of the last solved layout
         self._margins = {}      # axes -> the widest (left, bottom, right, top) [px] its decorations reached
@@ -170,15 +169,18 @@ class LiveFigure:
             want = (middle - (0.5 + margin) * span, middle + (0.5 + margin) * span)
         if not keep:
             (ax.set_xlim if which == "x" else ax.set_ylim)(*want)
-            self._limits_moved = True
             shared = ax.get_shared_x_axes() if which == "x" else ax.get_shared_y_axes()
             self._moved_axes.update(shared.get_siblings(ax))
+
+    @property
+    def _limits_moved(self):
+        """True when some axes must be drawn again (:meth:`fit_limits` moved its limits, or :meth:`mark_changed`)."""
+        return bool(self._moved_axes)
 
     def mark_changed(self, *axes):
         """Say that ``axes`` changed beyond their live artists (cleared and drawn anew, new limits set
         by hand): :meth:`show` draws them again (only them, while the layout fits)."""
         self._moved_axes.update(axes)
-        self._limits_moved = True
 
     def show(self, *, full=False, relayout=False):
         """Render (quickly when nothing but the live lines changed) and put the picture in ``self.image``.
@@ -199,7 +201,6 @@ class LiveFigure:
                              for legend in self._all_legends()]
             for artist in self.live_artists:
                 artist.set_visible(True)
-            self._limits_moved = False
             self._moved_axes = set()
         canvas.restore_region(self._background)
         for artist in self.live_artists:
